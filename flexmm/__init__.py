@@ -1,0 +1,68 @@
+"""flexmm: dynamics of mobile robotic manipulators with flexible links and suspension.
+
+The public API, in the order a user meets it::
+
+    spec = flexmm.load_spec(flexmm.paper_spec_path())      # URDF + sidecar
+    system = flexmm.build_system(spec, locked=True)        # models, command, control
+    result = flexmm.simulate(system)                       # perturbation method
+    reference = flexmm.simulate_reference(system)          # nonlinear ABA cross-check
+    result.save("out/S1"); flexmm.plot_tip_error({"S1": result})
+"""
+
+from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.control.pd import PDController, design_pd
+from flexmm.dynamics.reference import simulate_reference
+from flexmm.dynamics.simulate import simulate
+from flexmm.dynamics.system import RobotSystem, build_system
+from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
+from flexmm.errors import DivergenceError, FlexmmError, ModelError, SpecError
+from flexmm.model.paper_arm import paper_arm, paper_spec_path, paper_urdf_path
+from flexmm.model.robot import RobotModels, build_models
+from flexmm.model.spec import RobotSpec, load_spec
+from flexmm.model.suspension import Suspension
+from flexmm.model.suspension_design import design_suspension
+from flexmm.model.urdf_generator import write_arm_urdf
+from flexmm.plots import plot_joint_angles, plot_joint_torques, plot_tip_error, plot_vehicle_motion
+from flexmm.results import ResultsError, SimulationResult, load_result
+from flexmm.scenarios import CASES, compare_with_paper, run_case
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CASES",
+    "CallableTrajectory",
+    "Controller",
+    "DivergenceError",
+    "FlexmmError",
+    "JointCommand",
+    "MeasuredState",
+    "ModelError",
+    "PDController",
+    "PointToPoint",
+    "ResultsError",
+    "RobotModels",
+    "RobotSpec",
+    "RobotSystem",
+    "SampledTrajectory",
+    "SimulationResult",
+    "SpecError",
+    "Suspension",
+    "build_models",
+    "build_system",
+    "compare_with_paper",
+    "design_pd",
+    "design_suspension",
+    "load_result",
+    "load_spec",
+    "paper_arm",
+    "paper_spec_path",
+    "paper_urdf_path",
+    "plot_joint_angles",
+    "plot_joint_torques",
+    "plot_tip_error",
+    "plot_vehicle_motion",
+    "run_case",
+    "simulate",
+    "simulate_reference",
+    "write_arm_urdf",
+]

@@ -1,0 +1,70 @@
+"""The controller interface: what the integrator needs from any joint controller.
+
+A controller gives actuator torques (N·m, one per arm joint) of the form
+
+    τ(t) = τ_ff(t) − G_q(t) x − G_v(t) ẋ
+
+on the perturbation coordinates x (vehicle, joint deviations, elastic), which is what the
+linear perturbation equations can carry: G_q adds to K, G_v to C and τ_ff to F, in the rows
+of the actuated joints. For the nonlinear reference the same controller maps a measured
+state to torques with `torque`. New controllers subclass `Controller`; the integrator does
+not change.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexmm.dynamics.coordinates import CoordinateLayout
+
+__all__ = ["Controller", "JointCommand", "MeasuredState"]
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """Commanded joint angles, rates and accelerations at one instant (rad, rad/s, rad/s²)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+@dataclass(frozen=True)
+class MeasuredState:
+    """What sensors report at one instant of a nonlinear simulation.
+
+    Attributes:
+        q, qd: actual joint angles (rad) and rates (rad/s).
+        vehicle_deviation: vehicle pose deviation from its nominal pose, (6,) twist in
+            the vehicle frame (m, rad); zeros when locked.
+        vehicle_twist: vehicle twist in its own frame (m/s, rad/s).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    vehicle_deviation: np.ndarray
+    vehicle_twist: np.ndarray
+
+
+class Controller(ABC):
+    """Base class of joint controllers (see module docstring)."""
+
+    @abstractmethod
+    def feedforward(self, t: float, command: JointCommand) -> np.ndarray:
+        """τ_ff(t), N·m."""
+
+    @abstractmethod
+    def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+        """(G_q, G_v), each (n_joints, layout.size): torque per unit perturbation."""
+
+    def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
+        """Torques from a measured nonlinear state; default: the linear law on the joint
+        deviations and the vehicle deviation."""
+        layout = CoordinateLayout.rigid(tuple(f"j{i}" for i in range(len(state.q))), locked=False)
+        g_q, g_v = self.gains(t, layout)
+        x = np.concatenate([state.vehicle_deviation, state.q - command.q])
+        xd = np.concatenate([state.vehicle_twist, state.qd - command.qd])
+        return self.feedforward(t, command) - g_q @ x - g_v @ xd

@@ -1,0 +1,101 @@
+"""Joint PD control designed on the rigid model, with rigid-model feed-forward (paper §3).
+
+Gains per joint i (bandwidth f_b, damping ratio ζ, J_i the i-th diagonal entry of the
+fixed-base rigid joint-space inertia at the design pose):
+
+    Kp_i = J_i (2π f_b)²,   Kd_i = 2 ζ J_i (2π f_b)
+
+so each joint, alone, is a second-order system of natural frequency f_b and damping ζ.
+Feed-forward from the fixed-base rigid model (Pinocchio): gravity g(q_cmd) (the paper's
+choice), none, or the full inverse dynamics RNEA(q_cmd, qd_cmd, qdd_cmd).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.errors import SpecError
+from flexmm.model.robot import RobotModels
+from flexmm.model.spec import ControlSpec
+
+__all__ = ["PDController", "design_pd"]
+
+
+@dataclass(frozen=True)
+class PDController(Controller):
+    """τ = τ_ff(q_cmd, ...) + Kp (q_cmd − q) + Kd (qd_cmd − qd), per joint.
+
+    Attributes:
+        kp: (n,) N·m/rad; kd: (n,) N·m·s/rad.
+        feedforward_kind: "gravity", "none" or "inverse_dynamics".
+        rigid_model: the fixed-base Pinocchio model used for feed-forward.
+        arm_q, arm_v: arm joint indices in that model's q and v.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    feedforward_kind: str
+    rigid_model: pin.Model = field(repr=False, compare=False)
+    arm_q: np.ndarray = field(repr=False, compare=False)
+    arm_v: np.ndarray = field(repr=False, compare=False)
+    _data: pin.Data = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_data", self.rigid_model.createData())
+
+    def feedforward(self, t: float, command: JointCommand) -> np.ndarray:
+        if self.feedforward_kind == "none":
+            return np.zeros(len(self.kp))
+        model, data = self.rigid_model, self._data
+        q = pin.neutral(model)
+        q[self.arm_q] = command.q
+        if self.feedforward_kind == "gravity":
+            tau = pin.computeGeneralizedGravity(model, data, q)
+        else:
+            v = np.zeros(model.nv)
+            a = np.zeros(model.nv)
+            v[self.arm_v] = command.qd
+            a[self.arm_v] = command.qdd
+            tau = pin.rnea(model, data, q, v, a)
+        return np.array(tau[self.arm_v])
+
+    def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+        n = len(self.kp)
+        g_q = np.zeros((n, layout.size))
+        g_v = np.zeros((n, layout.size))
+        g_q[np.arange(n), layout.joints] = self.kp
+        g_v[np.arange(n), layout.joints] = self.kd
+        return g_q, g_v
+
+    def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
+        return (
+            self.feedforward(t, command)
+            + self.kp * (command.q - state.q)
+            + self.kd * (command.qd - state.qd)
+        )
+
+
+def design_pd(spec: ControlSpec, models: RobotModels, design_joints: np.ndarray) -> PDController:
+    """PD gains from the fixed-base rigid inertia at ``design_joints`` (rad)."""
+    model = models.fixed
+    data = model.createData()
+    q = models.configuration(True, design_joints)
+    inertia = pin.crba(model, data, q)
+    inertia = np.triu(inertia) + np.triu(inertia, 1).T
+    j = np.diag(inertia)[models.arm_v_fixed]
+    if np.any(j <= 0):
+        raise SpecError("<control>", "control.design_pose", "a pose with positive joint inertia")
+    omega = 2 * np.pi * spec.bandwidth
+    return PDController(
+        kp=j * omega**2,
+        kd=2 * spec.damping_ratio * j * omega,
+        feedforward_kind=spec.feedforward,
+        rigid_model=model,
+        arm_q=models.arm_q_fixed,
+        arm_v=models.arm_v_fixed,
+    )

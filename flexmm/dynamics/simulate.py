@@ -1,0 +1,268 @@
+"""Simulation by the perturbation method, and the conversion of any run to a result.
+
+`simulate` starts from the static equilibrium of the perturbation equations at t = 0
+(K(0) x₀ = F(0), the nominal motion being at rest then), integrates them with Newmark's
+method and evaluates the outputs with the nonlinear kinematics of the perturbed
+configuration q_n(t) ⊕ x(t).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, is_dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from flexmm.control.base import MeasuredState
+from flexmm.dynamics.integrator import integrate_newmark
+from flexmm.dynamics.system import RobotSystem
+from flexmm.errors import DivergenceError
+from flexmm.results import SimulationResult
+
+__all__ = ["Progress", "result_from_configurations", "run_metadata", "simulate"]
+
+
+class Progress:
+    """A one-line progress indicator on stderr: ``label [#####.....] 50%``."""
+
+    def __init__(self, label: str, stream=None, width: int = 30):
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.width = width
+        self._shown = -1
+
+    def __call__(self, fraction: float) -> None:
+        percent = int(100 * fraction)
+        # On a terminal the bar redraws every 5%; in a log file only the quarters are written.
+        every = 5 if getattr(self.stream, "isatty", lambda: False)() else 25
+        if percent == self._shown or (percent % every and percent != 100):
+            return
+        self._shown = percent
+        filled = int(self.width * fraction)
+        bar = "#" * filled + "." * (self.width - filled)
+        tty = getattr(self.stream, "isatty", lambda: False)()
+        end = "\n" if percent >= 100 or not tty else ""
+        start = "\r" if tty else ""
+        self.stream.write(f"{start}{self.label:<28} [{bar}] {percent:3d}%{end}")
+        self.stream.flush()
+
+
+def _jsonable(value: Any) -> Any:
+    if is_dataclass(value) and not isinstance(value, type):
+        return {k: _jsonable(v) for k, v in asdict(value).items()}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _version(name: str) -> str:
+    try:
+        return importlib_metadata.version(name)
+    except importlib_metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) -> dict:
+    """Every input of a run, JSON-ready: spec, files and their hashes, options, versions."""
+    spec = system.spec
+    meta: dict[str, Any] = {
+        "method": method,
+        "step_s": step,
+        "t_end_s": system.t_end,
+        "locked": system.locked,
+        "gravity": system.gravity,
+        "prescribed_joints": system.controller is None,
+        "spec": _jsonable(spec),
+        "spec_sha256": _sha256(spec.file) if Path(spec.file).is_file() else None,
+        "urdf_sha256": _sha256(spec.model.urdf),
+        "versions": {name: _version(name) for name in ("flexmm", "pin", "numpy", "scipy")},
+    }
+    if system.controller is not None and hasattr(system.controller, "kp"):
+        meta["controller"] = {
+            "type": type(system.controller).__name__,
+            "kp_Nm_per_rad": _jsonable(system.controller.kp),
+            "kd_Nms_per_rad": _jsonable(system.controller.kd),
+            "feedforward": system.controller.feedforward_kind,
+        }
+    design = system.suspension_design
+    if design is not None:
+        susp = design.suspension
+        meta["suspension"] = {
+            "frequencies_Hz": _jsonable(design.frequencies),
+            "dominant": list(design.dominant),
+            "corner_stiffness_N_per_m": _jsonable(susp.corner_stiffness),
+            "damping": _jsonable(susp.damping),
+            "linear_stiffness": _jsonable(susp.linear_stiffness()),
+            "nominal_vehicle_pose": _jsonable(system.nominal.vehicle_placement().homogeneous),
+        }
+    meta.update(_jsonable(extra))
+    return meta
+
+
+def _vehicle_pose(placement: pin.SE3) -> np.ndarray:
+    return np.concatenate([placement.translation, pin.log3(placement.rotation)])
+
+
+def result_from_configurations(
+    system: RobotSystem,
+    times: np.ndarray,
+    configurations: np.ndarray,
+    joint_torque: np.ndarray,
+    metadata: dict,
+    extra: dict[str, np.ndarray] | None = None,
+) -> SimulationResult:
+    """Outputs of a run given the actual Pinocchio configurations (n, nq) over time.
+
+    The commanded tip is the rigid forward kinematics of the commanded joint angles with the
+    vehicle at its initial (t = 0) pose; ``tip_error_vehicle_frame`` (in ``extra``) uses the
+    vehicle's actual pose at each instant instead, i.e. the arm's own error.
+    """
+    models = system.models
+    locked = system.locked
+    model = models.model(locked)
+    data = model.createData()
+    tip = models.tip_frame(locked)
+    arm_q = models.arm_q(locked)
+    n = len(times)
+    tip_actual = np.zeros((n, 3))
+    tip_cmd = np.zeros((n, 3))
+    tip_vehicle = np.zeros((n, 3))
+    vehicle_pose = np.zeros((n, 6))
+    q_cmd = np.zeros((n, models.n_joints))
+    initial_base = configurations[0][:7].copy()
+    for k, (t, q) in enumerate(zip(times, configurations, strict=False)):
+        cmd = system.trajectory(t)[0]
+        q_cmd[k] = cmd
+        pin.framesForwardKinematics(model, data, q)
+        tip_actual[k] = data.oMf[tip].translation
+        q_ref = q.copy()
+        q_ref[arm_q] = cmd
+        pin.framesForwardKinematics(model, data, q_ref)
+        tip_vehicle[k] = data.oMf[tip].translation
+        if not locked:
+            q_ref[:7] = initial_base
+            pin.framesForwardKinematics(model, data, q_ref)
+            vehicle_pose[k] = _vehicle_pose(pin.XYZQUATToSE3(q[:7]))
+        tip_cmd[k] = data.oMf[tip].translation
+    all_extra = {"tip_error_vehicle_frame": np.linalg.norm(tip_actual - tip_vehicle, axis=1)}
+    all_extra.update(extra or {})
+    return SimulationResult(
+        t=times,
+        q_cmd=q_cmd,
+        q=configurations[:, arm_q],
+        tip_position=tip_actual,
+        tip_position_cmd=tip_cmd,
+        tip_error=np.linalg.norm(tip_actual - tip_cmd, axis=1),
+        joint_torque=joint_torque,
+        vehicle_pose=vehicle_pose,
+        joint_names=models.joint_names,
+        extra=all_extra,
+        metadata=metadata,
+    )
+
+
+def initial_perturbation(system: RobotSystem) -> np.ndarray:
+    """Static equilibrium of the perturbation equations at t = 0: K(0) x₀ = F(0)."""
+    terms = system.perturbation.terms(0.0)
+    n = system.perturbation.size
+    free = np.ones(n, dtype=bool)
+    if system.controller is None:
+        free[system.perturbation.layout.joints] = False
+    x0 = np.zeros(n)
+    stiffness = terms.K[np.ix_(free, free)]
+    if np.linalg.cond(stiffness) > 1e14:
+        raise DivergenceError(
+            0.0,
+            0,
+            "static equilibrium",
+            float("inf"),
+            "the stiffness at t = 0 is singular: nothing holds a coordinate",
+        )
+    x0[free] = scipy.linalg.solve(stiffness, terms.F[free])
+    return x0
+
+
+def simulate(
+    system: RobotSystem,
+    *,
+    step: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    name: str = "run",
+) -> SimulationResult:
+    """Integrate the perturbation equations of ``system`` and return its outputs."""
+    step = system.spec.simulation.step if step is None else float(step)
+    if not (np.isfinite(step) and 0 < step <= system.t_end):
+        raise ValueError(f"step must be in (0, {system.t_end}] s, got {step}")
+    pert = system.perturbation
+    layout = pert.layout
+    x0 = initial_perturbation(system)
+    prescribed = layout.joints if system.controller is None else None
+    history = integrate_newmark(
+        pert.terms,
+        x0,
+        np.zeros_like(x0),
+        system.t_end,
+        step,
+        prescribed=prescribed,
+        names=layout.names,
+        progress=progress,
+    )
+    nominal = system.nominal
+    configurations = []
+    torques = []
+    for k, t in enumerate(history.t):
+        q_n, _, _ = nominal.state(t)
+        configurations.append(pin.integrate(nominal.model, q_n, history.x[k]))
+        if system.controller is None:
+            torques.append(history.constraint_force[k][layout.joints])
+        else:
+            g_q, g_v = system.controller.gains(t, layout)
+            torques.append(
+                system.controller.feedforward(t, nominal.command(t))
+                - g_q @ history.x[k]
+                - g_v @ history.v[k]
+            )
+    meta = run_metadata(system, "perturbation", step, case=name)
+    return result_from_configurations(
+        system,
+        history.t,
+        np.array(configurations),
+        np.array(torques),
+        meta,
+        extra={"coordinates": history.x, "coordinate_rates": history.v},
+    )
+
+
+def measured_state(system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray) -> MeasuredState:
+    """What the joint sensors and an IMU would report in configuration (q, v) at time t;
+    the vehicle deviation is taken from its nominal pose at t, like the perturbation
+    coordinates."""
+    models = system.models
+    arm_q, arm_v = models.arm_q(system.locked), models.arm_v(system.locked)
+    if system.locked:
+        deviation = np.zeros(6)
+        twist = np.zeros(6)
+    else:
+        nominal = system.nominal.vehicle_placement(t)
+        deviation = pin.log6(nominal.actInv(pin.XYZQUATToSE3(q[:7]))).vector
+        twist = v[:6] - system.nominal.vehicle_twist(t)
+    return MeasuredState(q[arm_q], v[arm_v], deviation, twist)

@@ -1,0 +1,126 @@
+"""Everything one simulation needs, built once from a spec and the case's options."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from flexmm.control.base import Controller
+from flexmm.control.pd import design_pd
+from flexmm.dynamics.equilibrium import vehicle_equilibrium
+from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
+from flexmm.dynamics.perturbation import PerturbationModel
+from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
+from flexmm.errors import SpecError
+from flexmm.model.robot import RobotModels, build_models
+from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
+from flexmm.model.suspension_design import SuspensionDesign, design_suspension
+
+__all__ = ["RobotSystem", "build_system"]
+
+
+@dataclass(frozen=True)
+class RobotSystem:
+    """A robot ready to simulate: models, command, suspension, controller, equations.
+
+    Attributes:
+        spec: the (possibly modified) spec it was built from.
+        models: Pinocchio models (gravity as simulated).
+        locked: vehicle welded to the ground.
+        gravity: gravity on.
+        trajectory: the commanded joint motion.
+        suspension_design: the designed suspension (None when locked).
+        controller: the joint controller (None when joints are prescribed).
+        nominal: nominal motion; perturbation: the assembled equations.
+        t_end: simulated time, s.
+    """
+
+    spec: RobotSpec
+    models: RobotModels
+    locked: bool
+    gravity: bool
+    trajectory: JointTrajectory
+    suspension_design: SuspensionDesign | None
+    controller: Controller | None
+    nominal: NominalMotion
+    perturbation: PerturbationModel
+    t_end: float
+
+    @property
+    def suspension(self):
+        return None if self.suspension_design is None else self.suspension_design.suspension
+
+
+def build_system(
+    spec: RobotSpec,
+    *,
+    locked: bool | None = None,
+    gravity: bool = True,
+    feedforward: str | None = None,
+    trajectory: JointTrajectory | None = None,
+    controller: Controller | None = None,
+    prescribed: bool = False,
+    vehicle_nominal: str = "quasi_static",
+) -> RobotSystem:
+    """Build a `RobotSystem`.
+
+    Args:
+        spec: the robot's sidecar spec.
+        locked: override ``spec.suspension.locked``.
+        gravity: False switches gravity off (and with it the gravity feed-forward).
+        feedforward: override ``spec.control.feedforward``.
+        trajectory: a commanded joint trajectory instead of the spec's A → B motion.
+        controller: a controller instead of the spec's PD.
+        prescribed: drive the joints kinematically along the command (no controller).
+        vehicle_nominal: "quasi_static" (the vehicle's nominal motion is its static
+            equilibrium along the command) or "stationary" (its equilibrium at t = 0).
+    """
+    if vehicle_nominal not in ("quasi_static", "stationary"):
+        raise SpecError(
+            str(spec.file), "vehicle_nominal", "'quasi_static' or 'stationary'", vehicle_nominal
+        )
+    locked = spec.suspension.locked if locked is None else bool(locked)
+    if feedforward is not None:
+        if feedforward not in FEEDFORWARD_KINDS:
+            raise SpecError(
+                str(spec.file),
+                "control.feedforward",
+                "one of " + ", ".join(FEEDFORWARD_KINDS),
+                feedforward,
+            )
+        spec = dataclasses.replace(
+            spec, control=dataclasses.replace(spec.control, feedforward=feedforward)
+        )
+    hardware = build_models(spec)
+    if not gravity:
+        spec = dataclasses.replace(
+            spec, model=dataclasses.replace(spec.model, gravity=(0.0, 0.0, 0.0))
+        )
+    models = build_models(spec) if not gravity else hardware
+    if trajectory is None:
+        m = spec.motion
+        trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+    t_end = trajectory.duration + spec.motion.settle
+    start = trajectory(0.0)[0]
+    design = None
+    vehicle_pose = None
+    vehicle_path = None
+    if not locked:
+        # The suspension is hardware: designed with gravity on, whatever the case simulates.
+        design = design_suspension(
+            spec.suspension, hardware, spec.pose(spec.suspension.design_pose)
+        )
+        vehicle_pose = vehicle_equilibrium(models, design.suspension, start)[:7]
+        if vehicle_nominal == "quasi_static":
+            vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
+    if controller is None and not prescribed:
+        controller = design_pd(spec.control, models, spec.pose(spec.control.design_pose))
+    if prescribed:
+        controller = None
+    nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
+    perturbation = PerturbationModel(
+        nominal, None if design is None else design.suspension, controller
+    )
+    return RobotSystem(
+        spec, models, locked, gravity, trajectory, design, controller, nominal, perturbation, t_end
+    )

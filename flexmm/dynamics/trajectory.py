@@ -1,0 +1,164 @@
+"""Commanded joint trajectories: point-to-point profiles, samples or any callable.
+
+Every trajectory is called as ``traj(t) -> (q, qd, qdd)`` (rad, rad/s, rad/s²), and holds
+its end values after its duration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from flexmm.errors import SpecError
+
+__all__ = [
+    "CallableTrajectory",
+    "JointTrajectory",
+    "PointToPoint",
+    "SampledTrajectory",
+    "profile_function",
+]
+
+
+def profile_function(name: str) -> Callable[[float], tuple[float, float, float]]:
+    """Normalised profile s(τ), s'(τ), s''(τ) on τ ∈ [0, 1] with s(0) = 0, s(1) = 1.
+
+    * quintic (minimum jerk, Flash & Hogan 1985): s = 10τ³ − 15τ⁴ + 6τ⁵, zero velocity and
+      acceleration at both ends — the default, so the nominal motion starts from rest
+      without a jump in joint torque;
+    * cycloidal: s = τ − sin(2πτ)/(2π), zero velocity and acceleration at both ends;
+    * cubic: s = 3τ² − 2τ³, zero end velocities only (acceleration jumps at the ends).
+    """
+    if name == "quintic":
+        return lambda s: (
+            s**3 * (10 - 15 * s + 6 * s * s),
+            30 * s * s * (1 - s) ** 2,
+            60 * s * (1 - s) * (1 - 2 * s),
+        )
+    if name == "cycloidal":
+        w = 2 * np.pi
+        return lambda s: (s - np.sin(w * s) / w, 1 - np.cos(w * s), w * np.sin(w * s))
+    if name == "cubic":
+        return lambda s: (s * s * (3 - 2 * s), 6 * s * (1 - s), 6 - 12 * s)
+    raise SpecError("<trajectory>", "motion.profile", "quintic, cycloidal or cubic", name)
+
+
+class JointTrajectory:
+    """Base class: ``__call__(t)`` returns (q, qd, qdd) of the commanded joint motion."""
+
+    n_joints: int
+    duration: float
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class PointToPoint(JointTrajectory):
+    """q(t) = q_A + (q_B − q_A) s(t/T) for t in [0, T], held at q_B afterwards."""
+
+    start: tuple[float, ...]
+    end: tuple[float, ...]
+    duration: float
+    profile: str = "quintic"
+    _shape: Callable = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if len(self.start) != len(self.end):
+            raise SpecError(
+                "<trajectory>", "motion.pose_b", f"{len(self.start)} joint angles", self.end
+            )
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise SpecError(
+                "<trajectory>", "motion.duration", "a positive number of seconds", self.duration
+            )
+        object.__setattr__(self, "_shape", profile_function(self.profile))
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.start)
+
+    def __call__(self, t: float):
+        a = np.asarray(self.start, dtype=float)
+        delta = np.asarray(self.end, dtype=float) - a
+        tau = min(max(t / self.duration, 0.0), 1.0)
+        s, ds, dds = self._shape(tau)
+        if t < 0.0 or t > self.duration:
+            ds = dds = 0.0
+        return a + delta * s, delta * ds / self.duration, delta * dds / self.duration**2
+
+
+class SampledTrajectory(JointTrajectory):
+    """A trajectory through samples (t_k, q_k), interpolated by a C² cubic spline with zero
+    end velocities (clamped), held at the last sample afterwards.
+
+    Args:
+        times: strictly increasing sample times, s.
+        positions: (n_samples, n_joints) joint angles, rad.
+    """
+
+    def __init__(self, times, positions):
+        times = np.asarray(times, dtype=float)
+        positions = np.atleast_2d(np.asarray(positions, dtype=float))
+        if positions.shape[0] != times.shape[0] and positions.shape[1] == times.shape[0]:
+            positions = positions.T
+        if times.ndim != 1 or times.size < 2 or positions.shape[0] != times.size:
+            raise SpecError(
+                "<trajectory>",
+                "samples",
+                "times (n,) and positions (n, joints)",
+                (times.shape, positions.shape),
+            )
+        if not np.all(np.diff(times) > 0) or not np.all(np.isfinite(positions)):
+            raise SpecError(
+                "<trajectory>", "samples", "strictly increasing times and finite positions"
+            )
+        self._t0, self._t1 = times[0], times[-1]
+        self.duration = float(times[-1])
+        self.n_joints = positions.shape[1]
+        self._spline = CubicSpline(times, positions, axis=0, bc_type="clamped")
+
+    def __call__(self, t: float):
+        tc = min(max(t, self._t0), self._t1)
+        q = self._spline(tc)
+        if t < self._t0 or t > self._t1:
+            zero = np.zeros(self.n_joints)
+            return q, zero, zero
+        return q, self._spline(tc, 1), self._spline(tc, 2)
+
+
+class CallableTrajectory(JointTrajectory):
+    """Wrap a user function ``f(t) -> q`` or ``f(t) -> (q, qd, qdd)``.
+
+    When only q is returned, the rates come from central differences with step ``h``
+    (s), accurate to O(h²).
+    """
+
+    def __init__(self, function: Callable, duration: float, n_joints: int, h: float = 1e-5):
+        self._f = function
+        self.duration = float(duration)
+        self.n_joints = int(n_joints)
+        self._h = h
+
+    def _q(self, t):
+        out = self._f(t)
+        if isinstance(out, tuple):
+            out = out[0]
+        return np.asarray(out, dtype=float).reshape(self.n_joints)
+
+    def __call__(self, t: float):
+        out = self._f(t)
+        if isinstance(out, tuple) and len(out) == 3:
+            q, qd, qdd = (np.asarray(x, dtype=float).reshape(self.n_joints) for x in out)
+        else:
+            h = self._h
+            q = self._q(t)
+            qp, qm = self._q(t + h), self._q(t - h)
+            qd = (qp - qm) / (2 * h)
+            qdd = (qp - 2 * q + qm) / (h * h)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
+            raise SpecError("<trajectory>", "trajectory", f"finite joint values at t = {t} s")
+        return q, qd, qdd

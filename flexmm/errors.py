@@ -1,0 +1,67 @@
+"""Exception tree of flexmm: every failure a user can cause has a named error.
+
+``FlexmmError`` is the root; catch it to handle anything flexmm raises on purpose.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DivergenceError",
+    "FlexmmError",
+    "ModelError",
+    "SpecError",
+]
+
+
+class FlexmmError(Exception):
+    """Base class of every error flexmm raises on purpose."""
+
+
+class SpecError(FlexmmError, ValueError):
+    """A sidecar (spec) value is missing, of the wrong type or out of range.
+
+    Attributes:
+        file: the spec file (or ``"<spec>"`` for an in-memory value).
+        key: dotted key path inside the file, e.g. ``"vehicle.suspension.damping_ratio"``.
+        expected: what would have been accepted.
+        got: what was found (``None`` when the key is missing).
+    """
+
+    def __init__(self, file: str, key: str, expected: str, got: object = None):
+        self.file = str(file)
+        self.key = key
+        self.expected = expected
+        self.got = got
+        found = "missing" if got is None else f"got {got!r}"
+        super().__init__(f"{self.file}: key '{key}': expected {expected} ({found})")
+
+
+class ModelError(FlexmmError, ValueError):
+    """A model (URDF, FE body, link description) does not fit what flexmm needs.
+
+    The message names the file, link, joint, node or quantity at fault.
+    """
+
+
+class DivergenceError(FlexmmError, RuntimeError):
+    """A simulation state became non-finite or grew beyond a bound.
+
+    Attributes:
+        time: simulation time of the failing step, s.
+        step: index of the failing step.
+        coordinate: index (or name) of the worst coordinate.
+        norm: norm of the state when it was stopped.
+    """
+
+    def __init__(self, time: float, step: int, coordinate: object, norm: float, hint: str = ""):
+        self.time = time
+        self.step = step
+        self.coordinate = coordinate
+        self.norm = norm
+        msg = (
+            f"simulation diverged at t = {time:.6g} s (step {step}): coordinate {coordinate}, "
+            f"state norm {norm:.3g}"
+        )
+        if hint:
+            msg += f". Hint: {hint}"
+        super().__init__(msg)

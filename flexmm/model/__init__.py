@@ -1,0 +1,1 @@
+"""Robot models: DH description, URDF generation, sidecar spec, Pinocchio models."""

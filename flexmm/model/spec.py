@@ -1,0 +1,500 @@
+"""The sidecar spec: what a URDF cannot say, parsed into frozen, typed dataclasses.
+
+A sidecar is a TOML file next to the URDF. Every key is checked: a missing key (without a
+default), a wrong type, an out-of-range value, an unknown key (a typo) or a link/joint name
+that the URDF does not have raises `SpecError` naming the file, the dotted key and what was
+expected. Units are SI except angles of poses, given in degrees (key suffix ``_deg``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexmm.errors import ModelError, SpecError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "ControlSpec",
+    "FlexibleLinkSpec",
+    "ModelSpec",
+    "MotionSpec",
+    "RobotSpec",
+    "SimulationSpec",
+    "SuspensionSpec",
+    "load_spec",
+    "parse_spec",
+]
+
+FEEDFORWARD_KINDS = ("gravity", "none", "inverse_dynamics")
+PROFILES = ("quintic", "cycloidal", "cubic")
+INTEGRATORS = ("newmark",)
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Which URDF, and the roles of its links and joints.
+
+    Attributes:
+        urdf: path of the URDF file (resolved relative to the sidecar).
+        vehicle_link: root link of the URDF, the vehicle body.
+        tip_link: link whose origin is the payload point (the "tip").
+        arm_joints: the actuated revolute joints, base to tip.
+        gravity: gravity acceleration in the world frame, m/s².
+    """
+
+    urdf: Path
+    vehicle_link: str
+    tip_link: str
+    arm_joints: tuple[str, ...]
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+
+
+@dataclass(frozen=True)
+class SuspensionSpec:
+    """Vehicle suspension: linear springs and dampers between vehicle and ground.
+
+    ``model = "targets"``: corner springs (one per corner point, stiffnesses kx, ky, kz in
+    the world axes, equal at every corner) scaled so that the rigid vehicle + arm + payload
+    at ``design_pose`` has the X-, Y- and Z-dominated natural frequencies given; damping is
+    modal, ``damping_ratio`` in every one of the six rigid-body modes.
+    ``model = "matrices"``: explicit 6x6 stiffness (N/m, N·m/rad) and damping matrices on the
+    vehicle's pose deviation (translation then rotation, vehicle frame).
+
+    Attributes:
+        locked: vehicle welded to the ground (no suspension DOF).
+        model: "targets" or "matrices".
+        frequency_x, frequency_y, frequency_z: target frequencies, Hz.
+        damping_ratio: modal damping ratio of the six rigid-body modes.
+        corners: spring attachment points in the vehicle frame, m.
+        design_pose: "A" or "B", the arm pose at which the targets hold.
+        stiffness, damping: 6x6 matrices for ``model = "matrices"``.
+    """
+
+    locked: bool = False
+    model: str = "targets"
+    frequency_x: float = 10.0
+    frequency_y: float = 10.0
+    frequency_z: float = 1.5
+    damping_ratio: float = 0.65
+    corners: tuple[tuple[float, float, float], ...] = ()
+    design_pose: str = "A"
+    stiffness: np.ndarray | None = field(default=None, compare=False)
+    damping: np.ndarray | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """Joint control: PD designed on the rigid model plus feed-forward.
+
+    ``Kp = J (2π f_b)²``, ``Kd = 2 ζ J (2π f_b)`` with ``J`` the diagonal of the fixed-base
+    rigid joint-space inertia at ``design_pose``.
+
+    Attributes:
+        bandwidth: f_b, Hz.
+        damping_ratio: ζ.
+        feedforward: "gravity" (fixed-base rigid model, the paper's), "none" or
+            "inverse_dynamics" (full rigid inverse dynamics of the command).
+        design_pose: "A" or "B".
+    """
+
+    bandwidth: float = 10.0
+    damping_ratio: float = 0.707
+    feedforward: str = "gravity"
+    design_pose: str = "A"
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    """The commanded point-to-point motion A → B.
+
+    Attributes:
+        pose_a, pose_b: joint angles of the arm joints, rad.
+        duration: time of the motion, s.
+        profile: "quintic" (minimum jerk), "cycloidal" or "cubic".
+        settle: time simulated after the motion ends, s.
+    """
+
+    pose_a: tuple[float, ...]
+    pose_b: tuple[float, ...]
+    duration: float = 2.5
+    profile: str = "quintic"
+    settle: float = 0.5
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """Integration options. step: fixed time step, s."""
+
+    step: float = 1e-3
+    integrator: str = "newmark"
+
+
+@dataclass(frozen=True)
+class FlexibleLinkSpec:
+    """A link to be modelled as a finite-element tube (used by the flexible dynamics).
+
+    Attributes:
+        link: URDF link name.
+        elements: number of beam elements.
+        normal_modes: fixed-interface normal modes kept by Craig-Bampton.
+        outer_diameter, inner_diameter: tube section, m.
+        youngs_modulus: Pa; poisson_ratio: -; density: kg/m³.
+        damping_ratio: modal structural damping ratio.
+    """
+
+    link: str
+    elements: int = 10
+    normal_modes: int = 2
+    outer_diameter: float = 0.2
+    inner_diameter: float = 0.196
+    youngs_modulus: float = 69e9
+    poisson_ratio: float = 0.33
+    density: float = 2700.0
+    damping_ratio: float = 0.02
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything flexmm needs besides the URDF's own content."""
+
+    file: Path
+    model: ModelSpec
+    suspension: SuspensionSpec
+    control: ControlSpec
+    motion: MotionSpec
+    simulation: SimulationSpec
+    flexible: tuple[FlexibleLinkSpec, ...] = ()
+
+    def pose(self, name: str) -> np.ndarray:
+        """Joint angles of pose "A" or "B", rad."""
+        return np.array(self.motion.pose_a if name == "A" else self.motion.pose_b)
+
+
+class _Table:
+    """A TOML table with the file and key path it came from, for precise errors."""
+
+    def __init__(self, file: str, data: Mapping[str, Any], prefix: str = ""):
+        self.file = file
+        self.data = data
+        self.prefix = prefix
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix}{name}"
+
+    def fail(self, name: str, expected: str, got: object = None) -> SpecError:
+        return SpecError(self.file, self.key(name), expected, got)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: Any = ...) -> Any:
+        self.used.add(name)
+        if name not in self.data:
+            if default is ...:
+                raise self.fail(name, "a value (the key is required)")
+            return default
+        return self.data[name]
+
+    def table(self, name: str, required: bool = True) -> _Table:
+        value = self.raw(name, ... if required else {})
+        if not isinstance(value, Mapping):
+            raise self.fail(name, "a table", value)
+        return _Table(self.file, value, f"{self.key(name)}.")
+
+    def number(
+        self,
+        name: str,
+        default: Any = ...,
+        *,
+        low: float | None = None,
+        high: float | None = None,
+        low_open: bool = False,
+    ) -> float:
+        value = self.raw(name, default)
+        return self._check_number(name, value, low, high, low_open)
+
+    def _check_number(self, name, value, low, high, low_open) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(name, "a number", value)
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(name, "a finite number", value)
+        bound = []
+        if low is not None:
+            bound.append(f"{'>' if low_open else '≥'} {low:g}")
+        if high is not None:
+            bound.append(f"≤ {high:g}")
+        if (low is not None and (value < low or (low_open and value == low))) or (
+            high is not None and value > high
+        ):
+            raise self.fail(name, "a number " + " and ".join(bound), value)
+        return value
+
+    def integer(self, name: str, default: Any = ..., *, low: int = 0, high: int = 10**6) -> int:
+        value = self.raw(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(name, "an integer", value)
+        if not low <= value <= high:
+            raise self.fail(name, f"an integer from {low} to {high}", value)
+        return int(value)
+
+    def boolean(self, name: str, default: Any = ...) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            raise self.fail(name, "true or false", value)
+        return value
+
+    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] = ()) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str) or not value:
+            raise self.fail(name, "a non-empty string", value)
+        if choices and value not in choices:
+            raise self.fail(name, "one of " + ", ".join(repr(c) for c in choices), value)
+        return value
+
+    def numbers(self, name: str, default: Any = ..., *, length: int | None = None) -> tuple:
+        value = self.raw(name, default)
+        if not isinstance(value, (list, tuple)):
+            raise self.fail(name, "a list of numbers", value)
+        if length is not None and len(value) != length:
+            raise self.fail(name, f"a list of {length} numbers", value)
+        return tuple(
+            self._check_number(f"{name}[{i}]", v, None, None, False) for i, v in enumerate(value)
+        )
+
+    def matrix(self, name: str, shape: tuple[int, int]) -> np.ndarray:
+        value = self.raw(name)
+        expected = f"a {shape[0]}x{shape[1]} matrix (list of {shape[0]} rows of {shape[1]} numbers)"
+        if not isinstance(value, (list, tuple)) or len(value) != shape[0]:
+            raise self.fail(name, expected, value)
+        rows = []
+        for i, row in enumerate(value):
+            if not isinstance(row, (list, tuple)) or len(row) != shape[1]:
+                raise self.fail(name, expected, value)
+            rows.append(
+                [
+                    self._check_number(f"{name}[{i}][{j}]", v, None, None, False)
+                    for j, v in enumerate(row)
+                ]
+            )
+        return np.array(rows, dtype=float)
+
+    def strings(self, name: str, default: Any = ...) -> tuple[str, ...]:
+        value = self.raw(name, default)
+        if not isinstance(value, (list, tuple)) or not value:
+            raise self.fail(name, "a non-empty list of names", value)
+        for v in value:
+            if not isinstance(v, str) or not v:
+                raise self.fail(name, "a non-empty list of names", value)
+        if len(set(value)) != len(value):
+            raise self.fail(name, "names without repetition", value)
+        return tuple(value)
+
+    def finish(self) -> None:
+        """Refuse keys nobody asked for: a typo must not be silently ignored."""
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise SpecError(
+                self.file,
+                self.key(unknown[0]),
+                "no such key (known: " + ", ".join(sorted(self.used)) + ")",
+                self.data[unknown[0]],
+            )
+
+
+def _check_spd(table: _Table, name: str, matrix: np.ndarray, *, semi: bool) -> None:
+    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-9 * np.abs(matrix).max()):
+        raise table.fail(name, "a symmetric matrix", matrix.tolist())
+    eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
+    tol = 1e-12 * max(1.0, np.abs(eig).max())
+    if (semi and eig.min() < -tol) or (not semi and eig.min() <= tol):
+        kind = "positive semi-definite" if semi else "positive definite"
+        raise table.fail(name, f"a {kind} matrix (eigenvalues {eig.round(6).tolist()})")
+
+
+def _suspension(t: _Table) -> SuspensionSpec:
+    locked = t.boolean("locked", False)
+    model = t.string("model", "targets", ("targets", "matrices"))
+    damping_ratio = t.number("damping_ratio", 0.65, low=0.0, high=5.0)
+    design_pose = t.string("design_pose", "A", ("A", "B"))
+    if model == "targets":
+        fx = t.number("frequency_x", 10.0, low=0.0, high=1000.0, low_open=True)
+        fy = t.number("frequency_y", 10.0, low=0.0, high=1000.0, low_open=True)
+        fz = t.number("frequency_z", 1.5, low=0.0, high=1000.0, low_open=True)
+        raw = t.raw("corners")
+        if not isinstance(raw, (list, tuple)) or len(raw) < 3:
+            raise t.fail("corners", "a list of at least 3 points [x, y, z] (m)", raw)
+        corners = tuple(t.numbers(f"corners[{i}]", c, length=3) for i, c in enumerate(raw))
+        xy = np.array(corners)[:, :2]
+        if np.linalg.matrix_rank(xy - xy.mean(axis=0), tol=1e-6) < 2:
+            raise t.fail("corners", "points that span an area in the vehicle's x-y plane", raw)
+        t.finish()
+        return SuspensionSpec(locked, model, fx, fy, fz, damping_ratio, corners, design_pose)
+    stiffness = t.matrix("stiffness", (6, 6))
+    damping = t.matrix("damping", (6, 6))
+    _check_spd(t, "stiffness", stiffness, semi=False)
+    _check_spd(t, "damping", damping, semi=True)
+    stiffness.setflags(write=False)
+    damping.setflags(write=False)
+    t.finish()
+    return SuspensionSpec(
+        locked,
+        model,
+        damping_ratio=damping_ratio,
+        design_pose=design_pose,
+        stiffness=stiffness,
+        damping=damping,
+    )
+
+
+def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
+    out = FlexibleLinkSpec(
+        link=link,
+        elements=t.integer("elements", 10, low=1, high=100_000),
+        normal_modes=t.integer("normal_modes", 2, low=0, high=1000),
+        outer_diameter=t.number("outer_diameter", 0.2, low=0.0, high=100.0, low_open=True),
+        inner_diameter=t.number("inner_diameter", 0.196, low=0.0, high=100.0),
+        youngs_modulus=t.number("youngs_modulus", 69e9, low=0.0, high=1e13, low_open=True),
+        poisson_ratio=t.number("poisson_ratio", 0.33, low=-0.99, high=0.5),
+        density=t.number("density", 2700.0, low=0.0, high=1e6, low_open=True),
+        damping_ratio=t.number("damping_ratio", 0.02, low=0.0, high=1.0),
+    )
+    if out.inner_diameter >= out.outer_diameter:
+        raise t.fail(
+            "inner_diameter",
+            f"less than outer_diameter ({out.outer_diameter:g} m)",
+            out.inner_diameter,
+        )
+    t.finish()
+    return out
+
+
+def _urdf_names(urdf: Path, file: str) -> tuple[set[str], dict[str, str], str]:
+    """Link names, joint types by name and the root link of a URDF."""
+    import yourdfpy
+
+    if not urdf.is_file():
+        raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
+    try:
+        robot = yourdfpy.URDF.load(
+            str(urdf), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
+        ).robot
+    except Exception as exc:  # yourdfpy raises many kinds; all mean "not a usable URDF"
+        raise ModelError(f"{urdf}: not a readable URDF ({exc})") from exc
+    links = {link.name for link in robot.links}
+    joints = {joint.name: joint.type for joint in robot.joints}
+    children = {joint.child for joint in robot.joints}
+    roots = sorted(links - children)
+    if len(roots) != 1:
+        raise ModelError(f"{urdf}: expected one root link, found {roots}")
+    return links, joints, roots[0]
+
+
+def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpec:
+    """Build a `RobotSpec` from already-parsed TOML data; relative paths are taken from
+    the folder of ``file``."""
+    file = str(file)
+    base = Path(file).parent if file != "<spec>" else Path.cwd()
+    top = _Table(file, data)
+    m = top.table("model")
+    urdf = (base / m.string("urdf")).resolve()
+    model = ModelSpec(
+        urdf=urdf,
+        vehicle_link=m.string("vehicle_link"),
+        tip_link=m.string("tip_link"),
+        arm_joints=m.strings("arm_joints"),
+        gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3),
+    )
+    m.finish()
+    links, joints, root = _urdf_names(urdf, file)
+    if model.vehicle_link not in links:
+        raise m.fail(
+            "vehicle_link",
+            f"a link of {urdf.name} ({', '.join(sorted(links))})",
+            model.vehicle_link,
+        )
+    if model.vehicle_link != root:
+        raise m.fail("vehicle_link", f"the URDF's root link '{root}'", model.vehicle_link)
+    if model.tip_link not in links:
+        raise m.fail(
+            "tip_link", f"a link of {urdf.name} ({', '.join(sorted(links))})", model.tip_link
+        )
+    for name in model.arm_joints:
+        if joints.get(name) not in ("revolute", "continuous"):
+            raise m.fail(
+                "arm_joints",
+                f"revolute joints of {urdf.name} ({', '.join(sorted(joints))}); "
+                f"'{name}' is {joints.get(name, 'not a joint')}",
+                list(model.arm_joints),
+            )
+    n = len(model.arm_joints)
+
+    vehicle = top.table("vehicle")
+    suspension = _suspension(vehicle.table("suspension"))
+    locked = vehicle.boolean("locked", suspension.locked)
+    if locked != suspension.locked:
+        from dataclasses import replace
+
+        suspension = replace(suspension, locked=locked)
+    vehicle.finish()
+
+    c = top.table("control")
+    control = ControlSpec(
+        bandwidth=c.number("bandwidth", 10.0, low=0.0, high=1000.0, low_open=True),
+        damping_ratio=c.number("damping_ratio", 0.707, low=0.0, high=10.0, low_open=True),
+        feedforward=c.string("feedforward", "gravity", FEEDFORWARD_KINDS),
+        design_pose=c.string("design_pose", "A", ("A", "B")),
+    )
+    c.finish()
+
+    mo = top.table("motion")
+    motion = MotionSpec(
+        pose_a=tuple(math.radians(v) for v in mo.numbers("pose_a_deg", length=n)),
+        pose_b=tuple(math.radians(v) for v in mo.numbers("pose_b_deg", length=n)),
+        duration=mo.number("duration", 2.5, low=0.0, high=3600.0, low_open=True),
+        profile=mo.string("profile", "quintic", PROFILES),
+        settle=mo.number("settle", 0.5, low=0.0, high=3600.0),
+    )
+    mo.finish()
+
+    s = top.table("simulation", required=False)
+    simulation = SimulationSpec(
+        step=s.number("step", 1e-3, low=0.0, high=motion.duration, low_open=True),
+        integrator=s.string("integrator", "newmark", INTEGRATORS),
+    )
+    s.finish()
+
+    f = top.table("flexible", required=False)
+    flexible = []
+    for link in list(f.data):
+        if link not in links:
+            raise f.fail(link, f"a link of {urdf.name} ({', '.join(sorted(links))})", link)
+        flexible.append(_flexible(f.table(link), link))
+    f.finish()
+    top.finish()
+    return RobotSpec(Path(file), model, suspension, control, motion, simulation, tuple(flexible))
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """Read and validate a sidecar TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(str(path), "<file>", "an existing sidecar TOML file", str(path))
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(str(path), "<file>", f"valid TOML ({exc})") from exc
+    return parse_spec(data, path)

@@ -1,0 +1,592 @@
+"""Outputs of one simulation: a validated, immutable container and its on-disk format.
+
+A results folder holds two files:
+
+- ``results.npz``: every array under its own name (``np.savez``, uncompressed);
+- ``metadata.json``: the run's inputs (case, spec, step size, versions...), plus
+  ``format``, ``format_version``, ``joint_names``, ``extra_arrays`` and ``npz_sha256``.
+
+Both are written atomically, the npz first and the metadata last: the metadata is the commit
+marker, and its ``npz_sha256`` lets :meth:`SimulationResult.load` detect an npz that belongs to
+another (e.g. interrupted) save.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import tempfile
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import IO, Any
+
+import numpy as np
+
+from flexmm.errors import FlexmmError
+
+__all__ = [
+    "ARRAY_FIELDS",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "METADATA_FILE",
+    "RESERVED_METADATA_KEYS",
+    "RESULTS_FILE",
+    "ResultsError",
+    "SimulationResult",
+    "load_result",
+    "write_file_atomically",
+]
+
+FORMAT = "flexmm-results"
+FORMAT_VERSION = 1
+RESULTS_FILE = "results.npz"
+METADATA_FILE = "metadata.json"
+
+#: Names of the fixed arrays, in the order they are stored; also their names in results.npz.
+ARRAY_FIELDS = (
+    "t",
+    "q_cmd",
+    "q",
+    "tip_position",
+    "tip_position_cmd",
+    "tip_error",
+    "joint_torque",
+    "vehicle_pose",
+)
+
+#: Keys that :meth:`SimulationResult.save` writes into metadata.json itself.
+RESERVED_METADATA_KEYS = frozenset(
+    {"format", "format_version", "joint_names", "extra_arrays", "npz_sha256"}
+)
+
+# Extra names become npz member names and np.savez keyword arguments, hence identifiers only,
+# and never one of np.savez's own parameter names.
+_EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_SAVEZ_PARAMETERS = frozenset({"file", "args", "kwds", "allow_pickle"})
+_FILE_MODE = 0o644  # temp files are created 0600; results are meant to be shared
+_HASH_CHUNK = 1 << 20
+
+
+class ResultsError(FlexmmError, ValueError):
+    """A simulation result, or a results folder, is malformed; the message says where and why."""
+
+
+@dataclass(frozen=True, eq=False, repr=False, kw_only=True)
+class SimulationResult:
+    """Outputs of one simulation, sampled at times ``t``; all arrays are read-only copies.
+
+    ``n`` is the number of samples, ``nj = len(joint_names)`` the number of actuated joints.
+
+    Attributes:
+        t: (n,) time, s, strictly increasing.
+        q_cmd: (n, nj) commanded joint angles, rad.
+        q: (n, nj) actual joint angles, rad.
+        tip_position: (n, 3) actual payload point, world frame, metres.
+        tip_position_cmd: (n, 3) commanded payload point (rigid forward kinematics of ``q_cmd``,
+            vehicle at its initial static equilibrium), world frame, metres.
+        tip_error: (n,) ``|tip_position - tip_position_cmd|``, metres.
+        joint_torque: (n, nj) actuator torques, N·m.
+        vehicle_pose: (n, 6) x, y, z in metres, then small rotations about X, Y, Z in rad,
+            relative to the vehicle's unloaded reference pose.
+        joint_names: names of the nj joints, in column order.
+        extra: further named arrays (e.g. ``tip_error_vehicle_frame``, ``coordinates``), each
+            saved under its own name; names are identifiers and must not clash with
+            :data:`ARRAY_FIELDS`.
+        metadata: JSON-serialisable description of every input (case, spec, step size, model
+            file, versions...). Stored deep-frozen (mappings read-only, lists as tuples);
+            :meth:`metadata_dict` gives a plain copy.
+    """
+
+    t: np.ndarray
+    q_cmd: np.ndarray
+    q: np.ndarray
+    tip_position: np.ndarray
+    tip_position_cmd: np.ndarray
+    tip_error: np.ndarray
+    joint_torque: np.ndarray
+    vehicle_pose: np.ndarray
+    joint_names: tuple[str, ...]
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        joint_names = _validated_joint_names(self.joint_names)
+        t = _float_array("t", self.t)
+        if t.ndim != 1 or t.shape[0] < 1:
+            raise ResultsError(
+                f"SimulationResult.t: expected shape (n,) with n >= 1, got {t.shape}"
+            )
+        n, nj = t.shape[0], len(joint_names)
+        expected = {
+            "t": ((n,), "(n,)"),
+            "q_cmd": ((n, nj), "(n, nj)"),
+            "q": ((n, nj), "(n, nj)"),
+            "tip_position": ((n, 3), "(n, 3)"),
+            "tip_position_cmd": ((n, 3), "(n, 3)"),
+            "tip_error": ((n,), "(n,)"),
+            "joint_torque": ((n, nj), "(n, nj)"),
+            "vehicle_pose": ((n, 6), "(n, 6)"),
+        }
+        arrays = {}
+        for name in ARRAY_FIELDS:
+            array = t if name == "t" else _float_array(name, getattr(self, name))
+            shape, symbolic = expected[name]
+            if array.shape != shape:
+                raise ResultsError(
+                    f"SimulationResult.{name}: expected shape {symbolic} = {shape} "
+                    f"(n = {n} samples, nj = {nj} joints), got {array.shape}"
+                )
+            _check_finite(f"SimulationResult.{name}", array)
+            arrays[name] = array
+        _check_increasing(arrays["t"])
+        _check_tip_error(arrays["tip_position"], arrays["tip_position_cmd"], arrays["tip_error"])
+
+        for name, array in arrays.items():
+            object.__setattr__(self, name, _read_only(array))
+        object.__setattr__(self, "joint_names", joint_names)
+        object.__setattr__(self, "extra", _validated_extra(self.extra))
+        object.__setattr__(self, "metadata", _frozen_metadata(self.metadata))
+
+    # -- sizes and summaries -------------------------------------------------------------------
+
+    @property
+    def n_samples(self) -> int:
+        """Number of time samples n."""
+        return int(self.t.shape[0])
+
+    @property
+    def n_joints(self) -> int:
+        """Number of actuated joints nj."""
+        return len(self.joint_names)
+
+    @property
+    def duration(self) -> float:
+        """Simulated time span ``t[-1] - t[0]``, s."""
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def max_tip_error(self) -> float:
+        """Largest tip error over the run, metres."""
+        return float(np.max(self.tip_error))
+
+    @property
+    def time_of_max_tip_error(self) -> float:
+        """Time at which the tip error is largest (first occurrence), s."""
+        return float(self.t[int(np.argmax(self.tip_error))])
+
+    @property
+    def final_tip_error(self) -> float:
+        """Tip error at the last sample, metres."""
+        return float(self.tip_error[-1])
+
+    @property
+    def rms_tip_error(self) -> float:
+        """Time-weighted (trapezoidal) RMS tip error, metres; the single value if n == 1."""
+        error = self.tip_error.astype(np.float64)
+        if self.n_samples == 1:
+            return float(error[0])
+        # Weighting by time keeps the value independent of a variable step size; the
+        # trapezoid rule is spelled out because np.trapz/np.trapezoid differ across numpy 1/2.
+        square = error**2
+        steps = np.diff(self.t.astype(np.float64))
+        mean_square = np.sum(0.5 * (square[1:] + square[:-1]) * steps) / np.sum(steps)
+        return float(math.sqrt(mean_square))
+
+    @property
+    def peak_joint_torque(self) -> np.ndarray:
+        """(nj,) largest |actuator torque| per joint, N·m."""
+        return np.max(np.abs(self.joint_torque), axis=0)
+
+    @property
+    def vehicle_translation_peak(self) -> np.ndarray:
+        """(3,) largest |x|, |y|, |z| of the vehicle from its unloaded reference pose, metres."""
+        return np.max(np.abs(self.vehicle_pose[:, :3]), axis=0)
+
+    @property
+    def vehicle_translation_range(self) -> np.ndarray:
+        """(3,) max - min of the vehicle's x, y, z over the run, metres."""
+        translation = self.vehicle_pose[:, :3]
+        return np.max(translation, axis=0) - np.min(translation, axis=0)
+
+    @property
+    def vehicle_rotation_peak(self) -> np.ndarray:
+        """(3,) largest |rotation| of the vehicle about X, Y, Z, rad."""
+        return np.max(np.abs(self.vehicle_pose[:, 3:]), axis=0)
+
+    def summary(self) -> dict[str, float | int]:
+        """Scalar summary for tables and JSON; each key ends with its unit."""
+        summary: dict[str, float | int] = {
+            "n_samples": self.n_samples,
+            "duration_s": self.duration,
+            "max_tip_error_m": self.max_tip_error,
+            "time_of_max_tip_error_s": self.time_of_max_tip_error,
+            "final_tip_error_m": self.final_tip_error,
+            "rms_tip_error_m": self.rms_tip_error,
+        }
+        for name, torque in zip(self.joint_names, self.peak_joint_torque, strict=True):
+            summary[f"peak_joint_torque_{name}_Nm"] = float(torque)
+        for axis, peak, span in zip(
+            "xyz", self.vehicle_translation_peak, self.vehicle_translation_range, strict=True
+        ):
+            summary[f"vehicle_translation_peak_{axis}_m"] = float(peak)
+            summary[f"vehicle_translation_range_{axis}_m"] = float(span)
+        for axis, peak in zip("xyz", self.vehicle_rotation_peak, strict=True):
+            summary[f"vehicle_rotation_peak_{axis}_rad"] = float(peak)
+        return summary
+
+    def metadata_dict(self) -> dict[str, Any]:
+        """A fresh, mutable, JSON-ready copy of :attr:`metadata` (dicts and lists)."""
+        return _thawed(self.metadata)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by its results.npz name: the fixed fields, then the extras."""
+        named = {name: getattr(self, name) for name in ARRAY_FIELDS}
+        named.update(self.extra)
+        return named
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulationResult(n_samples={self.n_samples}, joint_names={self.joint_names!r}, "
+            f"t=[{self.t[0]:.6g}, {self.t[-1]:.6g}] s, max_tip_error={self.max_tip_error:.6g} m, "
+            f"extra={list(self.extra)!r})"
+        )
+
+    # -- storage -------------------------------------------------------------------------------
+
+    def save(self, folder: str | os.PathLike[str]) -> Path:
+        """Write results.npz then metadata.json into ``folder`` (created if needed), atomically.
+
+        Returns the folder as a Path. An interrupted save leaves either the previous complete
+        result or an npz whose hash does not match metadata.json, which :meth:`load` rejects.
+        """
+        folder = Path(folder)
+        if folder.exists() and not folder.is_dir():
+            raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+
+        npz_path = folder / RESULTS_FILE
+        write_file_atomically(npz_path, lambda stream: np.savez(stream, **self.arrays()))
+        document = self.metadata_dict()
+        document.update(
+            format=FORMAT,
+            format_version=FORMAT_VERSION,
+            joint_names=list(self.joint_names),
+            extra_arrays=list(self.extra),
+            npz_sha256=_sha256_of_file(npz_path),
+        )
+        text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
+        write_file_atomically(folder / METADATA_FILE, lambda stream: stream.write(text.encode()))
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> SimulationResult:
+        """Read a folder written by :meth:`save`; raise ResultsError naming the problem."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ResultsError(f"{folder}: results folder does not exist (or is not a folder)")
+        document = _read_metadata(folder)
+        joint_names, extra_names = _stored_names(folder, document)
+
+        npz_path = folder / RESULTS_FILE
+        if not npz_path.is_file():
+            raise ResultsError(
+                f"{folder}: {RESULTS_FILE} is missing although {METADATA_FILE} is present"
+            )
+        if _sha256_of_file(npz_path) != document["npz_sha256"]:
+            if not zipfile.is_zipfile(npz_path):
+                raise ResultsError(
+                    f"{folder}: {RESULTS_FILE} is corrupt or truncated "
+                    f"(not a valid npz, and its sha256 differs from {METADATA_FILE})"
+                )
+            raise ResultsError(
+                f"{folder}: {RESULTS_FILE} does not belong to {METADATA_FILE} (sha256 mismatch); "
+                "it was replaced or modified after the save, or a later save was interrupted"
+            )
+        arrays = _read_npz(folder, npz_path, (*ARRAY_FIELDS, *extra_names))
+
+        metadata = {k: v for k, v in document.items() if k not in RESERVED_METADATA_KEYS}
+        try:
+            return cls(
+                **{name: arrays[name] for name in ARRAY_FIELDS},
+                joint_names=joint_names,
+                extra={name: arrays[name] for name in extra_names},
+                metadata=metadata,
+            )
+        except ResultsError as exc:
+            raise ResultsError(f"{folder}: stored result is invalid: {exc}") from exc
+
+
+def load_result(folder: str | os.PathLike[str]) -> SimulationResult:
+    """Read a results folder; same as :meth:`SimulationResult.load`."""
+    return SimulationResult.load(folder)
+
+
+def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[bytes]], Any]) -> Path:
+    """Write a file via ``write(stream)`` so that ``path`` is either old or complete, never partial.
+
+    The bytes go to a temporary file in the same folder (same file system, so the rename is
+    atomic), are flushed and fsync'ed, then ``os.replace``-d onto ``path``. The temporary file is
+    removed if anything fails. Returns ``path``.
+    """
+    path = Path(path)
+    descriptor, temp_name = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+    )
+    try:
+        with os.fdopen(descriptor, "wb") as stream:
+            write(stream)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temp_name, _FILE_MODE)
+        os.replace(temp_name, path)
+    except BaseException:
+        # BaseException too: a Ctrl-C mid-write must not leave a stray temp file.
+        Path(temp_name).unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+    return path
+
+
+# -- validation ---------------------------------------------------------------------------------
+
+
+def _validated_joint_names(names: object) -> tuple[str, ...]:
+    if isinstance(names, str) or not isinstance(names, Sequence):
+        raise ResultsError(
+            f"SimulationResult.joint_names: expected a sequence of strings, got {names!r}"
+        )
+    names = tuple(names)
+    if not names:
+        raise ResultsError("SimulationResult.joint_names: expected at least one joint, got none")
+    for name in names:
+        if not isinstance(name, str) or not name:
+            raise ResultsError(
+                f"SimulationResult.joint_names: expected non-empty strings, got {name!r}"
+            )
+    duplicates = sorted({name for name in names if names.count(name) > 1})
+    if duplicates:
+        raise ResultsError(f"SimulationResult.joint_names: duplicate names {duplicates}")
+    return names
+
+
+def _float_array(name: str, value: object) -> np.ndarray:
+    array = np.array(value)  # a copy: the caller's buffer must not alias the frozen result
+    if array.dtype.kind in "biu":
+        return array.astype(np.float64)
+    if array.dtype.kind != "f":
+        raise ResultsError(
+            f"SimulationResult.{name}: expected real floating-point numbers, "
+            f"got dtype {array.dtype}"
+        )
+    return array
+
+
+def _check_finite(label: str, array: np.ndarray) -> None:
+    if array.dtype.kind not in "fc":
+        return
+    bad = ~np.isfinite(array)
+    if np.any(bad):
+        first = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ResultsError(
+            f"{label}: contains {int(np.count_nonzero(bad))} non-finite value(s); "
+            f"first is {array[first]} at index {first}"
+        )
+
+
+def _check_increasing(t: np.ndarray) -> None:
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise ResultsError(
+            f"SimulationResult.t: expected strictly increasing times, got "
+            f"t[{i + 1}] = {t[i + 1]!r} s after t[{i}] = {t[i]!r} s"
+        )
+
+
+def _check_tip_error(position: np.ndarray, position_cmd: np.ndarray, error: np.ndarray) -> None:
+    # Catches the classic slips: an error stored in mm, or measured in the vehicle frame.
+    expected = np.linalg.norm(position.astype(np.float64) - position_cmd.astype(np.float64), axis=1)
+    eps = max(np.finfo(a.dtype).eps for a in (position, position_cmd, error))
+    scale = 1.0 + float(max(np.max(np.abs(position)), np.max(np.abs(position_cmd))))
+    deviation = np.abs(error.astype(np.float64) - expected)
+    if np.any(deviation > 1e3 * eps * scale):
+        i = int(np.argmax(deviation))
+        raise ResultsError(
+            "SimulationResult.tip_error: expected |tip_position - tip_position_cmd| "
+            f"(world frame, metres); at sample {i} got {error[i]!r}, expected {expected[i]!r}. "
+            "Other measures (e.g. in the vehicle frame) belong in extra"
+        )
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    # Return a view of a read-only base: unlike the base itself, a view can never be made
+    # writeable again, so the frozen result stays immutable.
+    array.setflags(write=False)
+    return array.view()
+
+
+def _validated_extra(extra: object) -> Mapping[str, np.ndarray]:
+    if not isinstance(extra, Mapping):
+        raise ResultsError(f"SimulationResult.extra: expected a mapping, got {type(extra)}")
+    validated = {}
+    for name, value in extra.items():
+        if not isinstance(name, str) or not _EXTRA_NAME.fullmatch(name):
+            raise ResultsError(
+                f"SimulationResult.extra: name {name!r} is not an identifier "
+                "(letters, digits, underscores)"
+            )
+        if name in ARRAY_FIELDS or name in _SAVEZ_PARAMETERS:
+            raise ResultsError(f"SimulationResult.extra: name {name!r} is reserved")
+        array = np.array(value)
+        if array.dtype.kind not in "biufc":
+            raise ResultsError(
+                f"SimulationResult.extra[{name!r}]: expected a numeric array, "
+                f"got dtype {array.dtype}"
+            )
+        _check_finite(f"SimulationResult.extra[{name!r}]", array)
+        validated[name] = _read_only(array)
+    return MappingProxyType(validated)
+
+
+def _frozen_metadata(metadata: object) -> Mapping[str, Any]:
+    if not isinstance(metadata, Mapping):
+        raise ResultsError(f"SimulationResult.metadata: expected a mapping, got {type(metadata)}")
+    clashes = sorted(RESERVED_METADATA_KEYS.intersection(metadata))
+    if clashes:
+        raise ResultsError(
+            f"SimulationResult.metadata: keys {clashes} are reserved (written by save())"
+        )
+    return _frozen_json(metadata, "metadata")
+
+
+def _frozen_json(value: object, where: str) -> Any:
+    """Deep-frozen JSON value: mappings -> read-only mappings, sequences -> tuples.
+
+    Only values that survive a JSON round trip unchanged are accepted, so a loaded result
+    compares equal to the saved one.
+    """
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, np.generic | np.ndarray):
+        return _frozen_json(value.tolist(), where)
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ResultsError(f"SimulationResult.{where}: non-finite value {value!r}")
+        return float(value)
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    if isinstance(value, Mapping):
+        frozen = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise ResultsError(
+                    f"SimulationResult.{where}: key {key!r} is not a string (JSON needs strings)"
+                )
+            frozen[key] = _frozen_json(item, f"{where}[{key!r}]")
+        return MappingProxyType(frozen)
+    if isinstance(value, list | tuple):
+        return tuple(_frozen_json(item, f"{where}[{i}]") for i, item in enumerate(value))
+    raise ResultsError(
+        f"SimulationResult.{where}: value of type {type(value).__name__} is not JSON-serialisable"
+    )
+
+
+def _thawed(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {key: _thawed(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return [_thawed(item) for item in value]
+    return value
+
+
+# -- storage helpers ----------------------------------------------------------------------------
+
+
+def _sha256_of_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as stream:
+        while chunk := stream.read(_HASH_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _fsync_directory(folder: Path) -> None:
+    # Makes the rename itself durable on POSIX; Windows cannot open a folder, and needs not.
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    except OSError:
+        pass
+    finally:
+        os.close(descriptor)
+
+
+def _read_metadata(folder: Path) -> dict[str, Any]:
+    path = folder / METADATA_FILE
+    if not path.is_file():
+        raise ResultsError(
+            f"{folder}: {METADATA_FILE} is missing; not a results folder, or the save was "
+            "interrupted before it completed"
+        )
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ResultsError(f"{folder}: {METADATA_FILE} is not valid JSON: {exc}") from exc
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        found = document.get("format") if isinstance(document, dict) else type(document).__name__
+        raise ResultsError(
+            f"{folder}: {METADATA_FILE} is not flexmm results metadata "
+            f"(expected format {FORMAT!r}, found {found!r})"
+        )
+    version = document.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ResultsError(
+            f"{folder}: {METADATA_FILE} has format_version {version!r}; "
+            f"this flexmm reads format_version {FORMAT_VERSION}"
+        )
+    if not isinstance(document.get("npz_sha256"), str):
+        raise ResultsError(f"{folder}: {METADATA_FILE} lacks the string key 'npz_sha256'")
+    return document
+
+
+def _stored_names(folder: Path, document: dict[str, Any]) -> tuple[list[str], list[str]]:
+    names = []
+    for key in ("joint_names", "extra_arrays"):
+        value = document.get(key)
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ResultsError(
+                f"{folder}: {METADATA_FILE} key {key!r}: expected a list of strings, got {value!r}"
+            )
+        names.append(value)
+    return names[0], names[1]
+
+
+def _read_npz(folder: Path, path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            stored = set(archive.files)
+            missing = [name for name in names if name not in stored]
+            if missing:
+                raise ResultsError(f"{folder}: {RESULTS_FILE} lacks the arrays {missing}")
+            unlisted = sorted(stored.difference(names))
+            if unlisted:
+                raise ResultsError(
+                    f"{folder}: {RESULTS_FILE} holds arrays {unlisted} not listed in "
+                    f"{METADATA_FILE}"
+                )
+            return {name: archive[name] for name in names}
+    except ResultsError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise ResultsError(f"{folder}: {RESULTS_FILE} is corrupt or unreadable: {exc}") from exc

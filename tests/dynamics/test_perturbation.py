@@ -1,0 +1,109 @@
+"""The perturbation equations of the rigid robot, term by term."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+TIMES = (0.0, 0.4, 1.1, 1.7, 2.3)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_mass_matrix_sum_of_bodies_equals_crba(seed, suspension_system):
+    """M = Σ_i B_iᵀ M̄_i B_i (paper eq. 2) equals Pinocchio's CRBA at random configurations,
+    relative 1e-9."""
+    nominal = suspension_system.nominal
+    model = nominal.model
+    rng = np.random.default_rng(seed)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    q[:3] = rng.normal(size=3)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    mass = np.zeros((model.nv, model.nv))
+    for joint in range(1, model.njoints):
+        b = pin.getJointJacobian(model, data, joint, pin.LOCAL)
+        mass += b.T @ model.inertias[joint].matrix() @ b
+    crba = pin.crba(model, model.createData(), q)
+    crba = np.triu(crba) + np.triu(crba, 1).T
+    np.testing.assert_allclose(mass, crba, rtol=1e-9, atol=1e-9 * np.abs(crba).max())
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_rigid_block_of_M_equals_crba_along_the_trajectory(t, suspension_system):
+    pert = suspension_system.perturbation
+    q, _, _ = suspension_system.nominal.state(t)
+    crba = pin.crba(pert.model, pert.model.createData(), q)
+    crba = np.triu(crba) + np.triu(crba, 1).T
+    np.testing.assert_allclose(pert.terms(t).M, crba, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_B_dot_equals_finite_difference_of_B_along_the_trajectory(t, suspension_system):
+    nominal = suspension_system.nominal
+    h = 1e-5
+    for joint in range(1, nominal.model.njoints):
+        _, rate = nominal.compatibility(t, joint)
+        plus, _ = nominal.compatibility(t + h, joint)
+        minus, _ = nominal.compatibility(t - h, joint)
+        np.testing.assert_allclose(rate, (plus - minus) / (2 * h), atol=1e-7)
+
+
+@pytest.mark.parametrize("t", (0.3, 1.2, 2.0))
+def test_C_and_K_linearise_the_rigid_equations(t, suspension_system):
+    """C = ∂τ/∂v and K = ∂τ/∂q: the rigid terms equal central differences of the
+    nonlinear inverse dynamics τ = RNEA(q_n ⊕ δq, v_n + δv, a_n) at the nominal."""
+    pert = suspension_system.perturbation
+    model = pert.model
+    q, v, a = suspension_system.nominal.state(t)
+    terms = pert.rigid_terms(t)
+    eps = 1e-6
+    data = model.createData()
+    fd_k = np.zeros((model.nv, model.nv))
+    fd_c = np.zeros((model.nv, model.nv))
+    for k in range(model.nv):
+        e = np.zeros(model.nv)
+        e[k] = eps
+        fd_k[:, k] = (
+            pin.rnea(model, data, pin.integrate(model, q, e), v, a)
+            - pin.rnea(model, data, pin.integrate(model, q, -e), v, a)
+        ) / (2 * eps)
+        fd_c[:, k] = (pin.rnea(model, data, q, v + e, a) - pin.rnea(model, data, q, v - e, a)) / (
+            2 * eps
+        )
+    np.testing.assert_allclose(terms.K, fd_k, atol=2e-5 * np.abs(fd_k).max())
+    np.testing.assert_allclose(terms.C, fd_c, atol=1e-6 * max(1.0, np.abs(fd_c).max()))
+    np.testing.assert_allclose(terms.F, -pin.rnea(model, data, q, v, a), rtol=1e-12)
+
+
+def test_quasi_static_vehicle_path_has_consistent_rates(suspension_system):
+    """The vehicle's nominal twist and acceleration are the derivatives of its pose."""
+    path = suspension_system.nominal.vehicle_path
+    t, h = 1.3, 1e-4
+    pose = [pin.XYZQUATToSE3(path.pose(s)) for s in (t - h, t, t + h)]
+    twist = pin.log6(pose[0].actInv(pose[2])).vector / (2 * h)
+    np.testing.assert_allclose(path(t)[1], twist, rtol=1e-5, atol=1e-9)
+    accel = (path(t + h)[1] - path(t - h)[1]) / (2 * h)
+    np.testing.assert_allclose(path(t)[2], accel, rtol=1e-3, atol=1e-7)
+
+
+def test_quasi_static_path_is_in_equilibrium(suspension_system):
+    """At each instant the nominal vehicle pose balances gravity with the springs."""
+    nominal = suspension_system.nominal
+    susp = suspension_system.suspension
+    model = nominal.model
+    for t in (0.0, 1.25, 2.5):
+        q, _, _ = nominal.state(t)
+        g = pin.computeGeneralizedGravity(model, model.createData(), q)[:6]
+        w = susp.wrench(nominal.vehicle_placement(t), np.zeros(6))
+        np.testing.assert_allclose(g, w, atol=1e-6)
+
+
+def test_controller_adds_gains_in_the_joint_rows(s1_system):
+    pert = s1_system.perturbation
+    t = 1.0
+    with_ctrl = pert.terms(t)
+    rigid = pert.rigid_terms(t)
+    kp, kd = s1_system.controller.kp, s1_system.controller.kd
+    np.testing.assert_allclose(np.diag(with_ctrl.K - rigid.K), kp)
+    np.testing.assert_allclose(np.diag(with_ctrl.C - rigid.C), kd)

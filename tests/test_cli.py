@@ -1,0 +1,79 @@
+"""The command line: table, JSON, outputs, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from flexmm.cli import main
+from flexmm.results import load_result
+
+
+@pytest.fixture(scope="module")
+def paper_json(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexmm.cli", "paper", "--json", "--quiet", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(proc.stdout), out
+
+
+def test_paper_json_rows_have_the_documented_keys(paper_json):
+    rows, _ = paper_json
+    assert rows
+    for row in rows:
+        assert set(row) == {"case", "quantity", "unit", "paper", "flexmm"}
+
+
+def test_paper_prints_s1_and_s2_next_to_the_papers_values(paper_json):
+    rows, _ = paper_json
+    index = {(r["case"], r["quantity"]): r for r in rows}
+    assert index[("S1", "max_tip_error")]["paper"] == 0.25
+    assert index[("S2", "max_tip_error")]["paper"] == 3.5
+    assert index[("S1", "peak_torque_joint1")]["paper"] == 150.0
+    assert index[("S1", "peak_torque_joint2")]["paper"] == 900.0
+    # S2 (no feed-forward) sags under gravity: larger error than S1
+    assert index[("S2", "max_tip_error")]["flexmm"] > 3 * index[("S1", "max_tip_error")]["flexmm"]
+
+
+def test_paper_writes_results_and_figures(paper_json):
+    _, out = paper_json
+    for case in ("S1", "S2", "S5R"):
+        result = load_result(out / case)
+        assert result.metadata["case"] == case
+    for name in ("tip_error.png", "joint_torques.png", "vehicle_S5R.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_run_writes_results_and_reference(tmp_path, capsys):
+    assert main(["run", "S1", "--out", str(tmp_path), "--quiet", "--reference"]) == 0
+    assert load_result(tmp_path / "S1").metadata["method"] == "perturbation"
+    assert load_result(tmp_path / "S1_ABA").metadata["method"] == "nonlinear_aba_rk4"
+    assert "nonlinear ABA reference" in capsys.readouterr().out
+
+
+def test_bad_spec_exits_2_with_a_message_and_no_traceback(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[model]\nurdf = 'nowhere.urdf'\n")
+    assert main(["run", "S1", "--spec", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "model.vehicle_link" in err and "required" in err and "Traceback" not in err
+
+
+def test_unknown_case_exits_2(tmp_path, capsys):
+    assert main(["run", "S9", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "unknown case" in capsys.readouterr().err
+
+
+def test_help_lists_the_commands(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "paper" in out and "run" in out
