@@ -44,6 +44,8 @@ class Trajectory:
 
 
 def _solve(matrix: np.ndarray, rhs: np.ndarray, t: float, step: int) -> np.ndarray:
+    if matrix.size == 0:  # every coordinate prescribed
+        return rhs.copy()
     try:
         with warnings.catch_warnings():
             # singularity is checked below and reported as a DivergenceError

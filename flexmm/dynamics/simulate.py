@@ -188,6 +188,8 @@ def initial_perturbation(system: RobotSystem) -> np.ndarray:
     if system.controller is None:
         free[system.perturbation.layout.joints] = False
     x0 = np.zeros(n)
+    if not free.any():
+        return x0
     stiffness = terms.K[np.ix_(free, free)]
     if np.linalg.cond(stiffness) > 1e14:
         raise DivergenceError(

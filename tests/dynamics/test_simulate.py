@@ -1,0 +1,57 @@
+"""Simulation options: kinematically driven joints, user trajectories, initial state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from flexmm.dynamics.simulate import initial_perturbation, simulate
+from flexmm.dynamics.system import build_system
+from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
+
+
+def test_prescribed_joints_need_the_rigid_inverse_dynamics_torques(paper_spec):
+    """Joints driven exactly along the command on a locked vehicle: the holding torques are
+    the fixed-base inverse dynamics RNEA(q_cmd, qd_cmd, qdd_cmd)."""
+    system = build_system(paper_spec, locked=True, prescribed=True)
+    result = simulate(system, step=2e-3)
+    model = system.models.fixed
+    data = model.createData()
+    assert np.all(result.tip_error < 1e-12)
+    for k in range(0, len(result.t), 97):
+        q, qd, qdd = system.trajectory(result.t[k])
+        expected = pin.rnea(model, data, q, qd, qdd)
+        np.testing.assert_allclose(result.joint_torque[k], expected, rtol=1e-9, atol=1e-9)
+
+
+def test_sampled_and_callable_commands_reproduce_the_point_to_point_run(paper_spec):
+    m = paper_spec.motion
+    p2p = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+    t = np.linspace(0.0, m.duration, 501)
+    sampled = SampledTrajectory(t, np.array([p2p(s)[0] for s in t]))
+    callable_ = CallableTrajectory(lambda s: p2p(s)[0], m.duration, 3)
+    runs = [simulate(build_system(paper_spec, locked=True, trajectory=tr), step=2e-3)
+            for tr in (p2p, sampled, callable_)]
+    for other in runs[1:]:
+        assert other.max_tip_error == pytest.approx(runs[0].max_tip_error, rel=0.02)
+        np.testing.assert_allclose(other.peak_joint_torque, runs[0].peak_joint_torque,
+                                   rtol=1e-3)
+
+
+def test_initial_state_is_static_equilibrium(s1_system, paper_spec):
+    """S1 starts at rest: with gravity feed-forward on a locked vehicle the rigid arm needs
+    no deviation (x₀ = 0); without it, joints sag by g(q)/Kp."""
+    np.testing.assert_allclose(initial_perturbation(s1_system), 0.0, atol=1e-12)
+    s2 = build_system(paper_spec, locked=True, feedforward="none")
+    x0 = initial_perturbation(s2)
+    gravity = s1_system.controller.feedforward(0.0, s1_system.nominal.command(0.0))
+    # first-order sag: K x0 = −g with K = Kp + ∂g/∂q ≈ Kp
+    np.testing.assert_allclose(x0, -gravity / s2.controller.kp, rtol=0.05, atol=1e-9)
+
+
+def test_step_outside_the_manoeuvre_is_refused(s1_system):
+    with pytest.raises(ValueError, match="step"):
+        simulate(s1_system, step=0.0)
+    with pytest.raises(ValueError, match="step"):
+        simulate(s1_system, step=100.0)
