@@ -154,8 +154,8 @@ def result_from_configurations(
         q_cmd[k] = cmd
         pin.framesForwardKinematics(model, data, q)
         tip_actual[k] = data.oMf[tip].translation
-        q_ref = q.copy()
-        q_ref[arm_q] = cmd
+        # rigid forward kinematics of the command: elastic joints at rest
+        q_ref = models.configuration(locked, cmd, None if locked else q[:7])
         pin.framesForwardKinematics(model, data, q_ref)
         tip_vehicle[k] = data.oMf[tip].translation
         if not locked:
@@ -233,7 +233,9 @@ def simulate(
     torques = []
     for k, t in enumerate(history.t):
         q_n, _, _ = nominal.state(t)
-        configurations.append(pin.integrate(nominal.model, q_n, history.x[k]))
+        configurations.append(
+            pin.integrate(nominal.model, q_n, pert.pinocchio_displacement(history.x[k]))
+        )
         if system.controller is None:
             torques.append(history.constraint_force[k][layout.joints])
         else:

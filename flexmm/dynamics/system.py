@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from flexmm.control.base import Controller
 from flexmm.control.pd import design_pd
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
+from flexmm.dynamics.flexible_setup import flexible_setup
 from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
@@ -61,6 +62,8 @@ def build_system(
     controller: Controller | None = None,
     prescribed: bool = False,
     vehicle_nominal: str = "quasi_static",
+    flexible: bool = False,
+    stiffness_scale: float = 1.0,
 ) -> RobotSystem:
     """Build a `RobotSystem`.
 
@@ -74,6 +77,9 @@ def build_system(
         prescribed: drive the joints kinematically along the command (no controller).
         vehicle_nominal: "quasi_static" (the vehicle's nominal motion is its static
             equilibrium along the command) or "stationary" (its equilibrium at t = 0).
+        flexible: model the spec's ``[flexible.*]`` links as FE bodies.
+        stiffness_scale: multiplies the flexible links' Young's moduli and joint
+            stiffnesses (a large value gives the stiff-link limit).
     """
     if vehicle_nominal not in ("quasi_static", "stationary"):
         raise SpecError(
@@ -96,7 +102,17 @@ def build_system(
         spec = dataclasses.replace(
             spec, model=dataclasses.replace(spec.model, gravity=(0.0, 0.0, 0.0))
         )
-    models = build_models(spec) if not gravity else hardware
+    rigid_models = build_models(spec) if not gravity else hardware
+    models = rigid_models
+    attachments, layout, kept, n_full = (), None, None, None
+    if flexible:
+        if not spec.flexible:
+            raise SpecError(
+                str(spec.file),
+                "flexible",
+                "at least one [flexible.<link>] table for a flexible-link run",
+            )
+        models, attachments, layout, kept, n_full = flexible_setup(spec, locked, stiffness_scale)
     if trajectory is None:
         m = spec.motion
         trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
@@ -114,12 +130,18 @@ def build_system(
         if vehicle_nominal == "quasi_static":
             vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
     if controller is None and not prescribed:
-        controller = design_pd(spec.control, models, spec.pose(spec.control.design_pose))
+        controller = design_pd(spec.control, rigid_models, spec.pose(spec.control.design_pose))
     if prescribed:
         controller = None
     nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
     perturbation = PerturbationModel(
-        nominal, None if design is None else design.suspension, controller
+        nominal,
+        None if design is None else design.suspension,
+        controller,
+        attachments,
+        layout,
+        kept,
+        n_full,
     )
     return RobotSystem(
         spec, models, locked, gravity, trajectory, design, controller, nominal, perturbation, t_end

@@ -70,8 +70,9 @@ def _interfaces(robot: yourdfpy.Robot, link: str, urdf: Path, tip_link: str) -> 
             )
         distal = np.asarray(tips[0].origin, dtype=float)[:3, 3]
     if np.linalg.norm(distal) < 1e-6:
-        raise ModelError(f"{urdf}: flexible link '{link}' has zero length (distal interface at "
-                         "its joint)")
+        raise ModelError(
+            f"{urdf}: flexible link '{link}' has zero length (distal interface at its joint)"
+        )
     at_tip, elsewhere = [], []
     for j in children:
         pos = np.asarray(j.origin, dtype=float)[:3, 3]
@@ -99,8 +100,9 @@ def flexible_urdf(
     """The URDF text with elastic joints for ``links`` and each link's interface geometry."""
     urdf = Path(urdf)
     try:
-        model = yourdfpy.URDF.load(str(urdf), build_scene_graph=False, load_meshes=False,
-                                   build_collision_scene_graph=False)
+        model = yourdfpy.URDF.load(
+            str(urdf), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
+        )
     except Exception as exc:  # yourdfpy raises many kinds
         raise ModelError(f"{urdf}: not a readable URDF ({exc})") from exc
     robot = model.robot
@@ -119,8 +121,15 @@ def flexible_urdf(
             if joint.name in interface.distal_children:
                 joint.parent = distal_link
                 joint.origin = np.linalg.inv(shift) @ np.asarray(joint.origin, dtype=float)
-        robot.joints.append(yourdfpy.Joint(name=elastic_joint_name(link), type="floating",
-                                           parent=link, child=distal_link, origin=shift))
+        robot.joints.append(
+            yourdfpy.Joint(
+                name=elastic_joint_name(link),
+                type="floating",
+                parent=link,
+                child=distal_link,
+                origin=shift,
+            )
+        )
     edited = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
     text = etree.tostring(edited.write_xml(), pretty_print=True, encoding="unicode")
     return text, tuple(interfaces)

@@ -90,7 +90,10 @@ def _check_actuated(model: pin.Model, names, urdf, n_base: int) -> None:
     extra = [
         model.names[j]
         for j in range(1, model.njoints)
-        if model.names[j] not in names and model.joints[j].nv > 0 and j > n_base
+        if model.names[j] not in names
+        and model.joints[j].nv > 0
+        and j > n_base
+        and not model.names[j].endswith("__elastic")
     ]
     if extra:
         raise ModelError(
@@ -99,12 +102,17 @@ def _check_actuated(model: pin.Model, names, urdf, n_base: int) -> None:
         )
 
 
-def build_models(spec: RobotSpec) -> RobotModels:
-    """Load the spec's URDF into the floating-base and fixed-base Pinocchio models."""
+def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
+    """Load the spec's URDF (or ``urdf_text``, an edited version of it) into the
+    floating-base and fixed-base Pinocchio models."""
     urdf = str(spec.model.urdf)
     try:
-        floating = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
-        fixed = pin.buildModelFromUrdf(urdf)
+        if urdf_text is None:
+            floating = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())
+            fixed = pin.buildModelFromUrdf(urdf)
+        else:
+            floating = pin.buildModelFromXML(urdf_text, pin.JointModelFreeFlyer())
+            fixed = pin.buildModelFromXML(urdf_text)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError for bad URDFs
         raise ModelError(f"{urdf}: Pinocchio could not load it ({exc})") from exc
     for model in (floating, fixed):
@@ -119,7 +127,7 @@ def build_models(spec: RobotSpec) -> RobotModels:
         raise ModelError(f"{urdf}: tip link '{tip}' has no frame in the Pinocchio model")
     for model in (floating, fixed):
         for j in range(1, model.njoints):
-            if model.inertias[j].mass <= 0.0:
+            if model.inertias[j].mass <= 0.0 and not model.names[j].endswith("__elastic"):
                 raise ModelError(
                     f"{urdf}: body of joint '{model.names[j]}' has no mass (missing <inertial>?)"
                 )

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -151,6 +151,10 @@ class FlexibleLinkSpec:
         outer_diameter, inner_diameter: tube section, m.
         youngs_modulus: Pa; poisson_ratio: -; density: kg/m³.
         damping_ratio: modal structural damping ratio.
+        boundary_dofs: DOFs of the distal interface kept as Craig-Bampton constraint modes
+            (the others are held rigid), names from ux uy uz rx ry rz in the link axes.
+        joint_stiffness: 6 stiffnesses (N/m ×3, N·m/rad ×3, link axes) of the joint's shaft
+            and bearings between the joint and the tube, or None for a rigid joint.
     """
 
     link: str
@@ -162,6 +166,8 @@ class FlexibleLinkSpec:
     poisson_ratio: float = 0.33
     density: float = 2700.0
     damping_ratio: float = 0.02
+    boundary_dofs: tuple[str, ...] = ("ux", "uy", "uz", "rx", "ry", "rz")
+    joint_stiffness: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -370,7 +376,19 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
         poisson_ratio=t.number("poisson_ratio", 0.33, low=-0.99, high=0.5),
         density=t.number("density", 2700.0, low=0.0, high=1e6, low_open=True),
         damping_ratio=t.number("damping_ratio", 0.02, low=0.0, high=1.0),
+        boundary_dofs=t.strings("boundary_dofs", ["ux", "uy", "uz", "rx", "ry", "rz"]),
+        joint_stiffness=None,
     )
+    for name in out.boundary_dofs:
+        if name not in ("ux", "uy", "uz", "rx", "ry", "rz"):
+            raise t.fail("boundary_dofs", "names from ux, uy, uz, rx, ry, rz", name)
+    if t.has("joint_stiffness"):
+        values = t.numbers("joint_stiffness", length=6)
+        if min(values) <= 0:
+            raise t.fail("joint_stiffness", "6 positive stiffnesses (N/m, N·m/rad)", values)
+        out = replace(out, joint_stiffness=values)
+    else:
+        t.used.add("joint_stiffness")
     if out.inner_diameter >= out.outer_diameter:
         raise t.fail(
             "inner_diameter",
@@ -445,8 +463,6 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     suspension = _suspension(vehicle.table("suspension"))
     locked = vehicle.boolean("locked", suspension.locked)
     if locked != suspension.locked:
-        from dataclasses import replace
-
         suspension = replace(suspension, locked=locked)
     vehicle.finish()
 

@@ -31,12 +31,13 @@ def test_sampled_and_callable_commands_reproduce_the_point_to_point_run(paper_sp
     t = np.linspace(0.0, m.duration, 501)
     sampled = SampledTrajectory(t, np.array([p2p(s)[0] for s in t]))
     callable_ = CallableTrajectory(lambda s: p2p(s)[0], m.duration, 3)
-    runs = [simulate(build_system(paper_spec, locked=True, trajectory=tr), step=2e-3)
-            for tr in (p2p, sampled, callable_)]
+    runs = [
+        simulate(build_system(paper_spec, locked=True, trajectory=tr), step=2e-3)
+        for tr in (p2p, sampled, callable_)
+    ]
     for other in runs[1:]:
         assert other.max_tip_error == pytest.approx(runs[0].max_tip_error, rel=0.02)
-        np.testing.assert_allclose(other.peak_joint_torque, runs[0].peak_joint_torque,
-                                   rtol=1e-3)
+        np.testing.assert_allclose(other.peak_joint_torque, runs[0].peak_joint_torque, rtol=1e-3)
 
 
 def test_initial_state_is_static_equilibrium(s1_system, paper_spec):

@@ -1,0 +1,331 @@
+"""Flexible links in the perturbation equations (paper eqs. 2–4 for elastic bodies).
+
+A flexible link is an FE tube in its link frame F (the Pinocchio joint frame that moves it),
+tuned to the URDF link's mass properties and reduced by Craig-Bampton with the proximal
+interface clamped to F and the distal interface kept as boundary. Its reduced coordinates
+are η = [distal boundary DOFs (which are the coordinates of the link's elastic joint in the
+Pinocchio model, so the deflection moves every downstream body), modal amplitudes], and the
+nodal displacements in F are u = Ψ η.
+
+The absolute velocity of the nodes, in F's axes (Ê_j the block-diagonal cross-product
+matrix of axis j on every node's translation and rotation, S the rigid-body modes about F's
+origin, V = (v, ω) the frame's twist):
+
+    W = S V + Ψ η̇ + Ω̂(ω) Ψ η,        T = ½ Wᵀ M̄ W,    U = ½ ηᵀ K̄_η η − gᵀ(mass · position).
+
+The part ½ (SV)ᵀ M̄ (SV) is the link's rigid kinetic energy, carried by Pinocchio with the
+link's URDF inertia (equal to Sᵀ M̄ S after tuning). Everything else is added here, with the
+constant invariants
+
+    Γ = Sᵀ M̄ Ψ,  H_j = Sᵀ M̄ Ê_j Ψ,  G_j = Ψᵀ M̄ Ê_j Ψ,  P_jk = Ψᵀ Ê_jᵀ M̄ Ê_k Ψ,
+
+and linearised about the nominal motion (η = 0): the rigid rows receive Jᵀ w with w the
+Euler-Poincaré wrench d/dt(∂L/∂V) + V ×* ∂L/∂V of the coupling terms (first order in η, so
+no ∂J/∂q term survives), the elastic rows d/dt(∂L/∂η̇) − ∂L/∂η with the frame's twist and
+acceleration perturbed through Pinocchio's derivatives (∂V/∂q, ∂A/∂q, ∂A/∂q̇). The
+geometric stiffness K′ = Σ_b N_b(t) K_G,b comes from the axial forces N_b that the nominal
+inertial loads, gravity and the downstream bodies' reaction put in each beam (quasi-static,
+link clamped at its joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+import scipy.sparse as sp
+
+from flexmm.errors import ModelError
+from flexmm.fem import (
+    DOF_NAMES,
+    Beam,
+    FEBody,
+    Material,
+    Spring,
+    circular_tube,
+    craig_bampton,
+    straight_link,
+    tune_mass_properties,
+)
+from flexmm.fem import MassProperties as FEMassProperties
+from flexmm.fem.tuning import MassTuningReport
+from flexmm.model.flexible_urdf import FlexibleInterface
+from flexmm.model.spec import FlexibleLinkSpec
+
+__all__ = ["FlexibleLink", "LinkKinematics", "build_flexible_link", "flexible_link_terms"]
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _force_cross(twist: np.ndarray) -> np.ndarray:
+    """Matrix of f ↦ V ×* f for V = (v, ω): (ω × f, v × f + ω × m)."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = _skew(twist[3:])
+    out[3:, :3] = _skew(twist[:3])
+    out[3:, 3:] = _skew(twist[3:])
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class FlexibleLink:
+    """The constant invariants of one reduced flexible link (see module docstring).
+
+    Attributes:
+        spec: the sidecar entry it was built from.
+        interface: its geometry in the link frame.
+        body: the tuned FE body; tuning: what the tuning added.
+        reduced: the Craig-Bampton body.
+        psi: Ψ, (n_fe, n_e): full nodal displacements per kept reduced coordinate.
+        boundary_dofs: names of the distal boundary DOFs kept (in Ψ's first columns).
+        mass, stiffness, damping: M̄_η, K̄_η, structural C_η (n_e x n_e).
+        gamma, h_rot, gyro, centrifugal: Γ (6, n_e), H_j (3, 6, n_e), G_j (3, n_e, n_e),
+            P_jk (3, 3, n_e, n_e).
+        rigid_modes: S (n_fe, 6); mass_full: M̄ (n_fe x n_fe, dense).
+        axial_map: Λ (n_beams, n_fe): beam axial forces (N, tension > 0) for a nodal load
+            vector on the link clamped at its joint.
+        geometric_unit: K_G,b reduced (n_beams, n_e, n_e) for unit tension in beam b.
+        end_dofs: FE DOF indices of the distal interface node.
+    """
+
+    spec: FlexibleLinkSpec
+    interface: FlexibleInterface
+    body: FEBody
+    tuning: MassTuningReport
+    reduced: object
+    psi: np.ndarray
+    boundary_dofs: tuple[str, ...]
+    mass: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    gamma: np.ndarray
+    h_rot: np.ndarray
+    gyro: np.ndarray
+    centrifugal: np.ndarray
+    rigid_modes: np.ndarray
+    mass_full: np.ndarray
+    axial_map: np.ndarray
+    geometric_unit: np.ndarray
+    end_dofs: np.ndarray
+    frequencies_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def n_coordinates(self) -> int:
+        return self.psi.shape[1]
+
+    @property
+    def n_modes(self) -> int:
+        return self.n_coordinates - len(self.boundary_dofs)
+
+    @property
+    def name(self) -> str:
+        return self.spec.link
+
+
+def _rotation_generators(n_nodes: int) -> list[sp.csr_matrix]:
+    """Ê_j, j = x, y, z: ẽ_j on the translation and on the rotation of every node."""
+    out = []
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = 1.0
+        block = np.zeros((6, 6))
+        block[:3, :3] = _skew(e)
+        block[3:, 3:] = _skew(e)
+        out.append(sp.kron(sp.identity(n_nodes), sp.csr_matrix(block), format="csr"))
+    return out
+
+
+def _body(spec: FlexibleLinkSpec, interface: FlexibleInterface) -> tuple[FEBody, str]:
+    """The FE tube from the joint to the distal interface; with a joint spring, a separate
+    clamped node ``joint`` holds the tube's first node through it. Returns (body, the
+    clamped proximal node)."""
+    material = Material.from_poisson_ratio(
+        spec.youngs_modulus, spec.poisson_ratio, spec.density, name=f"{spec.link} material"
+    )
+    section = circular_tube(
+        spec.outer_diameter, spec.inner_diameter, poisson_ratio=spec.poisson_ratio
+    )
+    body = straight_link(
+        np.zeros(3), interface.distal, spec.elements, section, material, name=spec.link
+    )
+    if spec.joint_stiffness is None:
+        return body, "start"
+    labels = ("joint", *body.node_labels)
+    positions = np.vstack([np.zeros(3), body.node_positions])
+    spring = Spring(
+        ("joint", "start"), np.asarray(spec.joint_stiffness, dtype=float), location=np.zeros(3)
+    )
+    return FEBody(
+        labels, positions, (*body.elements, spring), body.lumped_masses, spec.link
+    ), "joint"
+
+
+def build_flexible_link(
+    spec: FlexibleLinkSpec, interface: FlexibleInterface, inertia: pin.Inertia
+) -> FlexibleLink:
+    """Build, tune (to ``inertia``, the URDF link's, in the link frame) and reduce one link."""
+    body, clamped = _body(spec, interface)
+    target = FEMassProperties(
+        float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)
+    )
+    tuned = tune_mass_properties(body, target, name=spec.link)
+    body = tuned.body
+    kept = tuple(spec.boundary_dofs)
+    reduced = craig_bampton(body, {clamped: DOF_NAMES, "end": kept}, spec.normal_modes)
+    columns = [c.index for c in reduced.layout if c.node != clamped]
+    psi = np.asarray(reduced.transformation)[:, columns]
+    mass_full = body.mass_matrix().toarray()
+    stiffness_full = body.stiffness_matrix().toarray()
+    rigid = body.rigid_body_modes(np.zeros(3))
+    gens = _rotation_generators(body.n_nodes)
+    m_psi = mass_full @ psi
+    mass = psi.T @ m_psi
+    stiffness = psi.T @ stiffness_full @ psi
+    gamma = rigid.T @ m_psi
+    e_psi = [g @ psi for g in gens]
+    h_rot = np.array([rigid.T @ mass_full @ ep for ep in e_psi])
+    gyro = np.array([psi.T @ mass_full @ ep for ep in e_psi])
+    centrifugal = np.array([[ei.T @ mass_full @ ek for ek in e_psi] for ei in e_psi])
+    # Structural damping: ζ in every mode of the link clamped at its joint.
+    eigval, modes = scipy.linalg.eigh(stiffness, mass)
+    if eigval.min() <= 0:
+        raise ModelError(
+            f"flexible link '{spec.link}': the reduced link is not held by its "
+            "joint (a zero-stiffness mode)"
+        )
+    omega = np.sqrt(eigval)
+    damping = mass @ modes @ np.diag(2 * spec.damping_ratio * omega) @ modes.T @ mass
+    # Axial forces of the beams under a nodal load, link clamped at its joint.
+    fixed = body.dof_indices(clamped)
+    free = np.setdiff1d(np.arange(body.n_dof), fixed)
+    compliance = np.zeros((body.n_dof, body.n_dof))
+    compliance[np.ix_(free, free)] = np.linalg.inv(stiffness_full[np.ix_(free, free)])
+    axial_of_u = np.column_stack([body.beam_axial_forces(col) for col in np.eye(body.n_dof)])
+    axial_map = axial_of_u @ compliance
+    n_beams = axial_map.shape[0]
+    geometric_unit = np.array(
+        [
+            psi.T @ body.geometric_stiffness_matrix(np.eye(n_beams)[b]).toarray() @ psi
+            for b in range(n_beams)
+        ]
+    )
+    beams = [e for e in body.elements if isinstance(e, Beam)]
+    if len(beams) != n_beams:
+        raise ModelError(f"flexible link '{spec.link}': beam bookkeeping mismatch")
+    return FlexibleLink(
+        spec=spec,
+        interface=interface,
+        body=body,
+        tuning=tuned.report,
+        reduced=reduced,
+        psi=psi,
+        boundary_dofs=kept,
+        mass=mass,
+        stiffness=0.5 * (stiffness + stiffness.T),
+        damping=0.5 * (damping + damping.T),
+        gamma=gamma,
+        h_rot=h_rot,
+        gyro=gyro,
+        centrifugal=centrifugal,
+        rigid_modes=rigid,
+        mass_full=mass_full,
+        axial_map=axial_map,
+        geometric_unit=geometric_unit,
+        end_dofs=body.dof_indices("end"),
+        frequencies_hz=omega / (2 * np.pi),
+    )
+
+
+@dataclass(frozen=True)
+class LinkKinematics:
+    """Nominal kinematics of a link frame at one instant (all in the link frame).
+
+    Attributes:
+        jacobian: J (6, nv): twist per generalised velocity.
+        twist: V = (v, ω); acceleration: A = dV/dt (Pinocchio's spatial acceleration).
+        twist_dq: ∂V/∂q; accel_dq: ∂A/∂q; accel_dv: ∂A/∂q̇ (6, nv each).
+        gravity: gravity vector in the link frame, m/s².
+        interface_wrench: wrench the downstream bodies exert on the link at its distal
+            interface (force, moment; link axes), N, N·m.
+    """
+
+    jacobian: np.ndarray
+    twist: np.ndarray
+    acceleration: np.ndarray
+    twist_dq: np.ndarray
+    accel_dq: np.ndarray
+    accel_dv: np.ndarray
+    gravity: np.ndarray
+    interface_wrench: np.ndarray
+
+
+def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
+    """Quasi-static beam axial forces (N, tension > 0) under the nominal loads: inertial
+    −M̄ a (a = S A + Ω̂ S V, the nodes' absolute acceleration), gravity M̄ S g and the
+    downstream reaction at the distal node."""
+    s = link.rigid_modes
+    omega = kin.twist[3:]
+    rigid_velocity = s @ kin.twist
+    n_nodes = s.shape[0] // 6
+    v = rigid_velocity.reshape(n_nodes, 6)
+    centripetal = np.hstack([np.cross(omega, v[:, :3]), np.cross(omega, v[:, 3:])]).ravel()
+    accel = s @ kin.acceleration + centripetal
+    gravity = s[:, :3] @ kin.gravity
+    load = link.mass_full @ (gravity - accel)
+    load[link.end_dofs] += kin.interface_wrench
+    return link.axial_map @ load
+
+
+def flexible_link_terms(
+    link: FlexibleLink, kin: LinkKinematics, eta: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(M, C, K, F) of one flexible link in the full coordinates (size n).
+
+    ``eta`` holds the indices of the link's reduced coordinates η in the full vector; the
+    first nv entries of the full vector are Pinocchio's velocity coordinates (J's columns).
+    """
+    nv = kin.jacobian.shape[1]
+    jac = np.zeros((6, n))
+    jac[:, :nv] = kin.jacobian
+    v_dq = np.zeros((6, n))
+    v_dq[:, :nv] = kin.twist_dq
+    a_dq = np.zeros((6, n))
+    a_dq[:, :nv] = kin.accel_dq
+    a_dv = np.zeros((6, n))
+    a_dv[:, :nv] = kin.accel_dv
+    twist, accel, g = kin.twist, kin.acceleration, kin.gravity
+    omega, omega_dot = twist[3:], accel[3:]
+    gamma = link.gamma
+    h_omega = np.tensordot(omega, link.h_rot, axes=1)
+    h_eta = h_omega.copy()
+    h_eta[3:] += np.einsum("k,jke->je", twist, link.h_rot)
+    h_eta_dot = np.tensordot(omega_dot, link.h_rot, axes=1)
+    h_eta_dot[3:] += np.einsum("k,jke->je", accel, link.h_rot)
+    cross = _force_cross(twist)
+    gravity_wrench = np.zeros((6, link.n_coordinates))
+    gravity_wrench[3:] = _skew(g) @ gamma[:3]
+    gyro = np.tensordot(omega, link.gyro, axes=1)
+    gyro_dot = np.tensordot(omega_dot, link.gyro, axes=1)
+    centrifugal = np.einsum("j,k,jkab->ab", omega, omega, link.centrifugal)
+    geometric = np.tensordot(axial_forces(link, kin), link.geometric_unit, axes=1)
+
+    mass = np.zeros((n, n))
+    damping = np.zeros((n, n))
+    stiffness = np.zeros((n, n))
+    force = np.zeros(n)
+    # rigid rows: Jᵀ w, w = Γ η̈ + (h_η + V×*Γ) η̇ + (ḣ_η + V×* h_η + gravity) η
+    mass[:, eta] += jac.T @ gamma
+    damping[:, eta] += jac.T @ (h_eta + cross @ gamma)
+    stiffness[:, eta] += jac.T @ (h_eta_dot + cross @ h_eta + gravity_wrench)
+    # elastic rows: d/dt ∂L/∂η̇ − ∂L/∂η
+    mass[eta, :] += gamma.T @ jac
+    mass[np.ix_(eta, eta)] += link.mass
+    damping[eta, :] += gamma.T @ a_dv - h_eta.T @ jac
+    damping[np.ix_(eta, eta)] += gyro - gyro.T + link.damping
+    stiffness[eta, :] += gamma.T @ a_dq - h_eta.T @ v_dq - gamma[:3].T @ _skew(g) @ jac[3:]
+    stiffness[np.ix_(eta, eta)] += link.stiffness + geometric - centrifugal + gyro_dot
+    force[eta] += -gamma.T @ accel + h_omega.T @ twist + gamma[:3].T @ g
+    return mass, damping, stiffness, force

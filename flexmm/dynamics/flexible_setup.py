@@ -1,0 +1,89 @@
+"""Assembly of a robot with flexible links: the Pinocchio model with elastic joints, the
+reduced FE links, and the layout of the perturbation coordinates."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from flexmm.dynamics.coordinates import VEHICLE_NAMES, CoordinateLayout
+from flexmm.dynamics.flexible import build_flexible_link
+from flexmm.dynamics.perturbation import FlexibleAttachment
+from flexmm.errors import SpecError
+from flexmm.fem import DOF_NAMES
+from flexmm.model.flexible_urdf import elastic_joint_name, flexible_urdf
+from flexmm.model.robot import RobotModels, build_models
+from flexmm.model.spec import RobotSpec
+
+__all__ = ["flexible_setup"]
+
+
+def _scaled(link_spec, scale: float):
+    if scale == 1.0:
+        return link_spec
+    joint = link_spec.joint_stiffness
+    return dataclasses.replace(
+        link_spec,
+        youngs_modulus=link_spec.youngs_modulus * scale,
+        joint_stiffness=None if joint is None else tuple(k * scale for k in joint),
+    )
+
+
+def flexible_setup(spec: RobotSpec, locked: bool, stiffness_scale: float = 1.0):
+    """(models, attachments, layout, kept, n_full) of the spec's robot with its
+    ``[flexible.*]`` links as reduced FE bodies.
+
+    The full coordinate vector is Pinocchio's velocity vector (vehicle, joints, six per
+    elastic joint) followed by the links' modal coordinates; ``kept`` drops the elastic-joint
+    DOFs that are not Craig-Bampton boundary DOFs (held rigid).
+    """
+    if not (np.isfinite(stiffness_scale) and stiffness_scale > 0):
+        raise SpecError(str(spec.file), "stiffness_scale", "a positive factor", stiffness_scale)
+    order = [name for name in spec.model.arm_joints]
+    link_specs = {f.link: _scaled(f, stiffness_scale) for f in spec.flexible}
+    text, interfaces = flexible_urdf(spec.model.urdf, tuple(link_specs), spec.model.tip_link)
+    models: RobotModels = build_models(spec, text)
+    model = models.model(locked)
+    nv = model.nv
+    names = [""] * nv
+    if not locked:
+        names[:6] = VEHICLE_NAMES
+    for name in order:
+        names[model.joints[model.getJointId(name)].idx_v] = name
+    n_modal = 0
+    attachments = []
+    kept = list(range(nv))
+    built = []
+    for interface in interfaces:
+        link_spec = link_specs[interface.link]
+        joint_id = model.getJointId(interface.parent_joint)
+        elastic_id = model.getJointId(elastic_joint_name(interface.link))
+        link = build_flexible_link(link_spec, interface, model.inertias[joint_id])
+        built.append((link, joint_id, elastic_id))
+    modal_start = nv
+    for link, joint_id, elastic_id in built:
+        base = model.joints[elastic_id].idx_v
+        for k, dof in enumerate(DOF_NAMES):
+            names[base + k] = f"{link.name}.{dof}"
+            if dof not in link.boundary_dofs:
+                kept.remove(base + k)
+        eta = []
+        columns = [c for c in link.reduced.layout if c.node in ("end", None)]
+        for c in columns:
+            if c.kind == "boundary":
+                eta.append(base + DOF_NAMES.index(c.dof))
+            else:
+                eta.append(modal_start + n_modal)
+                names.append(f"{link.name}.mode{c.mode + 1}")
+                n_modal += 1
+        attachments.append(FlexibleAttachment(link, joint_id, elastic_id, np.array(eta)))
+    kept += list(range(nv, nv + n_modal))
+    kept = np.array(kept)
+    kept_names = tuple(names[i] for i in kept)
+    position = {full: reduced for reduced, full in enumerate(kept)}
+    joints = np.array([position[model.joints[model.getJointId(n)].idx_v] for n in order])
+    vehicle = np.arange(6) if not locked else np.zeros(0, dtype=int)
+    elastic = np.array([i for i, n in enumerate(kept_names) if "." in n], dtype=int)
+    layout = CoordinateLayout(kept_names, vehicle, joints, elastic)
+    return models, tuple(attachments), layout, kept, nv + n_modal
