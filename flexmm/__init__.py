@@ -7,10 +7,13 @@ The public API, in the order a user meets it::
     result = flexmm.simulate(system)                       # perturbation method
     reference = flexmm.simulate_reference(system)          # nonlinear ABA cross-check
     result.save("out/S1"); flexmm.plot_tip_error({"S1": result})
+    s4 = flexmm.run_case("S4", calibration="reported_errors")  # flexible links
 """
 
 from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.control.free import FreeJoints
 from flexmm.control.pd import PDController, design_pd
+from flexmm.dynamics.modes import NaturalFrequencies, natural_frequencies
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import RobotSystem, build_system
@@ -22,22 +25,27 @@ from flexmm.model.spec import RobotSpec, load_spec
 from flexmm.model.suspension import Suspension
 from flexmm.model.suspension_design import design_suspension
 from flexmm.model.urdf_generator import write_arm_urdf
+from flexmm.paper_study import PaperStudy, run_paper_study, write_report
 from flexmm.plots import plot_joint_angles, plot_joint_torques, plot_tip_error, plot_vehicle_motion
 from flexmm.results import ResultsError, SimulationResult, load_result
-from flexmm.scenarios import CASES, compare_with_paper, run_case
+from flexmm.scenarios import CALIBRATIONS, CASES, calibrated_spec, compare_with_paper, run_case
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CALIBRATIONS",
     "CASES",
     "CallableTrajectory",
     "Controller",
     "DivergenceError",
     "FlexmmError",
+    "FreeJoints",
     "JointCommand",
     "MeasuredState",
     "ModelError",
+    "NaturalFrequencies",
     "PDController",
+    "PaperStudy",
     "PointToPoint",
     "ResultsError",
     "RobotModels",
@@ -49,11 +57,13 @@ __all__ = [
     "Suspension",
     "build_models",
     "build_system",
+    "calibrated_spec",
     "compare_with_paper",
     "design_pd",
     "design_suspension",
     "load_result",
     "load_spec",
+    "natural_frequencies",
     "paper_arm",
     "paper_spec_path",
     "paper_urdf_path",
@@ -62,7 +72,9 @@ __all__ = [
     "plot_tip_error",
     "plot_vehicle_motion",
     "run_case",
+    "run_paper_study",
     "simulate",
     "simulate_reference",
     "write_arm_urdf",
+    "write_report",
 ]

@@ -2,6 +2,9 @@
 
     flexmm paper [--out DIR] [--json]       the paper's cases, comparison table, figures
     flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference]
+    flexmm modes [--pose B] [--joints clamped|controlled] [--base locked|suspension]
+    flexmm report [--out docs/reproduction] the reproduction report
+    flexmm calibrate                        recompute the two calibrations
     flexmm cases                            list the cases
 
 Exit codes: 0 success, 2 bad input, 3 numerical failure. Errors go to stderr without a
@@ -65,19 +68,22 @@ def _figures(results, out: Path) -> list[Path]:
     return paths
 
 
-def _cmd_paper(args) -> int:
+def _progress(quiet: bool):
     from flexmm.dynamics.simulate import Progress
-    from flexmm.scenarios import CASES, compare_with_paper, run_case
+
+    return lambda name: None if quiet else Progress(name)
+
+
+def _cmd_paper(args) -> int:
+    from flexmm.paper_study import file_name, paper_figures, run_paper_study
 
     spec = _load(args.spec, None)
     out = Path(args.out)
-    results = {}
-    for name in CASES:
-        progress = None if args.quiet else Progress(f"{name}: {CASES[name].title[:20]}")
-        results[name] = run_case(name, spec, step=args.step, progress=progress)
-        results[name].save(out / name)
-    rows = compare_with_paper(results)
-    figures = _figures(results, out)
+    study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
+    for name, result in study.results.items():
+        result.save(out / file_name(name))
+    rows = study.rows()
+    figures = paper_figures(study, out)
     if args.json:
         print(json.dumps([dataclasses.asdict(r) for r in rows], indent=2))
     else:
@@ -86,25 +92,84 @@ def _cmd_paper(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from flexmm.paper_study import run_paper_study, write_report
+
+    spec = _load(args.spec, None)
+    study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
+    print(f"report written to {write_report(study, Path(args.out))}")
+    return 0
+
+
+def _cmd_modes(args) -> int:
+    from flexmm.dynamics.modes import natural_frequencies
+    from flexmm.dynamics.system import build_system
+    from flexmm.dynamics.trajectory import PointToPoint
+    from flexmm.scenarios import calibrated_spec
+
+    spec = _load(args.spec, args.model)
+    if spec.flexible and not args.rigid:
+        spec = calibrated_spec(spec, args.calibration)
+    held = tuple(spec.pose(args.pose))
+    system = build_system(
+        spec,
+        locked=args.base == "locked",
+        flexible=bool(spec.flexible) and not args.rigid,
+        trajectory=PointToPoint(held, held, 1.0),
+    )
+    modes = natural_frequencies(system, joints=args.joints)
+    print(
+        f"natural frequencies at pose {args.pose}, joints {args.joints}, base {args.base}"
+        + ("" if args.rigid else f", calibration {args.calibration}")
+        + ":"
+    )
+    for k, (f, name) in enumerate(zip(modes.frequencies_hz, modes.dominant, strict=True)):
+        if k >= args.count:
+            break
+        print(f"  {k + 1:3d}  {f:10.3f} Hz   {name}")
+    return 0
+
+
+def _cmd_calibrate(args) -> int:
+    from flexmm.scenarios import calibrate_design_rule, calibrate_reported_errors
+
+    spec = _load(args.spec, None)
+    modulus = calibrate_design_rule(spec)
+    print(f"design_rule: Young's modulus {modulus:.4g} Pa (lowest frequency 30 Hz)")
+    stiffness = calibrate_reported_errors(spec)
+    print(f"reported_errors: joint rotational stiffness {stiffness:.4g} N·m/rad (S4 = 12 mm)")
+    print(
+        "write these into flexmm/scenarios.py (DESIGN_RULE_MODULUS, "
+        "REPORTED_ERRORS_JOINT_STIFFNESS)"
+    )
+    return 0
+
+
 def _cmd_run(args) -> int:
     from flexmm.dynamics.reference import simulate_reference
     from flexmm.dynamics.simulate import Progress, simulate
     from flexmm.dynamics.system import build_system
-    from flexmm.scenarios import CASES, compare_with_paper
+    from flexmm.scenarios import CASES, case_system, compare_with_paper
 
     spec = _load(args.spec, args.model)
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
     case = CASES[args.case]
-    system = build_system(
-        spec, locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
-    )
+    system = case_system(case.name, spec, args.calibration)
     progress = None if args.quiet else Progress(f"{case.name} perturbation")
     results = {case.name: simulate(system, step=args.step, progress=progress, name=case.name)}
     if args.reference:
+        # the reference is rigid: for a flexible case it is the same case with rigid links
+        rigid = (
+            system
+            if not case.flexible
+            else build_system(
+                spec, locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
+            )
+        )
         progress = None if args.quiet else Progress(f"{case.name} nonlinear ABA")
         results[f"{case.name} ABA"] = simulate_reference(
-            system, progress=progress, name=f"{case.name}-reference"
+            rigid, progress=progress, name=f"{case.name}-reference"
         )
     out = Path(args.out)
     for label, result in results.items():
@@ -154,11 +219,41 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--reference", action="store_true", help="also run the nonlinear rigid ABA reference"
     )
+    run.add_argument(
+        "--calibration",
+        choices=("design_rule", "reported_errors"),
+        default="reported_errors",
+        help="for the flexible cases S3-S5",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.set_defaults(func=_cmd_run)
 
     cases = sub.add_parser("cases", help="list the cases")
     cases.set_defaults(func=_cmd_cases)
+
+    report = sub.add_parser("report", help="regenerate the reproduction report")
+    report.add_argument("--out", default="docs/reproduction", help="folder (default: %(default)s)")
+    report.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
+    report.add_argument("--step", type=float, default=None, help="time step, s")
+    report.add_argument("--quiet", action="store_true", help="no progress output")
+    report.set_defaults(func=_cmd_report)
+
+    modes = sub.add_parser("modes", help="natural frequencies of the arm at a pose")
+    modes.add_argument("--pose", choices=("A", "B"), default="B")
+    modes.add_argument("--joints", choices=("clamped", "controlled"), default="clamped")
+    modes.add_argument("--base", choices=("locked", "suspension"), default="locked")
+    modes.add_argument(
+        "--calibration", choices=("design_rule", "reported_errors"), default="reported_errors"
+    )
+    modes.add_argument("--rigid", action="store_true", help="rigid links")
+    modes.add_argument("--count", type=int, default=10, help="how many to print")
+    modes.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
+    modes.add_argument("--model", default=None, help="URDF replacing the spec's model.urdf")
+    modes.set_defaults(func=_cmd_modes)
+
+    calibrate = sub.add_parser("calibrate", help="recompute the two calibrations")
+    calibrate.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's)")
+    calibrate.set_defaults(func=_cmd_calibrate)
     return parser
 
 

@@ -4,26 +4,64 @@
 |---|---|---|---|---|---|
 | S1  | rigid | locked | on  | gravity | 0.25 mm; 150 / 900 N·m |
 | S2  | rigid | locked | on  | none    | 3.5 mm |
+| S3  | flexible | locked | off | gravity | 2.25 mm |
+| S4  | flexible | locked | on  | gravity | 12 mm (48 × S1) |
+| S5  | flexible | on     | on  | gravity | 250 mm; 250 / 1200 N·m; yaw 0.014° |
 | S5R | rigid | on     | on  | gravity | (not in the paper: S5 with stiff links) |
 
-The flexible cases S3–S5 need the flexible-link dynamics and are not defined here yet.
+The flexible cases run with one of two calibrations (`CALIBRATIONS`) of what the paper does
+not give — the links' stiffness — because its numbers point two ways (design brief §3):
+
+* ``design_rule``: the paper's stated rule, lowest natural frequency of the arm with its
+  payload ≈ 3 × the 10 Hz control bandwidth. The tube's Young's modulus is raised until
+  the lowest frequency (joints clamped, locked base, arm extended at pose B, where it is
+  lowest) is 30 Hz; rigid joints.
+* ``reported_errors``: the paper's reported S4 error, 12 mm. Aluminium tubes (69 GPa) on
+  compliant joints (shaft, bearing and drive: a rotational spring at every flexible link's
+  joint, the paper's "joints with their shafts, bearings, motors and encoders"), whose
+  stiffness is lowered until S4's maximum tip error is 12 mm.
+
+The numbers are found by `calibrate_design_rule` and `calibrate_reported_errors` (run by
+``flexmm calibrate``) and written here; a test checks that they still hit their targets.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import build_system
-from flexmm.errors import SpecError
+from flexmm.errors import FlexmmError, SpecError
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.spec import RobotSpec, load_spec
 from flexmm.results import SimulationResult
 
-__all__ = ["CASES", "Case", "ComparisonRow", "PaperValue", "compare_with_paper", "run_case"]
+__all__ = [
+    "CALIBRATIONS",
+    "CASES",
+    "Calibration",
+    "Case",
+    "ComparisonRow",
+    "PaperValue",
+    "calibrate_design_rule",
+    "calibrate_reported_errors",
+    "calibrated_spec",
+    "case_system",
+    "compare_with_paper",
+    "lowest_frequency",
+    "run_case",
+]
+
+# Found by `calibrate_design_rule` / `calibrate_reported_errors` on models/paper_arm.toml
+# (``flexmm calibrate``); tests/test_scenarios.py checks they still meet their targets.
+DESIGN_RULE_MODULUS = 5.28e11  # Pa
+REPORTED_ERRORS_JOINT_STIFFNESS = 2.39e5  # N·m/rad
 
 
 @dataclass(frozen=True)
@@ -46,6 +84,7 @@ class Case:
         gravity: gravity on.
         feedforward: "gravity", "none" or "inverse_dynamics".
         paper: values the paper reports for it.
+        flexible: links modelled as FE bodies.
     """
 
     name: str
@@ -54,6 +93,114 @@ class Case:
     gravity: bool
     feedforward: str
     paper: tuple[PaperValue, ...] = ()
+    flexible: bool = False
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Values the paper does not give, chosen to meet one of its statements.
+
+    Attributes:
+        name: "design_rule" or "reported_errors".
+        description: what it honours.
+        youngs_modulus: tube modulus of every flexible link, Pa (None: the spec's).
+        joint_rotational_stiffness: stiffness of every flexible link's joint about its three
+            axes, N·m/rad (None: rigid joints); the joint's translations get
+            ``JOINT_TRANSLATIONAL_STIFFNESS``.
+    """
+
+    name: str
+    description: str
+    youngs_modulus: float | None = None
+    joint_rotational_stiffness: float | None = None
+
+
+# Bearings carry the joint's forces with little play: 1e9 N/m (a pair of preloaded angular
+# contact bearings of this size is 1e8-1e9 N/m); its rotations are what the calibration sets.
+JOINT_TRANSLATIONAL_STIFFNESS = 1e9
+
+CALIBRATIONS: Mapping[str, Calibration] = {
+    "design_rule": Calibration(
+        "design_rule",
+        "lowest natural frequency (joints clamped, pose B) = 3 x 10 Hz bandwidth",
+        youngs_modulus=DESIGN_RULE_MODULUS,
+    ),
+    "reported_errors": Calibration(
+        "reported_errors",
+        "S4 maximum tip error = the paper's 12 mm; aluminium tubes on compliant joints",
+        youngs_modulus=69e9,
+        joint_rotational_stiffness=REPORTED_ERRORS_JOINT_STIFFNESS,
+    ),
+}
+
+
+def calibrated_spec(spec: RobotSpec, calibration: Calibration | str) -> RobotSpec:
+    """``spec`` with its flexible links set as ``calibration`` says."""
+    if isinstance(calibration, str):
+        if calibration not in CALIBRATIONS:
+            raise SpecError(
+                "<cases>", "calibration", "one of " + ", ".join(CALIBRATIONS), calibration
+            )
+        calibration = CALIBRATIONS[calibration]
+    links = []
+    for link in spec.flexible:
+        if calibration.youngs_modulus is not None:
+            link = dataclasses.replace(link, youngs_modulus=calibration.youngs_modulus)
+        if calibration.joint_rotational_stiffness is not None:
+            k = calibration.joint_rotational_stiffness
+            t = JOINT_TRANSLATIONAL_STIFFNESS
+            link = dataclasses.replace(link, joint_stiffness=(t, t, t, k, k, k))
+        links.append(link)
+    return dataclasses.replace(spec, flexible=tuple(links))
+
+
+def lowest_frequency(spec: RobotSpec, pose: str = "B") -> float:
+    """Lowest natural frequency (Hz) of the flexible arm, joints clamped, base locked,
+    holding ``pose``."""
+    from flexmm.dynamics.modes import natural_frequencies
+    from flexmm.dynamics.trajectory import PointToPoint
+
+    held = tuple(spec.pose(pose))
+    system = build_system(
+        spec, locked=True, flexible=True, trajectory=PointToPoint(held, held, 1.0)
+    )
+    return natural_frequencies(system).lowest_hz
+
+
+def _secant_log(function, target, x0, x1, tol=1e-3, max_iter=30):
+    """Solve function(x) = target for x > 0 by the secant method in log x, log f."""
+    f0, f1 = np.log(function(x0)), np.log(function(x1))
+    goal = np.log(target)
+    l0, l1 = np.log(x0), np.log(x1)
+    for _ in range(max_iter):
+        if abs(f1 - goal) < tol:
+            return float(np.exp(l1))
+        l0, l1 = l1, l1 + (goal - f1) * (l1 - l0) / (f1 - f0)
+        f0, f1 = f1, np.log(function(np.exp(l1)))
+    raise FlexmmError(f"calibration did not converge (last {np.exp(f1)} vs {target})")
+
+
+def calibrate_design_rule(spec: RobotSpec, target_hz: float = 30.0) -> float:
+    """Young's modulus (Pa) giving the arm a lowest natural frequency of ``target_hz``."""
+
+    def frequency(modulus):
+        cal = Calibration("trial", "", youngs_modulus=modulus)
+        return lowest_frequency(calibrated_spec(spec, cal))
+
+    return _secant_log(frequency, target_hz, 69e9, 300e9)
+
+
+def calibrate_reported_errors(spec: RobotSpec, target_m: float = 0.012) -> float:
+    """Joint rotational stiffness (N·m/rad) giving S4 a maximum tip error of ``target_m``."""
+
+    def s4_error(stiffness):
+        cal = Calibration("trial", "", youngs_modulus=69e9, joint_rotational_stiffness=stiffness)
+        system = build_system(calibrated_spec(spec, cal), locked=True, flexible=True)
+        return simulate(system).max_tip_error
+
+    # the error falls as the joints stiffen: solve in 1/k so the secant sees a rising curve
+    inverse = _secant_log(lambda c: s4_error(1.0 / c), target_m, 1 / 3e5, 1 / 2e5)
+    return 1.0 / inverse
 
 
 CASES: Mapping[str, Case] = {
@@ -76,6 +223,38 @@ CASES: Mapping[str, Case] = {
         True,
         "none",
         (PaperValue("max_tip_error", "mm", 3.5),),
+    ),
+    "S3": Case(
+        "S3",
+        "flexible links, locked suspension, no gravity",
+        True,
+        False,
+        "gravity",
+        (PaperValue("max_tip_error", "mm", 2.25),),
+        flexible=True,
+    ),
+    "S4": Case(
+        "S4",
+        "flexible links, locked suspension, gravity feed-forward",
+        True,
+        True,
+        "gravity",
+        (PaperValue("max_tip_error", "mm", 12.0),),
+        flexible=True,
+    ),
+    "S5": Case(
+        "S5",
+        "flexible links on the suspension, gravity feed-forward",
+        False,
+        True,
+        "gravity",
+        (
+            PaperValue("max_tip_error", "mm", 250.0),
+            PaperValue("peak_torque_joint1", "N·m", 250.0),
+            PaperValue("peak_torque_joint2", "N·m", 1200.0),
+            PaperValue("peak_vehicle_yaw", "deg", 0.014),
+        ),
+        flexible=True,
     ),
     "S5R": Case(
         "S5R",
@@ -131,20 +310,17 @@ def compare_with_paper(results: Mapping[str, SimulationResult]) -> list[Comparis
     """Rows case × quantity for every quantity of every result, the paper's value beside."""
     rows = []
     for name, result in results.items():
-        reported = {p.quantity: p.value for p in CASES[name].paper} if name in CASES else {}
+        case = name.split(" [")[0]  # "S4 [reported_errors]" is case S4
+        reported = {p.quantity: p.value for p in CASES[case].paper} if case in CASES else {}
         for quantity, (unit, value) in case_quantities(result).items():
             rows.append(ComparisonRow(name, quantity, unit, reported.get(quantity), value))
     return rows
 
 
-def run_case(
-    name: str,
-    spec: RobotSpec | str | Path | None = None,
-    *,
-    step: float | None = None,
-    progress: Callable[[float], None] | None = None,
-) -> SimulationResult:
-    """Simulate case ``name`` (a key of `CASES`) for ``spec`` (the paper's robot if None)."""
+def case_system(
+    name: str, spec: RobotSpec | str | Path | None = None, calibration: str = "reported_errors"
+):
+    """The `RobotSystem` of case ``name`` (flexible cases with ``calibration``)."""
     if name not in CASES:
         raise SpecError("<cases>", "case", "one of " + ", ".join(CASES), name)
     case = CASES[name]
@@ -152,7 +328,28 @@ def run_case(
         spec = paper_spec_path()
     if not isinstance(spec, RobotSpec):
         spec = load_spec(spec)
-    system = build_system(
-        spec, locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
+    if case.flexible:
+        spec = calibrated_spec(spec, calibration)
+    return build_system(
+        spec,
+        locked=case.locked,
+        gravity=case.gravity,
+        feedforward=case.feedforward,
+        flexible=case.flexible,
     )
-    return simulate(system, step=step, progress=progress, name=name)
+
+
+def run_case(
+    name: str,
+    spec: RobotSpec | str | Path | None = None,
+    *,
+    calibration: str = "reported_errors",
+    step: float | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate case ``name`` (a key of `CASES`) for ``spec`` (the paper's robot if None);
+    flexible cases use ``calibration`` (a key of `CALIBRATIONS`)."""
+    system = case_system(name, spec, calibration)
+    label = f"{name} [{calibration}]" if CASES[name].flexible else name
+    result = simulate(system, step=step, progress=progress, name=label)
+    return result

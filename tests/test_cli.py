@@ -42,12 +42,30 @@ def test_paper_prints_s1_and_s2_next_to_the_papers_values(paper_json):
     assert index[("S2", "max_tip_error")]["flexmm"] > 3 * index[("S1", "max_tip_error")]["flexmm"]
 
 
+def test_paper_prints_both_calibrations_with_ratios_and_frequencies(paper_json):
+    rows, _ = paper_json
+    index = {(r["case"], r["quantity"]): r for r in rows}
+    for cal in ("design_rule", "reported_errors"):
+        assert index[(f"S4/S1 [{cal}]", "tip_error_ratio")]["paper"] == 48.0
+        assert index[(f"S5 [{cal}]", "max_tip_error")]["paper"] == 250.0
+        assert (f"S5 [{cal}]", "max_tip_error_vehicle_frame") in index
+        assert index[(f"arm [{cal}]", "lowest_natural_frequency")]["flexmm"] > 0
+    assert index[("arm [design_rule]", "lowest_natural_frequency")]["flexmm"] == pytest.approx(
+        30.0, rel=0.01
+    )
+
+
 def test_paper_writes_results_and_figures(paper_json):
     _, out = paper_json
-    for case in ("S1", "S2", "S5R"):
+    for case in ("S1", "S2", "S5R", "S4_reported_errors"):
         result = load_result(out / case)
-        assert result.metadata["case"] == case
-    for name in ("tip_error.png", "joint_torques.png", "vehicle_S5R.png"):
+        assert result.metadata["case"].split(" [")[0] == case.split("_")[0]
+    for name in (
+        "tip_error_rigid.png",
+        "joint_torques_reported_errors.png",
+        "vehicle_S5_design_rule.png",
+        "tip_error_suspension_reported_errors.png",
+    ):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -77,3 +95,16 @@ def test_help_lists_the_commands(capsys):
     assert info.value.code == 0
     out = capsys.readouterr().out
     assert "paper" in out and "run" in out
+
+
+def test_modes_lists_the_lowest_frequency_first(capsys):
+    assert main(["modes", "--count", "3"]) == 0
+    out = capsys.readouterr().out
+    lines = [
+        line
+        for line in out.splitlines()
+        if line.strip().endswith(("ry", "uz", "ux", "uy", "rx", "rz"))
+    ]
+    freqs = [float(line.split()[1]) for line in lines]
+    assert len(freqs) == 3 and freqs == sorted(freqs)
+    assert freqs[0] == pytest.approx(4.75, rel=0.01)  # reported_errors calibration, pose B

@@ -138,19 +138,23 @@ def _rotation_generators(n_nodes: int) -> list[sp.csr_matrix]:
     return out
 
 
-def _body(spec: FlexibleLinkSpec, interface: FlexibleInterface) -> tuple[FEBody, str]:
-    """The FE tube from the joint to the distal interface; with a joint spring, a separate
-    clamped node ``joint`` holds the tube's first node through it. Returns (body, the
-    clamped proximal node)."""
+def _tube(spec: FlexibleLinkSpec, interface: FlexibleInterface) -> FEBody:
+    """The FE tube from the joint (link-frame origin) to the distal interface."""
     material = Material.from_poisson_ratio(
         spec.youngs_modulus, spec.poisson_ratio, spec.density, name=f"{spec.link} material"
     )
     section = circular_tube(
         spec.outer_diameter, spec.inner_diameter, poisson_ratio=spec.poisson_ratio
     )
-    body = straight_link(
+    return straight_link(
         np.zeros(3), interface.distal, spec.elements, section, material, name=spec.link
     )
+
+
+def _with_joint_spring(spec: FlexibleLinkSpec, body: FEBody) -> tuple[FEBody, str]:
+    """With a joint spring, a separate massless node ``joint`` (clamped to the link frame)
+    holds the tube's first node through the shaft/bearing spring. Returns (body, the
+    clamped proximal node)."""
     if spec.joint_stiffness is None:
         return body, "start"
     labels = ("joint", *body.node_labels)
@@ -167,12 +171,12 @@ def build_flexible_link(
     spec: FlexibleLinkSpec, interface: FlexibleInterface, inertia: pin.Inertia
 ) -> FlexibleLink:
     """Build, tune (to ``inertia``, the URDF link's, in the link frame) and reduce one link."""
-    body, clamped = _body(spec, interface)
     target = FEMassProperties(
         float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)
     )
-    tuned = tune_mass_properties(body, target, name=spec.link)
-    body = tuned.body
+    # tuned before the joint node is added: that node is massless
+    tuned = tune_mass_properties(_tube(spec, interface), target, name=spec.link)
+    body, clamped = _with_joint_spring(spec, tuned.body)
     kept = tuple(spec.boundary_dofs)
     reduced = craig_bampton(body, {clamped: DOF_NAMES, "end": kept}, spec.normal_modes)
     columns = [c.index for c in reduced.layout if c.node != clamped]

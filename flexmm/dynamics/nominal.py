@@ -162,6 +162,24 @@ class NominalMotion:
         rate = pin.getJointJacobianTimeVariation(self.model, self.data, joint_id, pin.LOCAL)
         return jac, rate.copy()
 
+    def point_compatibility(
+        self, t: float, joint_id: int, point: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B, Ḃ, B̈) of a material point of the body of ``joint_id`` (``point`` in that
+        body's frame, m), world axes.
+
+        With x = x_nom(t) + B(t) q the point's acceleration is ẍ_nom + B̈ q + 2Ḃ q̇ + B q̈
+        (paper eqs. 3–4), so Ḃ = ½ ∂ẍ/∂q̇ and B̈ = ∂ẍ/∂q at the nominal motion, taken here
+        from Pinocchio's analytical derivatives of the classical acceleration.
+        """
+        q, v, a = self.state(t)
+        pin.computeForwardKinematicsDerivatives(self.model, self.data, q, v, a)
+        placement = pin.SE3(np.eye(3), np.asarray(point, dtype=float))
+        _v_dq, a_dq, a_dv, a_da = pin.getPointClassicAccelerationDerivatives(
+            self.model, self.data, joint_id, placement, pin.LOCAL_WORLD_ALIGNED
+        )
+        return np.array(a_da), 0.5 * np.array(a_dv), np.array(a_dq)
+
     def body_inertia(self, joint_id: int) -> np.ndarray:
         """M̄_i: 6x6 spatial inertia of the body of joint ``joint_id`` in its own frame."""
         return self.model.inertias[joint_id].matrix()

@@ -291,3 +291,24 @@ def test_horizontal_arm_sags_as_the_full_fe_model_says(paper_spec):
     assert sag[2] < 0
     print(f"tip sag: perturbation {sag} m, full FE {expected} m")
     np.testing.assert_allclose(sag, expected, rtol=0.01, atol=1e-3 * abs(expected[2]))
+
+
+@pytest.mark.parametrize("t", (0.4, 1.1, 1.9))
+def test_B_dot_and_B_ddot_of_material_points_equal_finite_differences(t, flexible_s4):
+    """For points of the links and the payload, Ḃ and B̈ (from Pinocchio's acceleration
+    derivatives, as the equations use them) equal the first and second time differences of
+    B = ∂x/∂q along the nominal trajectory."""
+    nominal = flexible_s4.nominal
+    model = nominal.model
+    h = 1e-4
+    points = [
+        (model.getJointId("joint2"), np.array([0.4, 0.0, 0.0])),
+        (model.getJointId("joint3"), np.array([0.75, 0.0, 0.0])),
+        (model.getJointId("link3__elastic"), np.zeros(3)),
+    ]
+    for joint, point in points:
+        b, b_dot, b_ddot = nominal.point_compatibility(t, joint, point)
+        plus = nominal.point_compatibility(t + h, joint, point)[0]
+        minus = nominal.point_compatibility(t - h, joint, point)[0]
+        np.testing.assert_allclose(b_dot, (plus - minus) / (2 * h), atol=1e-6)
+        np.testing.assert_allclose(b_ddot, (plus - 2 * b + minus) / h**2, atol=1e-4)

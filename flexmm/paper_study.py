@@ -1,0 +1,293 @@
+"""The paper's whole study: every case, both calibrations, the comparison, its figures and
+the reproduction report."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from flexmm.model.spec import RobotSpec
+from flexmm.results import SimulationResult
+from flexmm.scenarios import (
+    CALIBRATIONS,
+    ComparisonRow,
+    calibrated_spec,
+    compare_with_paper,
+    lowest_frequency,
+    run_case,
+)
+
+__all__ = [
+    "ConvergencePoint",
+    "PaperStudy",
+    "convergence_study",
+    "paper_figures",
+    "run_paper_study",
+    "write_report",
+]
+
+RIGID_CASES = ("S1", "S2", "S5R")
+FLEXIBLE_CASES = ("S3", "S4", "S5")
+
+
+def label(case: str, calibration: str | None) -> str:
+    """Result label: "S1" for rigid cases, "S4 [reported_errors]" for flexible ones."""
+    return case if calibration is None else f"{case} [{calibration}]"
+
+
+@dataclass(frozen=True)
+class ConvergencePoint:
+    """S4 with a given mesh: elements per link, fixed-interface modes on links 2 and 3,
+    total coordinates, maximum tip error (m) and lowest natural frequency (Hz)."""
+
+    elements: int
+    modes: int
+    coordinates: int
+    max_tip_error: float
+    lowest_frequency_hz: float
+
+
+def convergence_study(
+    spec: RobotSpec, calibration: str, meshes=((5, 1), (10, 1), (20, 1), (10, 0), (10, 2), (10, 4))
+) -> list[ConvergencePoint]:
+    """S4's tip error and the lowest frequency as elements and modes are varied."""
+    import dataclasses
+
+    from flexmm.dynamics.simulate import simulate
+    from flexmm.dynamics.system import build_system
+
+    base = calibrated_spec(spec, calibration)
+    out = []
+    for elements, modes in meshes:
+        links = tuple(
+            dataclasses.replace(
+                f, elements=elements, normal_modes=f.normal_modes if f.normal_modes == 0 else modes
+            )
+            for f in base.flexible
+        )
+        trial = dataclasses.replace(base, flexible=links)
+        system = build_system(trial, locked=True, flexible=True)
+        result = simulate(system)
+        out.append(
+            ConvergencePoint(
+                elements,
+                modes,
+                system.perturbation.size,
+                result.max_tip_error,
+                lowest_frequency(trial),
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class PaperStudy:
+    """Results of every case, labelled as `label` says, and the lowest natural frequency
+    (Hz, joints clamped, pose B) of the arm under each calibration."""
+
+    results: dict[str, SimulationResult]
+    lowest_frequency_hz: dict[str, float]
+    spec: RobotSpec
+
+    def rows(self) -> list[ComparisonRow]:
+        """The comparison table: every case's quantities, then per calibration the ratios
+        S4/S1 and S5/S4 of the maximum tip errors and the lowest natural frequency."""
+        rows = compare_with_paper(self.results)
+        s1 = self.results["S1"].max_tip_error
+        for cal, freq in self.lowest_frequency_hz.items():
+            s4 = self.results[label("S4", cal)].max_tip_error
+            s5 = self.results[label("S5", cal)].max_tip_error
+            rows.append(ComparisonRow(label("S4/S1", cal), "tip_error_ratio", "-", 48.0, s4 / s1))
+            rows.append(
+                ComparisonRow(label("S5/S4", cal), "tip_error_ratio", "-", 250.0 / 12.0, s5 / s4)
+            )
+            rows.append(
+                ComparisonRow(label("arm", cal), "lowest_natural_frequency", "Hz", 30.0, freq)
+            )
+        return rows
+
+
+def run_paper_study(
+    spec: RobotSpec,
+    *,
+    step: float | None = None,
+    progress: Callable[[str], Callable[[float], None] | None] = lambda name: None,
+) -> PaperStudy:
+    """Run S1, S2, S5R and, for each calibration, S3, S4, S5. ``progress(label)`` gives
+    the progress callback of each run (or None)."""
+    results = {}
+    for case in RIGID_CASES:
+        results[case] = run_case(case, spec, step=step, progress=progress(case))
+    frequencies = {}
+    for cal in CALIBRATIONS:
+        frequencies[cal] = lowest_frequency(calibrated_spec(spec, cal))
+        for case in FLEXIBLE_CASES:
+            name = label(case, cal)
+            results[name] = run_case(
+                case, spec, calibration=cal, step=step, progress=progress(name)
+            )
+    return PaperStudy(results, frequencies, spec)
+
+
+def _file_name(text: str) -> str:
+    return text.replace(" [", "_").replace("]", "").replace("/", "_")
+
+
+def paper_figures(study: PaperStudy, out: Path) -> list[Path]:
+    """The paper's kinds of figures as PNG: tip errors of the cases together (its Figs. 6
+    and 9), joint torques rigid vs flexible vs suspension (Figs. 7, 8, 11), vehicle motion
+    (Fig. 10), one set per calibration."""
+    from flexmm.plots import (
+        plot_joint_torques,
+        plot_tip_error,
+        plot_vehicle_motion,
+        save_figure,
+    )
+
+    out = Path(out)
+    res = study.results
+    paths = [
+        save_figure(plot_tip_error({k: res[k] for k in RIGID_CASES}), out / "tip_error_rigid.png")
+    ]
+    for cal in study.lowest_frequency_hz:
+        locked = {k: res[k] for k in ("S1", label("S3", cal), label("S4", cal))}
+        paths.append(
+            save_figure(plot_tip_error(locked, log=True), out / f"tip_error_locked_{cal}.png")
+        )
+        rocking = {k: res[k] for k in (label("S4", cal), label("S5", cal), "S5R")}
+        paths.append(save_figure(plot_tip_error(rocking), out / f"tip_error_suspension_{cal}.png"))
+        torques = {k: res[k] for k in ("S1", label("S4", cal), label("S5", cal))}
+        paths.append(save_figure(plot_joint_torques(torques), out / f"joint_torques_{cal}.png"))
+        paths.append(
+            save_figure(plot_vehicle_motion(res[label("S5", cal)]), out / f"vehicle_S5_{cal}.png")
+        )
+    return paths
+
+
+def _value(rows, case, quantity):
+    for row in rows:
+        if row.case == case and row.quantity == quantity:
+            return row.flexmm
+    return math.nan
+
+
+def _table(rows) -> list[str]:
+    lines = ["| case | quantity | unit | paper | flexmm |", "|---|---|---|---|---|"]
+    for r in rows:
+        paper = "—" if r.paper is None else f"{r.paper:g}"
+        lines.append(f"| {r.case} | {r.quantity} | {r.unit} | {paper} | {r.flexmm:.4g} |")
+    return lines
+
+
+def write_report(study: PaperStudy, folder: Path) -> Path:
+    """Write ``folder/README.md`` (table, figures, explanation of each difference) and the
+    figures beside it; returns the report's path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = paper_figures(study, folder)
+    rows = study.rows()
+    rep = "reported_errors"
+    des = "design_rule"
+
+    def v(case, quantity):
+        return _value(rows, case, quantity)
+
+    text = [
+        "# Reproduction of the paper's results",
+        "",
+        "Regenerate with `flexmm report` (writes this folder). Tip error: distance of the "
+        "payload from the rigid forward kinematics of the commanded joint angles with the "
+        "vehicle at its initial static equilibrium; `max_tip_error_vehicle_frame` uses the "
+        "vehicle's actual pose instead (the arm's own error), the other reference the design "
+        "brief asks for in S5.",
+        "",
+        "## The two calibrations",
+        "",
+        f"* **{des}** — the paper's stated rule, lowest natural frequency ≈ 3 × the 10 Hz "
+        f"bandwidth: tube modulus raised to {CALIBRATIONS[des].youngs_modulus:.3g} Pa, rigid "
+        f"joints; lowest frequency {study.lowest_frequency_hz[des]:.2f} Hz (joints clamped, "
+        "base locked, arm extended). No common metal has that modulus (aluminium 69 GPa, "
+        "steel 210 GPa): with Table 1's masses on a 2 mm wall tube the rule cannot hold.",
+        f"* **{rep}** — the paper's S4 error: aluminium tubes (69 GPa) on compliant joints, "
+        f"rotational stiffness {CALIBRATIONS[rep].joint_rotational_stiffness:.3g} N·m/rad "
+        f"about each axis of each link's joint; lowest frequency "
+        f"{study.lowest_frequency_hz[rep]:.2f} Hz — the design brief's estimate (≈ 5 Hz) "
+        "from the bound on the static gravity sag.",
+        "",
+        "## Comparison",
+        "",
+        *_table(rows),
+        "",
+        "## What each difference is",
+        "",
+        f"* **S1 tip error** ({v('S1', 'max_tip_error'):.3g} vs 0.25 mm) — *physics*: with "
+        "gravity-only feed-forward a PD joint lags by e ≈ θ̈/ω_b²; the paper's 150 N·m on "
+        "joint 1 (matched here, "
+        f"{v('S1', 'peak_torque_joint1'):.4g} N·m) means θ̈₁ ≈ 1.6 rad/s² on the extended "
+        "arm, i.e. ≈ 0.6 mm at 1.5 m. The paper's two numbers cannot both hold; the motion "
+        "(a *choice*: poses A, B and the quintic profile) was set by the torque.",
+        f"* **Joint 2 torque** ({v('S1', 'peak_torque_joint2'):.4g} vs 900 N·m) — *physics*: "
+        "the static torque of Table 1's arm fully extended is 678 N·m; 900 N·m would need "
+        "2.5 rad/s² against 90 kg·m², far above what S1's small error allows.",
+        f"* **S2** ({v('S2', 'max_tip_error'):.3g} vs 3.5 mm) — *choice*: the gravity sag "
+        "g/Kp depends on the pose used to design Kp (here the extended pose B, the largest "
+        "inertia).",
+        f"* **S3** ({v(label('S3', rep), 'max_tip_error'):.3g} mm with {rep}, "
+        f"{v(label('S3', des), 'max_tip_error'):.3g} mm with {des}; paper 2.25 mm) — "
+        "*unknown* (link and joint stiffness): only the soft calibration gets near the "
+        "paper's dynamic flexing, which is the design brief's argument.",
+        f"* **S4/S1** ({v(label('S4/S1', rep), 'tip_error_ratio'):.3g} with {rep}; paper 48) "
+        "— S4 is calibrated to 12 mm, so the ratio differs from 48 by S1's factor above.",
+        f"* **S5** ({v(label('S5', rep), 'max_tip_error'):.4g} mm; paper ≈ 250 mm) — "
+        "*unknown*: the suspension geometry. The rigid-body frequency targets fix only the "
+        "translational stiffness; the tilt stiffness follows from where the springs are "
+        "(here the corners of Table 1's 1 × 2 m box). Most of S5's error is the slow tilt of "
+        "the vehicle as the arm's centre of mass moves (compare S5R, rigid links: "
+        f"{v('S5R', 'max_tip_error'):.4g} mm), so it scales with the tilt compliance; the "
+        "arm's own error in the vehicle frame is "
+        f"{v(label('S5', rep), 'max_tip_error_vehicle_frame'):.3g} mm, S4's.",
+        f"* **S5 torques** ({v(label('S5', rep), 'peak_torque_joint1'):.4g} / "
+        f"{v(label('S5', rep), 'peak_torque_joint2'):.4g} N·m vs 250 / 1200) — *unknown and "
+        "physics*: with ζ = 0.65 in every suspension mode the rocking is nearly quasi-static "
+        "and changes the joint loads little; the paper's increase needs a livelier vehicle "
+        "than its stated damping gives.",
+        f"* **Vehicle yaw** ({v(label('S5', rep), 'peak_vehicle_yaw'):.3g}° vs 0.014°) — "
+        "the same order: the yaw comes only from joint 1's reaction torque on the 10 Hz "
+        "horizontal stiffness through the corner geometry.",
+        "",
+        "## Convergence in elements and modes (S4)",
+        "",
+        "Elements per link and fixed-interface modes of links 2 and 3 (link 1 keeps none), "
+        "each calibration; the default is 10 elements and 1 mode (23 coordinates on the "
+        "suspension, 17 locked).",
+        "",
+        "| calibration | elements | modes | coordinates | S4 max tip error [mm] | "
+        "lowest frequency [Hz] |",
+        "|---|---|---|---|---|---|",
+        *[
+            f"| {cal} | {p.elements} | {p.modes} | {p.coordinates} | "
+            f"{1e3 * p.max_tip_error:.4f} | {p.lowest_frequency_hz:.4f} |"
+            for cal in study.lowest_frequency_hz
+            for p in convergence_study(study.spec, cal)
+        ],
+        "",
+        "## Figures",
+        "",
+        *[f"![{p.stem}]({p.name})" for p in figures],
+        "",
+    ]
+    path = folder / "README.md"
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".README.", suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        handle.write("\n".join(text))
+    os.replace(tmp, path)
+    return path
+
+
+def file_name(text: str) -> str:
+    """A result label as a folder name."""
+    return _file_name(text)
