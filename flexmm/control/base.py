@@ -60,6 +60,20 @@ class Controller(ABC):
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         """(G_q, G_v), each (n_joints, layout.size): torque per unit perturbation."""
 
+    def feedforward_many(self, times, q, qd, qdd) -> np.ndarray:
+        """τ_ff at every time (commands as (N, joints) arrays) -> (N, joints)."""
+        return np.array(
+            [
+                self.feedforward(float(t), JointCommand(q[k], qd[k], qdd[k]))
+                for k, t in enumerate(times)
+            ]
+        )
+
+    def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+        """(G_q, G_v) at every time -> (N, joints, layout.size) each."""
+        pairs = [self.gains(float(t), layout) for t in times]
+        return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+
     def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
         """Torques from a measured nonlinear state; default: the linear law on the joint
         deviations and the vehicle deviation."""

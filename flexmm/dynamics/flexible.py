@@ -57,19 +57,6 @@ from flexmm.model.spec import FlexibleLinkSpec
 __all__ = ["FlexibleLink", "LinkKinematics", "build_flexible_link", "flexible_link_terms"]
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def _force_cross(twist: np.ndarray) -> np.ndarray:
-    """Matrix of f ↦ V ×* f for V = (v, ω): (ω × f, v × f + ω × m)."""
-    out = np.zeros((6, 6))
-    out[:3, :3] = _skew(twist[3:])
-    out[3:, :3] = _skew(twist[:3])
-    out[3:, 3:] = _skew(twist[3:])
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class FlexibleLink:
     """The constant invariants of one reduced flexible link (see module docstring).
@@ -132,8 +119,8 @@ def _rotation_generators(n_nodes: int) -> list[sp.csr_matrix]:
         e = np.zeros(3)
         e[j] = 1.0
         block = np.zeros((6, 6))
-        block[:3, :3] = _skew(e)
-        block[3:, 3:] = _skew(e)
+        block[:3, :3] = _skew_many(e)
+        block[3:, 3:] = _skew_many(e)
         out.append(sp.kron(sp.identity(n_nodes), sp.csr_matrix(block), format="csr"))
     return out
 
@@ -245,12 +232,13 @@ def build_flexible_link(
 
 @dataclass(frozen=True)
 class LinkKinematics:
-    """Nominal kinematics of a link frame at one instant (all in the link frame).
+    """Nominal kinematics of a link frame at a stack of instants (leading axis N; all in
+    the link frame).
 
     Attributes:
-        jacobian: J (6, nv): twist per generalised velocity.
-        twist: V = (v, ω); acceleration: A = dV/dt (Pinocchio's spatial acceleration).
-        twist_dq: ∂V/∂q; accel_dq: ∂A/∂q; accel_dv: ∂A/∂q̇ (6, nv each).
+        jacobian: J (N, 6, nv): twist per generalised velocity.
+        twist: V = (v, ω); acceleration: A = dV/dt (Pinocchio's spatial acceleration), (N, 6).
+        twist_dq: ∂V/∂q; accel_dq: ∂A/∂q; accel_dv: ∂A/∂q̇ (N, 6, nv each).
         gravity: gravity vector in the link frame, m/s².
         interface_wrench: wrench the downstream bodies exert on the link at its distal
             interface (force, moment; link axes), N, N·m.
@@ -266,70 +254,102 @@ class LinkKinematics:
     interface_wrench: np.ndarray
 
 
+def _skew_many(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of a stack of vectors (..., 3) -> (..., 3, 3)."""
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _force_cross_many(twist: np.ndarray) -> np.ndarray:
+    """f ↦ V ×* f for a stack of twists (N, 6) -> (N, 6, 6)."""
+    out = np.zeros((twist.shape[0], 6, 6))
+    w = _skew_many(twist[:, 3:])
+    out[:, :3, :3] = w
+    out[:, 3:, :3] = _skew_many(twist[:, :3])
+    out[:, 3:, 3:] = w
+    return out
+
+
 def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     """Quasi-static beam axial forces (N, tension > 0) under the nominal loads: inertial
     −M̄ a (a = S A + Ω̂ S V, the nodes' absolute acceleration), gravity M̄ S g and the
-    downstream reaction at the distal node."""
+    downstream reaction at the distal node. ``kin`` holds a stack of instants (leading
+    axis); returns (instants, beams)."""
     s = link.rigid_modes
-    omega = kin.twist[3:]
-    rigid_velocity = s @ kin.twist
-    n_nodes = s.shape[0] // 6
-    v = rigid_velocity.reshape(n_nodes, 6)
-    centripetal = np.hstack([np.cross(omega, v[:, :3]), np.cross(omega, v[:, 3:])]).ravel()
-    accel = s @ kin.acceleration + centripetal
-    gravity = s[:, :3] @ kin.gravity
-    load = link.mass_full @ (gravity - accel)
-    load[link.end_dofs] += kin.interface_wrench
-    return link.axial_map @ load
+    omega = kin.twist[:, None, 3:]
+    nodal = (kin.twist @ s.T).reshape(len(kin.twist), -1, 6)
+    centripetal = np.concatenate(
+        [np.cross(omega, nodal[..., :3]), np.cross(omega, nodal[..., 3:])], axis=-1
+    ).reshape(len(kin.twist), -1)
+    accel = kin.acceleration @ s.T + centripetal
+    gravity = kin.gravity @ s[:, :3].T
+    load = (gravity - accel) @ link.mass_full  # M̄ is symmetric
+    load[:, link.end_dofs] += kin.interface_wrench
+    return load @ link.axial_map.T
 
 
 def flexible_link_terms(
     link: FlexibleLink, kin: LinkKinematics, eta: np.ndarray, n: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(M, C, K, F) of one flexible link in the full coordinates (size n).
+    """(M, C, K, F) of one flexible link in the full coordinates (size n), for the stack of
+    instants in ``kin`` (leading axis): arrays (N, n, n) and (N, n).
 
     ``eta`` holds the indices of the link's reduced coordinates η in the full vector; the
     first nv entries of the full vector are Pinocchio's velocity coordinates (J's columns).
     """
-    nv = kin.jacobian.shape[1]
-    jac = np.zeros((6, n))
-    jac[:, :nv] = kin.jacobian
-    v_dq = np.zeros((6, n))
-    v_dq[:, :nv] = kin.twist_dq
-    a_dq = np.zeros((6, n))
-    a_dq[:, :nv] = kin.accel_dq
-    a_dv = np.zeros((6, n))
-    a_dv[:, :nv] = kin.accel_dv
-    twist, accel, g = kin.twist, kin.acceleration, kin.gravity
-    omega, omega_dot = twist[3:], accel[3:]
-    gamma = link.gamma
-    h_omega = np.tensordot(omega, link.h_rot, axes=1)
-    h_eta = h_omega.copy()
-    h_eta[3:] += np.einsum("k,jke->je", twist, link.h_rot)
-    h_eta_dot = np.tensordot(omega_dot, link.h_rot, axes=1)
-    h_eta_dot[3:] += np.einsum("k,jke->je", accel, link.h_rot)
-    cross = _force_cross(twist)
-    gravity_wrench = np.zeros((6, link.n_coordinates))
-    gravity_wrench[3:] = _skew(g) @ gamma[:3]
-    gyro = np.tensordot(omega, link.gyro, axes=1)
-    gyro_dot = np.tensordot(omega_dot, link.gyro, axes=1)
-    centrifugal = np.einsum("j,k,jkab->ab", omega, omega, link.centrifugal)
-    geometric = np.tensordot(axial_forces(link, kin), link.geometric_unit, axes=1)
+    count, _, nv = kin.jacobian.shape
 
-    mass = np.zeros((n, n))
-    damping = np.zeros((n, n))
-    stiffness = np.zeros((n, n))
-    force = np.zeros(n)
+    def widen(block):
+        out = np.zeros((count, 6, n))
+        out[:, :, :nv] = block
+        return out
+
+    jac, v_dq, a_dq, a_dv = (
+        widen(b) for b in (kin.jacobian, kin.twist_dq, kin.accel_dq, kin.accel_dv)
+    )
+    jac_t = jac.transpose(0, 2, 1)
+    twist, accel, g = kin.twist, kin.acceleration, kin.gravity
+    omega, omega_dot = twist[:, 3:], accel[:, 3:]
+    gamma = link.gamma
+    ne = link.n_coordinates
+    h_flat = link.h_rot.reshape(3, 6 * ne)
+    h_omega = (omega @ h_flat).reshape(count, 6, ne)
+    h_eta = h_omega.copy()
+    h_eta[:, 3:] += np.einsum("tk,jke->tje", twist, link.h_rot, optimize=True)
+    h_eta_dot = (omega_dot @ h_flat).reshape(count, 6, ne)
+    h_eta_dot[:, 3:] += np.einsum("tk,jke->tje", accel, link.h_rot, optimize=True)
+    cross = _force_cross_many(twist)
+    g_skew = _skew_many(g)
+    gravity_wrench = np.zeros((count, 6, link.n_coordinates))
+    gravity_wrench[:, 3:] = g_skew @ gamma[:3]
+    gyro = (omega @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)
+    gyro_dot = (omega_dot @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)
+    spin = (omega[:, :, None] * omega[:, None, :]).reshape(count, 9)
+    centrifugal = (spin @ link.centrifugal.reshape(9, -1)).reshape(count, ne, ne)
+    geometric = (
+        axial_forces(link, kin) @ link.geometric_unit.reshape(link.geometric_unit.shape[0], -1)
+    ).reshape(count, ne, ne)
+
+    mass = np.zeros((count, n, n))
+    damping = np.zeros((count, n, n))
+    stiffness = np.zeros((count, n, n))
+    force = np.zeros((count, n))
+    block = (slice(None), eta[:, None], eta)
     # rigid rows: Jᵀ w, w = Γ η̈ + (h_η + V×*Γ) η̇ + (ḣ_η + V×* h_η + gravity) η
-    mass[:, eta] += jac.T @ gamma
-    damping[:, eta] += jac.T @ (h_eta + cross @ gamma)
-    stiffness[:, eta] += jac.T @ (h_eta_dot + cross @ h_eta + gravity_wrench)
+    mass[:, :, eta] += jac_t @ gamma
+    damping[:, :, eta] += jac_t @ (h_eta + cross @ gamma)
+    stiffness[:, :, eta] += jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
     # elastic rows: d/dt ∂L/∂η̇ − ∂L/∂η
-    mass[eta, :] += gamma.T @ jac
-    mass[np.ix_(eta, eta)] += link.mass
-    damping[eta, :] += gamma.T @ a_dv - h_eta.T @ jac
-    damping[np.ix_(eta, eta)] += gyro - gyro.T + link.damping
-    stiffness[eta, :] += gamma.T @ a_dq - h_eta.T @ v_dq - gamma[:3].T @ _skew(g) @ jac[3:]
-    stiffness[np.ix_(eta, eta)] += link.stiffness + geometric - centrifugal + gyro_dot
-    force[eta] += -gamma.T @ accel + h_omega.T @ twist + gamma[:3].T @ g
+    mass[:, eta, :] += gamma.T @ jac
+    mass[block] += link.mass
+    damping[:, eta, :] += gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
+    damping[block] += gyro - gyro.transpose(0, 2, 1) + link.damping
+    stiffness[:, eta, :] += (
+        gamma.T @ a_dq - h_eta.transpose(0, 2, 1) @ v_dq - gamma[:3].T @ g_skew @ jac[:, 3:]
+    )
+    stiffness[block] += link.stiffness + geometric - centrifugal + gyro_dot
+    force[:, eta] += -accel @ gamma + np.einsum("tke,tk->te", h_omega, twist) + g @ gamma[:3]
     return mass, damping, stiffness, force

@@ -14,17 +14,15 @@ its command); the forces that hold them are returned.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
-from flexmm.dynamics.perturbation import LinearTerms
+from flexmm.dynamics.perturbation import LinearTerms, TermHistory
 from flexmm.errors import DivergenceError
 
-__all__ = ["Trajectory", "integrate_newmark"]
+__all__ = ["Trajectory", "integrate_history", "integrate_newmark"]
 
 
 @dataclass(frozen=True)
@@ -43,29 +41,6 @@ class Trajectory:
     constraint_force: np.ndarray
 
 
-def _solve(matrix: np.ndarray, rhs: np.ndarray, t: float, step: int) -> np.ndarray:
-    if matrix.size == 0:  # every coordinate prescribed
-        return rhs.copy()
-    try:
-        with warnings.catch_warnings():
-            # singularity is checked below and reported as a DivergenceError
-            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
-            lu = scipy.linalg.lu_factor(matrix, check_finite=True)
-    except (ValueError, scipy.linalg.LinAlgError) as exc:
-        raise DivergenceError(
-            t, step, "system matrix", float("nan"), "the system matrix is singular or not finite"
-        ) from exc
-    if np.min(np.abs(np.diag(lu[0]))) <= 1e-14 * np.max(np.abs(np.diag(lu[0]))):
-        raise DivergenceError(
-            t,
-            step,
-            "system matrix",
-            float("inf"),
-            "the system matrix is singular: a coordinate has no mass and no stiffness",
-        )
-    return scipy.linalg.lu_solve(lu, rhs)
-
-
 def integrate_newmark(
     terms: Callable[[float], LinearTerms],
     x0: np.ndarray,
@@ -78,53 +53,184 @@ def integrate_newmark(
     names: tuple[str, ...] | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Trajectory:
-    """Integrate from t = 0 to ``t_end`` with fixed ``step`` (s).
+    """Integrate from t = 0 to ``t_end`` with fixed ``step`` (s), the terms given by a
+    function of time.
 
     Raises:
         DivergenceError: a state becomes non-finite or exceeds ``bound`` in magnitude.
     """
+    times = _grid(t_end, step)
+    stacked = [terms(float(t)) for t in times]
+    history = TermHistory(
+        times,
+        *(np.array([getattr(m, k) for m in stacked]) for k in "MCKF"),
+        feedforward=None,
+        gain_q=None,
+        gain_v=None,
+    )
+    return integrate_history(
+        history, x0, v0, prescribed=prescribed, bound=bound, names=names, progress=progress
+    )
+
+
+def _grid(t_end: float, step: float) -> np.ndarray:
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"step must be positive, got {step}")
-    n_steps = max(1, round(t_end / step))
-    times = np.arange(n_steps + 1) * step
+    return np.arange(max(1, round(t_end / step)) + 1) * step
+
+
+def integrate_history(
+    history: TermHistory,
+    x0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    prescribed: np.ndarray | None = None,
+    bound: float = 1e6,
+    names: tuple[str, ...] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
+    """Integrate over the (uniform) times of ``history``.
+
+    The step's matrices do not depend on the state, so every effective matrix
+    S_k = (M + γhC + βh²K)⁻¹ is formed at once (batched); the march is then two small
+    matrix-vector products a step: a_{k+1} = S_k F − (S_k C) ṽ − (S_k K) x̃.
+
+    Raises:
+        DivergenceError: a state becomes non-finite or exceeds ``bound`` in magnitude, or a
+            system matrix is singular or ill-conditioned (reported with its time and step).
+    """
+    times = history.t
+    h = float(times[1] - times[0])
     n = len(x0)
     fixed = np.zeros(n, dtype=bool)
     if prescribed is not None:
         fixed[np.asarray(prescribed, dtype=int)] = True
-    free = ~fixed
+    free = np.flatnonzero(~fixed)
     beta, gamma = 0.25, 0.5
+    if fixed.any():
+        sel = (slice(None), free[:, None], free)
+        m, c, k, f = history.M[sel], history.C[sel], history.K[sel], history.F[:, free]
+    else:  # no copies
+        m, c, k, f = history.M, history.C, history.K, history.F
+    n_steps = len(times) - 1
     x = np.zeros((n_steps + 1, n))
     v = np.zeros((n_steps + 1, n))
     acc = np.zeros((n_steps + 1, n))
-    reaction = np.zeros((n_steps + 1, n))
     x[0, free] = np.asarray(x0)[free]
     v[0, free] = np.asarray(v0)[free]
-    first = terms(0.0)
-    rhs = first.F - first.C @ v[0] - first.K @ x[0]
-    acc[0, free] = _solve(first.M[np.ix_(free, free)], rhs[free], 0.0, 0)
-    reaction[0] = first.M @ acc[0] - rhs
-    h = step
-    for k in range(n_steps):
-        tk = times[k + 1]
-        m = terms(tk)
-        x_pred = x[k] + h * v[k] + (0.5 - beta) * h * h * acc[k]
-        v_pred = v[k] + (1 - gamma) * h * acc[k]
-        lhs = m.M + gamma * h * m.C + beta * h * h * m.K
-        rhs = m.F - m.C @ v_pred - m.K @ x_pred
-        a_new = np.zeros(n)
-        a_new[free] = _solve(lhs[np.ix_(free, free)], rhs[free], tk, k + 1)
-        acc[k + 1] = a_new
-        x[k + 1] = x_pred + beta * h * h * a_new
-        v[k + 1] = v_pred + gamma * h * a_new
-        reaction[k + 1] = m.M @ a_new + m.C @ v[k + 1] + m.K @ x[k + 1] - m.F
-        worst = int(np.argmax(np.abs(x[k + 1])))
-        size = float(np.abs(x[k + 1, worst]))
-        if not (np.all(np.isfinite(x[k + 1])) and np.all(np.isfinite(v[k + 1]))) or size > bound:
-            label = names[worst] if names else worst
-            raise DivergenceError(
-                tk, k + 1, label, size, "the step may be too large or the controller gains unstable"
-            )
-        if progress is not None:
-            progress((k + 1) / n_steps)
-    reaction[:, free] = 0.0
+    if free.size:
+        effective = m + gamma * h * c + beta * h * h * k
+        effective[0] = m[0]  # the first "step" finds a₀ from M(0) a₀ = F − C v₀ − K x₀
+        inverse = _inverse(effective, times)
+        nf = free.size
+        products = inverse @ np.concatenate([c, k, f[:, :, None]], axis=2)
+        s_c, s_k, s_f = products[:, :, :nf], products[:, :, nf : 2 * nf], products[:, :, -1]
+        xf, vf = x[0, free], v[0, free]
+        acc[0, free] = s_f[0] - s_c[0] @ vf - s_k[0] @ xf
+        state = _march(
+            s_c[1:],
+            s_k[1:],
+            s_f[1:],
+            np.concatenate([xf, vf, acc[0, free]]),
+            h,
+            beta,
+            gamma,
+            progress,
+        )
+        nf = free.size
+        x[:, free], v[:, free], acc[:, free] = (
+            state[:, :nf],
+            state[:, nf : 2 * nf],
+            state[:, 2 * nf :],
+        )
+        _check_divergence(x, v, times, bound, names)
+    elif progress is not None:
+        progress(1.0)
+    reaction = np.zeros_like(x)
+    if fixed.any():  # the forces holding the prescribed coordinates (their equations' rows)
+        rows = np.flatnonzero(fixed)
+        reaction[:, rows] = (
+            np.einsum("nij,nj->ni", history.M[:, rows], acc)
+            + np.einsum("nij,nj->ni", history.C[:, rows], v)
+            + np.einsum("nij,nj->ni", history.K[:, rows], x)
+            - history.F[:, rows]
+        )
     return Trajectory(times, x, v, acc, reaction)
+
+
+def _march(s_c, s_k, s_f, z0, h, beta, gamma, progress) -> np.ndarray:
+    """The Newmark recurrence on z = (x, v, a): z_{k+1} = T_k z_k + b_k, with
+    a_{k+1} = S F − (S C) ṽ − (S K) x̃ and x̃ = P_x z, ṽ = P_v z. T_k is formed for all
+    steps at once (in chunks that keep memory bounded), so each step is one product."""
+    n = len(z0) // 3
+    steps = len(s_f)
+    eye = np.eye(n)
+    p_x = np.hstack([eye, h * eye, (0.5 - beta) * h * h * eye])
+    p_v = np.hstack([0 * eye, eye, (1 - gamma) * h * eye])
+    out = np.empty((steps + 1, 3 * n))
+    out[0] = z0
+    chunk = max(1, int(1e6 // (9 * n * n)))  # ≤ 8 MB of transition matrices at a time
+    report = max(1, steps // 20)
+    with np.errstate(over="ignore", invalid="ignore"):  # divergence is located afterwards
+        for start in range(0, steps, chunk):
+            stop = min(steps, start + chunk)
+            g = s_c[start:stop] @ p_v + s_k[start:stop] @ p_x
+            transition = np.concatenate([p_x - beta * h * h * g, p_v - gamma * h * g, -g], axis=1)
+            f = s_f[start:stop]
+            offset = np.concatenate([beta * h * h * f, gamma * h * f, f], axis=1)
+            z = out[start]
+            for k in range(stop - start):
+                z = transition[k] @ z + offset[k]
+                out[start + k + 1] = z
+                j = start + k + 1
+                if progress is not None and (j % report == 0 or j == steps):
+                    progress(j / steps)
+    return out
+
+
+def _inverse(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Batched inverse with a condition check (1-norm estimate ‖A‖ ‖A⁻¹‖)."""
+    finite = np.isfinite(effective).all(axis=(1, 2))
+    if not finite.all():
+        k = int(np.argmin(finite))
+        raise DivergenceError(
+            float(times[k]), k, "system matrix", float("nan"), "the system matrix is not finite"
+        )
+    try:
+        inverse = np.linalg.inv(effective)
+    except np.linalg.LinAlgError:
+        inverse = None
+    if inverse is not None:
+        norm = np.abs(effective).sum(axis=1).max(axis=1)
+        norm_inv = np.abs(inverse).sum(axis=1).max(axis=1)
+        condition = norm * norm_inv
+        bad = ~np.isfinite(condition) | (condition > 1e13)
+    if inverse is None or bad.any():
+        k = 0 if inverse is None else int(np.argmax(bad))
+        raise DivergenceError(
+            float(times[k]),
+            k,
+            "system matrix",
+            float("inf"),
+            "the system matrix is singular or ill-conditioned: a coordinate "
+            "has no mass and no stiffness",
+        )
+    return inverse
+
+
+def _check_divergence(x, v, times, bound, names) -> None:
+    bad = ~(np.isfinite(x).all(axis=1) & np.isfinite(v).all(axis=1))
+    with np.errstate(invalid="ignore"):
+        bad |= np.nan_to_num(np.abs(x), nan=np.inf).max(axis=1) > bound
+    if bad.any():
+        k = int(np.argmax(bad))
+        row = np.nan_to_num(np.abs(x[k]), nan=np.inf)
+        worst = int(np.argmax(row))
+        label = names[worst] if names else worst
+        raise DivergenceError(
+            float(times[k]),
+            k,
+            label,
+            float(row[worst]),
+            "the step may be too large or the controller gains unstable",
+        )

@@ -15,6 +15,8 @@ the perturbation coordinates, and its time derivative Ḃ_i along the nominal mo
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 
@@ -30,10 +32,12 @@ class QuasiStaticVehiclePath:
     """Vehicle pose of static equilibrium along the command, with its rates.
 
     The equilibrium (`vehicle_equilibrium`, arm at the commanded angles) is solved on a grid
-    of spacing ``h`` over [0, t_end] and written as M(t) = M₀ exp(ξ(t)); ξ is interpolated
-    by a C² cubic spline, and the vehicle-frame twist and acceleration follow exactly from
-    it: V = J_exp(ξ) ξ̇, A = J_exp(ξ) ξ̈ + (d/dt J_exp(ξ)) ξ̇. The spline's O(h⁴) error
-    (h = 5 ms: below 1e-9 m here) is far below the perturbations the path leaves.
+    of spacing ``h`` and written as M(t) = M₀ exp(ξ(t)); ξ is interpolated by a cubic
+    spline on each smooth piece of the command (its derivatives jump where the motion
+    stops), and the vehicle-frame twist and acceleration follow exactly from it:
+    V = J_exp(ξ) ξ̇, A = J_exp(ξ) ξ̈ + (d/dt J_exp(ξ)) ξ̇. The spline's O(h⁴) error (h = 10 ms:
+    S5's tip error changes by 1e-5 relative against a 1 ms grid) is far below the
+    perturbations the path leaves.
     """
 
     def __init__(
@@ -42,22 +46,33 @@ class QuasiStaticVehiclePath:
         suspension,
         trajectory: JointTrajectory,
         t_end: float,
-        h: float = 5e-3,
+        h: float = 0.01,
     ):
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import CubicSpline, PPoly
 
         from flexmm.dynamics.equilibrium import vehicle_equilibrium
 
-        n = max(4, int(np.ceil(t_end / h)) + 1)
-        times = np.linspace(0.0, max(t_end, h), n)
+        t_end = max(t_end, h)
+        duration = trajectory.duration
+        edges = [0.0, *([duration] if 0 < duration < t_end else []), t_end]
         q = vehicle_equilibrium(models, suspension, trajectory(0.0)[0])
         self._m0 = pin.XYZQUATToSE3(q[:7])
-        xi = np.zeros((n, 6))
-        for k, t in enumerate(times):
-            q = vehicle_equilibrium(models, suspension, trajectory(t)[0], q_start=q)
-            xi[k] = pin.log6(self._m0.actInv(pin.XYZQUATToSE3(q[:7]))).vector
-        self._t_end = times[-1]
-        self._spline = CubicSpline(times, xi, axis=0)
+        pieces = []
+        for lo, hi in itertools.pairwise(edges):
+            times = np.linspace(lo, hi, max(4, int(np.ceil((hi - lo) / h)) + 1))
+            joints = trajectory.many(times)[0]
+            xi = np.zeros((len(times), 6))
+            for k in range(len(times)):
+                q = vehicle_equilibrium(models, suspension, joints[k], q_start=q)
+                xi[k] = pin.log6(self._m0.actInv(pin.XYZQUATToSE3(q[:7]))).vector
+            pieces.append(CubicSpline(times, xi, axis=0))
+        spline = pieces[0]
+        for piece in pieces[1:]:
+            spline = PPoly(
+                np.concatenate([spline.c, piece.c], axis=1), np.concatenate([spline.x, piece.x[1:]])
+            )
+        self._t_end = t_end
+        self._spline = spline
         self._delta = 1e-5
 
     def _xi(self, t: float, order: int = 0) -> np.ndarray:
@@ -69,14 +84,30 @@ class QuasiStaticVehiclePath:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose 7, twist 6, acceleration 6) at time t, vehicle frame."""
-        xi = self._xi(t)
-        if t < 0.0 or t > self._t_end:
-            return self.pose(t), np.zeros(6), np.zeros(6)
-        xid, xidd = self._xi(t, 1), self._xi(t, 2)
+        poses, twists, accels = self.many(np.array([t]))
+        return poses[0], twists[0], accels[0]
+
+    def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Poses (N, 7), twists (N, 6) and accelerations (N, 6) at every time."""
+        times = np.asarray(times, dtype=float)
+        clipped = np.clip(times, 0.0, self._t_end)
+        xi = self._spline(clipped)
+        xid, xidd = self._spline(clipped, 1), self._spline(clipped, 2)
         d = self._delta
-        jac_rate = (pin.Jexp6(self._xi(t + d)) - pin.Jexp6(self._xi(t - d))) / (2 * d)
-        jac = pin.Jexp6(xi)
-        return self.pose(t), jac @ xid, jac @ xidd + jac_rate @ xid
+        xi_plus = self._spline(np.clip(clipped + d, 0.0, self._t_end))
+        xi_minus = self._spline(np.clip(clipped - d, 0.0, self._t_end))
+        poses = np.zeros((len(times), 7))
+        twists = np.zeros((len(times), 6))
+        accels = np.zeros((len(times), 6))
+        for k in range(len(times)):
+            poses[k] = pin.SE3ToXYZQUAT(self._m0 * pin.exp6(xi[k]))
+            if times[k] < 0.0 or times[k] > self._t_end:
+                continue
+            jac = pin.Jexp6(xi[k])
+            jac_rate = (pin.Jexp6(xi_plus[k]) - pin.Jexp6(xi_minus[k])) / (2 * d)
+            twists[k] = jac @ xid[k]
+            accels[k] = jac @ xidd[k] + jac_rate @ xid[k]
+        return poses, twists, accels
 
 
 class NominalMotion:
@@ -124,15 +155,21 @@ class NominalMotion:
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nominal (q, v, a) of the Pinocchio model at time t."""
-        cmd = self.command(t)
-        q = self._base.copy()
-        q[self.arm_q] = cmd.q
-        v = np.zeros(self.nv)
-        a = np.zeros(self.nv)
-        v[self.arm_v] = cmd.qd
-        a[self.arm_v] = cmd.qdd
+        q, v, a = self.states(np.array([t]))
+        return q[0], v[0], a[0]
+
+    def states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nominal (q, v, a) at every time: arrays (N, nq), (N, nv), (N, nv)."""
+        times = np.asarray(times, dtype=float)
+        cmd_q, cmd_qd, cmd_qdd = self.trajectory.many(times)
+        q = np.tile(self._base, (len(times), 1))
+        v = np.zeros((len(times), self.nv))
+        a = np.zeros((len(times), self.nv))
+        q[:, self.arm_q] = cmd_q
+        v[:, self.arm_v] = cmd_qd
+        a[:, self.arm_v] = cmd_qdd
         if self.vehicle_path is not None:
-            q[:7], v[:6], a[:6] = self.vehicle_path(t)
+            q[:, :7], v[:, :6], a[:, :6] = self.vehicle_path.many(times)
         return q, v, a
 
     def vehicle_placement(self, t: float = 0.0) -> pin.SE3:
@@ -142,6 +179,20 @@ class NominalMotion:
         if self.vehicle_path is not None:
             return pin.XYZQUATToSE3(self.vehicle_path.pose(t))
         return pin.XYZQUATToSE3(self._base[:7])
+
+    def vehicle_motion(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nominal vehicle rotations (N, 3, 3), positions (N, 3) and twists (N, 6)."""
+        count = len(times)
+        if self.vehicle_path is None:
+            placement = self.vehicle_placement()
+            return (
+                np.broadcast_to(placement.rotation, (count, 3, 3)),
+                np.broadcast_to(placement.translation, (count, 3)),
+                np.zeros((count, 6)),
+            )
+        poses, twists, _ = self.vehicle_path.many(np.asarray(times, dtype=float))
+        rotations = np.array([pin.XYZQUATToSE3(p).rotation for p in poses])
+        return rotations, poses[:, :3], twists
 
     def vehicle_twist(self, t: float) -> np.ndarray:
         """Nominal vehicle twist in its own frame at time t (m/s, rad/s)."""

@@ -23,19 +23,21 @@ the selection P: the equations solved are Pᵀ(·)P.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicSpline, interp1d
 
 from flexmm.control.base import Controller
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.flexible import FlexibleLink, LinkKinematics, flexible_link_terms
 from flexmm.dynamics.nominal import NominalMotion
-from flexmm.model.suspension import Suspension, skew
+from flexmm.model.suspension import Suspension, _skew_many
 
-__all__ = ["FlexibleAttachment", "LinearTerms", "PerturbationModel"]
+__all__ = ["FlexibleAttachment", "LinearTerms", "PerturbationModel", "TermHistory"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,52 @@ class LinearTerms:
     C: np.ndarray
     K: np.ndarray
     F: np.ndarray
+
+
+@dataclass(frozen=True)
+class TermHistory:
+    """The perturbation equations at a stack of instants.
+
+    Attributes:
+        t: (N,) s. M, C, K: (N, n, n); F: (N, n) (controller included).
+        feedforward: (N, joints) controller feed-forward torques, N·m.
+        gain_q, gain_v: (N, joints, n) controller gains on the coordinates.
+    """
+
+    t: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    F: np.ndarray
+    feedforward: np.ndarray
+    gain_q: np.ndarray
+    gain_v: np.ndarray
+
+    def resampled(self, times: np.ndarray, breaks: tuple[float, ...] = ()) -> TermHistory:
+        """The terms at ``times`` by C² cubic interpolation of these samples, piece by piece
+        between ``breaks`` (where the command's derivatives jump, e.g. the end of the
+        motion), each piece's ends among the samples."""
+        times = np.asarray(times, dtype=float)
+        edges = [self.t[0], *[b for b in breaks if self.t[0] < b < self.t[-1]], self.t[-1]]
+        fields = {}
+        for name in ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v"):
+            samples = getattr(self, name)
+            if np.all(samples == samples[:1]):  # constant (e.g. PD gains): no interpolation
+                fields[name] = np.broadcast_to(samples[:1], (len(times), *samples.shape[1:]))
+                continue
+            out = np.empty((len(times), *samples.shape[1:]))
+            for lo, hi in itertools.pairwise(edges):
+                inside = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
+                wanted = (times >= lo - 1e-12) & (times <= hi + 1e-12)
+                if inside.sum() < 2:
+                    raise ValueError(f"term samples do not cover [{lo}, {hi}] s")
+                if inside.sum() < 4:
+                    spline = interp1d(self.t[inside], samples[inside], axis=0)
+                else:
+                    spline = CubicSpline(self.t[inside], samples[inside], axis=0)
+                out[wanted] = spline(times[wanted])
+            fields[name] = out
+        return TermHistory(times, **fields)
 
 
 @dataclass(frozen=True)
@@ -117,87 +165,110 @@ class PerturbationModel:
         """The tangent displacement (nv) of the Pinocchio configuration for coordinates x."""
         return self.expand(x)[: self.model.nv]
 
-    def _full_rigid(self, t: float):
-        q, v, a = self.nominal.state(t)
-        dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(self.model, self.data, q, v, a)
-        nv, n = self.model.nv, self.n_full
-        mass, damping, stiffness, force = (
-            np.zeros((n, n)),
-            np.zeros((n, n)),
-            np.zeros((n, n)),
-            np.zeros(n),
-        )
-        mass[:nv, :nv] = np.triu(dtau_da) + np.triu(dtau_da, 1).T
-        damping[:nv, :nv] = dtau_dv
-        stiffness[:nv, :nv] = dtau_dq
-        force[:nv] = -pin.rnea(self.model, self.data, q, v, a)
-        return (q, v, a), mass, damping, stiffness, force
+    def _rigid_many(self, states):
+        """Full-coordinate rigid terms (N stacked) and the flexible links' kinematics."""
+        q, v, a = states
+        count, nv, n = len(q), self.model.nv, self.n_full
+        mass = np.zeros((count, n, n))
+        damping = np.zeros((count, n, n))
+        stiffness = np.zeros((count, n, n))
+        force = np.zeros((count, n))
+        links = [
+            {name: [] for name in ("jac", "tw", "ac", "vdq", "adq", "adv", "g", "f")}
+            for _ in self.flexible
+        ]
+        model, data, kin = self.model, self.data, self._kin_data
+        for k in range(count):
+            dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
+            mass[k, :nv, :nv] = dtau_da
+            damping[k, :nv, :nv] = dtau_dv
+            stiffness[k, :nv, :nv] = dtau_dq
+            force[k, :nv] = -pin.rnea(model, data, q[k], v[k], a[k])
+            if not self.flexible:
+                continue
+            pin.computeForwardKinematicsDerivatives(model, kin, q[k], v[k], a[k])
+            for item, store in zip(self.flexible, links, strict=True):
+                jid = item.joint_id
+                v_dq, a_dq, a_dv, a_da = pin.getJointAccelerationDerivatives(
+                    model, kin, jid, pin.LOCAL
+                )
+                store["jac"].append(a_da.copy())
+                store["vdq"].append(v_dq.copy())
+                store["adq"].append(a_dq.copy())
+                store["adv"].append(a_dv.copy())
+                store["tw"].append(kin.v[jid].vector.copy())
+                store["ac"].append(kin.a[jid].vector.copy())
+                store["g"].append(kin.oMi[jid].rotation.T @ self._gravity)
+                store["f"].append(-data.f[item.elastic_joint_id].vector.copy())
+        upper = np.triu(mass)
+        mass = upper + np.triu(upper, 1).transpose(0, 2, 1)
+        kinematics = [
+            LinkKinematics(
+                jacobian=np.array(st["jac"]),
+                twist=np.array(st["tw"]),
+                acceleration=np.array(st["ac"]),
+                twist_dq=np.array(st["vdq"]),
+                accel_dq=np.array(st["adq"]),
+                accel_dv=np.array(st["adv"]),
+                gravity=np.array(st["g"]),
+                interface_wrench=np.array(st["f"]),
+            )
+            for st in links
+        ]
+        return mass, damping, stiffness, force, kinematics
+
+    def _structural_many(self, states):
+        mass, damping, stiffness, force, kinematics = self._rigid_many(states)
+        rigid_force = force.copy()
+        for item, kin in zip(self.flexible, kinematics, strict=True):
+            m, c, k, f = flexible_link_terms(item.link, kin, item.eta, self.n_full)
+            mass += m
+            damping += c
+            stiffness += k
+            force += f
+        return mass, damping, stiffness, force, rigid_force
 
     def _select(self, mass, damping, stiffness, force) -> LinearTerms:
         k = self.kept
-        return LinearTerms(
-            mass[np.ix_(k, k)], damping[np.ix_(k, k)], stiffness[np.ix_(k, k)], force[k]
-        )
+        sel = (slice(None), k[:, None], k)
+        return LinearTerms(mass[sel], damping[sel], stiffness[sel], force[:, k])
+
+    @staticmethod
+    def _first(terms: LinearTerms) -> LinearTerms:
+        return LinearTerms(terms.M[0], terms.C[0], terms.K[0], terms.F[0])
 
     def rigid_terms(self, t: float) -> LinearTerms:
         """The rigid multibody part alone (no flexible links, suspension or controller)."""
-        _, *terms = self._full_rigid(t)
-        return self._select(*terms)
+        mass, damping, stiffness, force, _ = self._rigid_many(self.nominal.states([t]))
+        return self._first(self._select(mass, damping, stiffness, force))
 
-    def link_kinematics(self, t: float, state=None) -> list[LinkKinematics]:
-        """Nominal kinematics of each flexible link's frame at time t (after `_full_rigid`
-        has run RNEA at the same instant, so that the interface forces are current)."""
-        q, v, a = self.nominal.state(t) if state is None else state
-        model, data = self.model, self._kin_data
-        pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
-        out = []
-        for item in self.flexible:
-            jid = item.joint_id
-            v_dq, a_dq, a_dv, a_da = pin.getJointAccelerationDerivatives(
-                model, data, jid, pin.LOCAL
-            )
-            out.append(
-                LinkKinematics(
-                    jacobian=np.array(a_da),
-                    twist=data.v[jid].vector.copy(),
-                    acceleration=data.a[jid].vector.copy(),
-                    twist_dq=np.array(v_dq),
-                    accel_dq=np.array(a_dq),
-                    accel_dv=np.array(a_dv),
-                    gravity=data.oMi[jid].rotation.T @ self._gravity,
-                    interface_wrench=-self.data.f[item.elastic_joint_id].vector.copy(),
-                )
-            )
-        return out
+    def link_kinematics(self, t: float) -> list[LinkKinematics]:
+        """Nominal kinematics of each flexible link's frame at time t (stacks of one)."""
+        return self._rigid_many(self.nominal.states([t]))[4]
+
+    def _suspension_many(self, times):
+        count, n = len(times), self.n_full
+        stiffness = np.zeros((count, n, n))
+        damping = np.zeros((count, n, n))
+        force = np.zeros((count, n))
+        if self.suspension is None:
+            return stiffness, damping, force
+        rotations, positions, twists = self.nominal.vehicle_motion(times)
+        stiffness[:, :6, :6] = self.suspension.stiffness_many(rotations, positions)
+        damping[:, :6, :6] = self.suspension.damping
+        force[:, :6] = self.suspension.wrench_many(rotations, positions, twists)
+        return stiffness, damping, force
 
     def suspension_terms(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K, C, F) of the suspension (full coordinates) at the nominal vehicle pose and
         twist at time t."""
-        n = self.n_full
-        stiffness, damping, force = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
-        if self.suspension is not None:
-            placement = self.nominal.vehicle_placement(t)
-            v = np.arange(6)
-            stiffness[np.ix_(v, v)] = self.suspension.stiffness_at(placement)
-            damping[np.ix_(v, v)] = self.suspension.damping
-            force[v] = self.suspension.wrench(placement, self.nominal.vehicle_twist(t))
-        return stiffness, damping, force
-
-    def _structural_full(self, t: float):
-        state, mass, damping, stiffness, force = self._full_rigid(t)
-        self._rigid_force = force.copy()
-        if self.flexible:
-            for item, kin in zip(self.flexible, self.link_kinematics(t, state), strict=True):
-                m, c, k, f = flexible_link_terms(item.link, kin, item.eta, self.n_full)
-                mass += m
-                damping += c
-                stiffness += k
-                force += f
-        return mass, damping, stiffness, force
+        stiffness, damping, force = self._suspension_many(np.array([t]))
+        return stiffness[0], damping[0], force[0]
 
     def structural_terms(self, t: float) -> LinearTerms:
         """Rigid multibody and flexible-link terms (no suspension, no controller)."""
-        return self._select(*self._structural_full(t))
+        mass, damping, stiffness, force, _ = self._structural_many(self.nominal.states([t]))
+        return self._first(self._select(mass, damping, stiffness, force))
 
     def _exponential_coordinates(self, stiffness: np.ndarray, force: np.ndarray) -> None:
         """Make the 6-DOF joints' coordinates exponential coordinates, in place.
@@ -205,34 +276,48 @@ class PerturbationModel:
         Pinocchio linearises the wrench of a 6-DOF joint at q ⊕ δ; the equations of
         Lagrange in the exponential coordinates δ are J_r(δ)ᵀ times those, and
         J_r(δ) = I − ½ ad_δ adds −½ ad_δᵀ R to the linear terms, R the nominal residual
-        wrench (= −F on that joint). This term is antisymmetric and of the order of the
+        wrench of the rigid bodies and the suspension (= −F on that joint); stacks of
+        full-coordinate arrays. This term is antisymmetric and of the order of the
         joint's load times δ; with it, K is symmetric about a conservative nominal motion
         and the free undamped system conserves ½ q̇ᵀMq̇ + ½ qᵀKq − Fᵀq exactly.
         """
         for rows in self._six_dof:
-            # full wrench, held-rigid components included: their reactions are generalised
-            # forces along δ, not wrenches, so Jᵣᵀ does not act on them
-            f, m = force[rows[:3]], force[rows[3:]]
-            block = np.zeros((6, 6))
-            block[:3, 3:] = skew(f)
-            block[3:, :3] = skew(f)
-            block[3:, 3:] = skew(m)
-            stiffness[np.ix_(rows, rows)] += 0.5 * block
+            f, m = force[:, rows[:3]], force[:, rows[3:]]
+            block = np.zeros((len(force), 6, 6))
+            fx = _skew_many(f)
+            block[:, :3, 3:] = fx
+            block[:, 3:, :3] = fx
+            block[:, 3:, 3:] = _skew_many(m)
+            stiffness[:, rows[:, None], rows] += 0.5 * block
 
-    def terms(self, t: float) -> LinearTerms:
-        """Every term at time t."""
-        mass, damping, stiffness, force = self._structural_full(t)
-        k_susp, c_susp, f_susp = self.suspension_terms(t)
+    def history(self, times: np.ndarray) -> TermHistory:
+        """Every term at every time, stacked (the nominal motion does not depend on the
+        perturbation, so all of it can be formed before integrating)."""
+        times = np.asarray(times, dtype=float)
+        states = self.nominal.states(times)
+        mass, damping, stiffness, force, rigid_force = self._structural_many(states)
+        k_susp, c_susp, f_susp = self._suspension_many(times)
         force += f_susp
         # the wrenches on the 6-DOF joints: rigid bodies and suspension (the flexible links'
         # terms are already linearised in their own vector-space coordinates η)
-        self._exponential_coordinates(stiffness, self._rigid_force + f_susp)
-        structural = self._select(mass, damping + c_susp, stiffness + k_susp, force)
-        damping, stiffness, force = structural.C, structural.K, structural.F
+        self._exponential_coordinates(stiffness, rigid_force + f_susp)
+        terms = self._select(mass, damping + c_susp, stiffness + k_susp, force)
+        stiffness, damping, force = terms.K, terms.C, terms.F
+        nj = len(self.layout.joints)
+        feedforward = np.zeros((len(times), nj))
+        gain_q = np.zeros((len(times), nj, self.size))
+        gain_v = np.zeros((len(times), nj, self.size))
         if self.controller is not None:
-            g_q, g_v = self.controller.gains(t, self.layout)
+            commands = self.nominal.trajectory.many(times)
+            feedforward = self.controller.feedforward_many(times, *commands)
+            gain_q, gain_v = self.controller.gains_many(times, self.layout)
             rows = self.layout.joints
-            stiffness[rows] += g_q
-            damping[rows] += g_v
-            force[rows] += self.controller.feedforward(t, self.nominal.command(t))
-        return LinearTerms(structural.M, damping, stiffness, force)
+            stiffness[:, rows] += gain_q
+            damping[:, rows] += gain_v
+            force[:, rows] += feedforward
+        return TermHistory(times, terms.M, damping, stiffness, force, feedforward, gain_q, gain_v)
+
+    def terms(self, t: float) -> LinearTerms:
+        """Every term at time t."""
+        h = self.history(np.array([t]))
+        return LinearTerms(h.M[0], h.C[0], h.K[0], h.F[0])

@@ -9,6 +9,7 @@ configuration q_n(t) ⊕ x(t).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import sys
 from collections.abc import Callable
 from dataclasses import asdict, is_dataclass
@@ -21,7 +22,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from flexmm.control.base import MeasuredState
-from flexmm.dynamics.integrator import integrate_newmark
+from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.system import RobotSystem
 from flexmm.errors import DivergenceError
 from flexmm.results import SimulationResult
@@ -118,8 +119,27 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
     return meta
 
 
-def _vehicle_pose(placement: pin.SE3) -> np.ndarray:
-    return np.concatenate([placement.translation, pin.log3(placement.rotation)])
+def _rotations(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of unit quaternions (N, 4), Pinocchio's (x, y, z, w)."""
+    x, y, z, w = quaternions.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
+
+
+def _rotation_vectors(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation vectors (log₃, rad) of unit quaternions (N, 4), (x, y, z, w)."""
+    q = quaternions * np.where(quaternions[:, 3:] < 0, -1.0, 1.0)  # w ≥ 0: angle ≤ π
+    sine = np.linalg.norm(q[:, :3], axis=1)
+    angle = 2 * np.arctan2(sine, q[:, 3])
+    # angle / sin(angle/2) → 2 as the angle → 0
+    scale = np.where(sine > 1e-12, angle / np.where(sine > 1e-12, sine, 1.0), 2.0)
+    return q[:, :3] * scale[:, None]
 
 
 def result_from_configurations(
@@ -144,25 +164,25 @@ def result_from_configurations(
     arm_q = models.arm_q(locked)
     n = len(times)
     tip_actual = np.zeros((n, 3))
-    tip_cmd = np.zeros((n, 3))
-    tip_vehicle = np.zeros((n, 3))
-    vehicle_pose = np.zeros((n, 6))
-    q_cmd = np.zeros((n, models.n_joints))
-    initial_base = configurations[0][:7].copy()
-    for k, (t, q) in enumerate(zip(times, configurations, strict=False)):
-        cmd = system.trajectory(t)[0]
-        q_cmd[k] = cmd
-        pin.framesForwardKinematics(model, data, q)
-        tip_actual[k] = data.oMf[tip].translation
+    tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
+    q_cmd = system.trajectory.many(times)[0]
+    q_ref = models.configuration(locked, q_cmd[0])  # vehicle at its reference pose
+    for k in range(n):
+        pin.forwardKinematics(model, data, configurations[k])
+        tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
         # rigid forward kinematics of the command: elastic joints at rest
-        q_ref = models.configuration(locked, cmd, None if locked else q[:7])
-        pin.framesForwardKinematics(model, data, q_ref)
-        tip_vehicle[k] = data.oMf[tip].translation
-        if not locked:
-            q_ref[:7] = initial_base
-            pin.framesForwardKinematics(model, data, q_ref)
-            vehicle_pose[k] = _vehicle_pose(pin.XYZQUATToSE3(q[:7]))
-        tip_cmd[k] = data.oMf[tip].translation
+        q_ref[arm_q] = q_cmd[k]
+        pin.forwardKinematics(model, data, q_ref)
+        tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
+    if locked:
+        vehicle_pose = np.zeros((n, 6))
+        tip_vehicle = tip_cmd = tip_local_cmd
+    else:
+        rotations = _rotations(configurations[:, 3:7])
+        positions = configurations[:, :3]
+        vehicle_pose = np.hstack([positions, _rotation_vectors(configurations[:, 3:7])])
+        tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
+        tip_cmd = tip_local_cmd @ rotations[0].T + positions[0]
     all_extra = {"tip_error_vehicle_frame": np.linalg.norm(tip_actual - tip_vehicle, axis=1)}
     all_extra.update(extra or {})
     return SimulationResult(
@@ -182,25 +202,7 @@ def result_from_configurations(
 
 def initial_perturbation(system: RobotSystem) -> np.ndarray:
     """Static equilibrium of the perturbation equations at t = 0: K(0) x₀ = F(0)."""
-    terms = system.perturbation.terms(0.0)
-    n = system.perturbation.size
-    free = np.ones(n, dtype=bool)
-    if system.controller is None:
-        free[system.perturbation.layout.joints] = False
-    x0 = np.zeros(n)
-    if not free.any():
-        return x0
-    stiffness = terms.K[np.ix_(free, free)]
-    if np.linalg.cond(stiffness) > 1e14:
-        raise DivergenceError(
-            0.0,
-            0,
-            "static equilibrium",
-            float("inf"),
-            "the stiffness at t = 0 is singular: nothing holds a coordinate",
-        )
-    x0[free] = scipy.linalg.solve(stiffness, terms.F[free])
-    return x0
+    return _static_equilibrium(system.perturbation.history(np.array([0.0])), system)
 
 
 def simulate(
@@ -210,50 +212,92 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     name: str = "run",
 ) -> SimulationResult:
-    """Integrate the perturbation equations of ``system`` and return its outputs."""
+    """Integrate the perturbation equations of ``system`` and return its outputs.
+
+    The nominal motion does not depend on the perturbation, so M, C, K and F are formed for
+    every step at once (`PerturbationModel.history`) and the Newmark march only solves.
+    """
     step = system.spec.simulation.step if step is None else float(step)
     if not (np.isfinite(step) and 0 < step <= system.t_end):
         raise ValueError(f"step must be in (0, {system.t_end}] s, got {step}")
     pert = system.perturbation
     layout = pert.layout
-    x0 = initial_perturbation(system)
+    times = np.arange(max(1, round(system.t_end / step)) + 1) * step
+    history = _term_history(system, times, step)
+    x0 = _static_equilibrium(history, system)
     prescribed = layout.joints if system.controller is None else None
-    history = integrate_newmark(
-        pert.terms,
-        x0,
-        np.zeros_like(x0),
-        system.t_end,
-        step,
-        prescribed=prescribed,
-        names=layout.names,
-        progress=progress,
+    run = integrate_history(
+        history, x0, np.zeros_like(x0), prescribed=prescribed, names=layout.names, progress=progress
     )
-    nominal = system.nominal
-    configurations = []
-    torques = []
-    for k, t in enumerate(history.t):
-        q_n, _, _ = nominal.state(t)
-        configurations.append(
-            pin.integrate(nominal.model, q_n, pert.pinocchio_displacement(history.x[k]))
+    if system.controller is None:
+        torques = run.constraint_force[:, layout.joints]
+    else:
+        torques = (
+            history.feedforward
+            - np.einsum("njc,nc->nj", history.gain_q, run.x)
+            - np.einsum("njc,nc->nj", history.gain_v, run.v)
         )
-        if system.controller is None:
-            torques.append(history.constraint_force[k][layout.joints])
-        else:
-            g_q, g_v = system.controller.gains(t, layout)
-            torques.append(
-                system.controller.feedforward(t, nominal.command(t))
-                - g_q @ history.x[k]
-                - g_v @ history.v[k]
-            )
+    nominal_q = system.nominal.states(times)[0]
+    full = np.zeros((len(times), pert.n_full))
+    full[:, pert.kept] = run.x
+    model = pert.model
+    configurations = np.array(
+        [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(times))]
+    )
     meta = run_metadata(system, "perturbation", step, case=name)
     return result_from_configurations(
         system,
-        history.t,
-        np.array(configurations),
-        np.array(torques),
+        times,
+        configurations,
+        torques,
         meta,
-        extra={"coordinates": history.x, "coordinate_rates": history.v},
+        extra={"coordinates": run.x, "coordinate_rates": run.v},
     )
+
+
+def _term_history(system: RobotSystem, times: np.ndarray, step: float):
+    """M, C, K, F at every step: formed directly when ``simulation.term_step`` is not
+    larger than the step, otherwise formed every ``term_step`` and interpolated (cubic,
+    piecewise between the start and end of the motion, where the command's higher
+    derivatives jump)."""
+    term_step = system.spec.simulation.term_step
+    pert = system.perturbation
+    if term_step <= step:
+        return pert.history(times)
+    duration = system.trajectory.duration
+    edges = [0.0, *([duration] if 0 < duration < times[-1] else []), times[-1]]
+    samples = np.unique(
+        np.concatenate(
+            [
+                np.linspace(lo, hi, max(4, int(np.ceil((hi - lo) / term_step)) + 1))
+                for lo, hi in itertools.pairwise(edges)
+            ]
+        )
+    )
+    return pert.history(samples).resampled(times, breaks=tuple(edges[1:-1]))
+
+
+def _static_equilibrium(history, system: RobotSystem) -> np.ndarray:
+    """K(0) x₀ = F(0) on the coordinates that are not prescribed."""
+    layout = system.perturbation.layout
+    n = layout.size
+    free = np.ones(n, dtype=bool)
+    if system.controller is None:
+        free[layout.joints] = False
+    x0 = np.zeros(n)
+    if not free.any():
+        return x0
+    stiffness = history.K[0][np.ix_(free, free)]
+    if np.linalg.cond(stiffness) > 1e14:
+        raise DivergenceError(
+            0.0,
+            0,
+            "static equilibrium",
+            float("inf"),
+            "the stiffness at t = 0 is singular: nothing holds a coordinate",
+        )
+    x0[free] = scipy.linalg.solve(stiffness, history.F[0][free])
+    return x0
 
 
 def measured_state(system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray) -> MeasuredState:

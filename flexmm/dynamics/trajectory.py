@@ -55,6 +55,11 @@ class JointTrajectory:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at every time, arrays (N, n_joints)."""
+        rows = [self(float(t)) for t in times]
+        return tuple(np.array([r[k] for r in rows]) for k in range(3))
+
 
 @dataclass(frozen=True)
 class PointToPoint(JointTrajectory):
@@ -82,13 +87,25 @@ class PointToPoint(JointTrajectory):
         return len(self.start)
 
     def __call__(self, t: float):
+        q, qd, qdd = self.many(np.array([t]))
+        return q[0], qd[0], qdd[0]
+
+    def many(self, times: np.ndarray):
+        times = np.asarray(times, dtype=float)
         a = np.asarray(self.start, dtype=float)
         delta = np.asarray(self.end, dtype=float) - a
-        tau = min(max(t / self.duration, 0.0), 1.0)
-        s, ds, dds = self._shape(tau)
-        if t < 0.0 or t > self.duration:
-            ds = dds = 0.0
-        return a + delta * s, delta * ds / self.duration, delta * dds / self.duration**2
+        tau = np.clip(times / self.duration, 0.0, 1.0)
+        s, ds, dds = (
+            np.broadcast_to(np.asarray(x, dtype=float), tau.shape) for x in self._shape(tau)
+        )
+        moving = (times >= 0.0) & (times <= self.duration)
+        ds = np.where(moving, ds, 0.0)
+        dds = np.where(moving, dds, 0.0)
+        return (
+            a + np.outer(s, delta),
+            np.outer(ds, delta) / self.duration,
+            np.outer(dds, delta) / self.duration**2,
+        )
 
 
 class SampledTrajectory(JointTrajectory):

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from flexmm.errors import ModelError, SpecError
+from flexmm.errors import SpecError
+from flexmm.model.urdf_check import check_urdf
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -39,6 +40,18 @@ __all__ = [
 FEEDFORWARD_KINDS = ("gravity", "none", "inverse_dynamics")
 PROFILES = ("quintic", "cycloidal", "cubic")
 INTEGRATORS = ("newmark",)
+
+#: Largest sidecar read, bytes (the paper's is 3 kB).
+MAX_SPEC_BYTES = 1024 * 1024
+#: Most integration steps a spec may ask for, (duration + settle) / step: the integrator keeps
+#: the whole history (four arrays of steps × coordinates), ~0.7 GB for 23 coordinates.
+MAX_STEPS = 1_000_000
+#: Bounds that keep every later computation finite: |gravity| m/s², |corner coordinate| m,
+#: |suspension matrix entry| SI, |pose angle| degrees (100 turns).
+MAX_GRAVITY = 1000.0
+MAX_CORNER = 1000.0
+MAX_MATRIX_ENTRY = 1e15
+MAX_POSE_DEG = 36000.0
 
 
 @dataclass(frozen=True)
@@ -134,10 +147,20 @@ class MotionSpec:
 
 @dataclass(frozen=True)
 class SimulationSpec:
-    """Integration options. step: fixed time step, s."""
+    """Integration options.
+
+    Attributes:
+        step: fixed time step, s.
+        integrator: "newmark" (average acceleration).
+        term_step: interval at which M, C, K, F are formed, s; in between they are
+            interpolated (cubic). 0 forms them at every step. The default, 10 ms, samples
+            the manoeuvre's smooth variation (seconds) densely; the interpolation changes
+            the results by < 1e-6 relative (tests/dynamics/test_speed_paths.py).
+    """
 
     step: float = 1e-3
     integrator: str = "newmark"
+    term_step: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -234,7 +257,10 @@ class _Table:
     def _check_number(self, name, value, low, high, low_open) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(name, "a number", value)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise self.fail(name, "a finite number", value) from None
         if not math.isfinite(value):
             raise self.fail(name, "a finite number", value)
         bound = []
@@ -270,17 +296,27 @@ class _Table:
             raise self.fail(name, "one of " + ", ".join(repr(c) for c in choices), value)
         return value
 
-    def numbers(self, name: str, default: Any = ..., *, length: int | None = None) -> tuple:
+    def numbers(
+        self,
+        name: str,
+        default: Any = ...,
+        *,
+        length: int | None = None,
+        bound: float | None = None,
+    ) -> tuple:
+        """A list of numbers; ``bound`` limits each one's magnitude."""
         value = self.raw(name, default)
         if not isinstance(value, (list, tuple)):
             raise self.fail(name, "a list of numbers", value)
         if length is not None and len(value) != length:
             raise self.fail(name, f"a list of {length} numbers", value)
+        low = None if bound is None else -bound
         return tuple(
-            self._check_number(f"{name}[{i}]", v, None, None, False) for i, v in enumerate(value)
+            self._check_number(f"{name}[{i}]", v, low, bound, False) for i, v in enumerate(value)
         )
 
-    def matrix(self, name: str, shape: tuple[int, int]) -> np.ndarray:
+    def matrix(self, name: str, shape: tuple[int, int], *, bound: float) -> np.ndarray:
+        """A matrix of numbers of magnitude at most ``bound``."""
         value = self.raw(name)
         expected = f"a {shape[0]}x{shape[1]} matrix (list of {shape[0]} rows of {shape[1]} numbers)"
         if not isinstance(value, (list, tuple)) or len(value) != shape[0]:
@@ -291,7 +327,7 @@ class _Table:
                 raise self.fail(name, expected, value)
             rows.append(
                 [
-                    self._check_number(f"{name}[{i}][{j}]", v, None, None, False)
+                    self._check_number(f"{name}[{i}][{j}]", v, -bound, bound, False)
                     for j, v in enumerate(row)
                 ]
             )
@@ -310,11 +346,11 @@ class _Table:
 
     def finish(self) -> None:
         """Refuse keys nobody asked for: a typo must not be silently ignored."""
-        unknown = sorted(set(self.data) - self.used)
+        unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
             raise SpecError(
                 self.file,
-                self.key(unknown[0]),
+                self.key(str(unknown[0])),
                 "no such key (known: " + ", ".join(sorted(self.used)) + ")",
                 self.data[unknown[0]],
             )
@@ -342,14 +378,16 @@ def _suspension(t: _Table) -> SuspensionSpec:
         raw = t.raw("corners")
         if not isinstance(raw, (list, tuple)) or len(raw) < 3:
             raise t.fail("corners", "a list of at least 3 points [x, y, z] (m)", raw)
-        corners = tuple(t.numbers(f"corners[{i}]", c, length=3) for i, c in enumerate(raw))
+        corners = tuple(
+            t.numbers(f"corners[{i}]", c, length=3, bound=MAX_CORNER) for i, c in enumerate(raw)
+        )
         xy = np.array(corners)[:, :2]
         if np.linalg.matrix_rank(xy - xy.mean(axis=0), tol=1e-6) < 2:
             raise t.fail("corners", "points that span an area in the vehicle's x-y plane", raw)
         t.finish()
         return SuspensionSpec(locked, model, fx, fy, fz, damping_ratio, corners, design_pose)
-    stiffness = t.matrix("stiffness", (6, 6))
-    damping = t.matrix("damping", (6, 6))
+    stiffness = t.matrix("stiffness", (6, 6), bound=MAX_MATRIX_ENTRY)
+    damping = t.matrix("damping", (6, 6), bound=MAX_MATRIX_ENTRY)
     _check_spd(t, "stiffness", stiffness, semi=False)
     _check_spd(t, "damping", damping, semi=True)
     stiffness.setflags(write=False)
@@ -400,40 +438,36 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
 
 
 def _urdf_names(urdf: Path, file: str) -> tuple[set[str], dict[str, str], str]:
-    """Link names, joint types by name and the root link of a URDF."""
-    import yourdfpy
-
+    """Link names, joint types by name and the root link of a URDF, after the safe checks of
+    `flexmm.model.urdf_check.check_urdf` (ModelError naming the file and element at fault)."""
     if not urdf.is_file():
         raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
-    try:
-        robot = yourdfpy.URDF.load(
-            str(urdf), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
-        ).robot
-    except Exception as exc:  # yourdfpy raises many kinds; all mean "not a usable URDF"
-        raise ModelError(f"{urdf}: not a readable URDF ({exc})") from exc
-    links = {link.name for link in robot.links}
-    joints = {joint.name: joint.type for joint in robot.joints}
-    children = {joint.child for joint in robot.joints}
-    roots = sorted(links - children)
-    if len(roots) != 1:
-        raise ModelError(f"{urdf}: expected one root link, found {roots}")
-    return links, joints, roots[0]
+    summary = check_urdf(urdf)
+    return set(summary.links), summary.joint_types, summary.root
 
 
 def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpec:
     """Build a `RobotSpec` from already-parsed TOML data; relative paths are taken from
     the folder of ``file``."""
     file = str(file)
+    if not isinstance(data, Mapping):
+        raise SpecError(file, "<file>", "a TOML document (a table of tables)", type(data).__name__)
     base = Path(file).parent if file != "<spec>" else Path.cwd()
     top = _Table(file, data)
     m = top.table("model")
-    urdf = (base / m.string("urdf")).resolve()
+    urdf_name = m.string("urdf")
+    if "\x00" in urdf_name:
+        raise m.fail("urdf", "a file path (without NUL characters)", urdf_name)
+    try:
+        urdf = (base / urdf_name).resolve()
+    except (OSError, RuntimeError) as exc:  # e.g. a symlink loop
+        raise m.fail("urdf", f"a resolvable file path ({exc})", urdf_name) from exc
     model = ModelSpec(
         urdf=urdf,
         vehicle_link=m.string("vehicle_link"),
         tip_link=m.string("tip_link"),
         arm_joints=m.strings("arm_joints"),
-        gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3),
+        gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY),
     )
     m.finish()
     links, joints, root = _urdf_names(urdf, file)
@@ -477,8 +511,12 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
 
     mo = top.table("motion")
     motion = MotionSpec(
-        pose_a=tuple(math.radians(v) for v in mo.numbers("pose_a_deg", length=n)),
-        pose_b=tuple(math.radians(v) for v in mo.numbers("pose_b_deg", length=n)),
+        pose_a=tuple(
+            math.radians(v) for v in mo.numbers("pose_a_deg", length=n, bound=MAX_POSE_DEG)
+        ),
+        pose_b=tuple(
+            math.radians(v) for v in mo.numbers("pose_b_deg", length=n, bound=MAX_POSE_DEG)
+        ),
         duration=mo.number("duration", 2.5, low=0.0, high=3600.0, low_open=True),
         profile=mo.string("profile", "quintic", PROFILES),
         settle=mo.number("settle", 0.5, low=0.0, high=3600.0),
@@ -489,7 +527,16 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     simulation = SimulationSpec(
         step=s.number("step", 1e-3, low=0.0, high=motion.duration, low_open=True),
         integrator=s.string("integrator", "newmark", INTEGRATORS),
+        term_step=s.number("term_step", 0.01, low=0.0, high=motion.duration),
     )
+    span = motion.duration + motion.settle
+    if span / simulation.step > MAX_STEPS:
+        raise s.fail(
+            "step",
+            f"at most {MAX_STEPS} steps over duration + settle = {span:g} s, "
+            f"i.e. a step ≥ {span / MAX_STEPS:.3g} s",
+            simulation.step,
+        )
     s.finish()
 
     f = top.table("flexible", required=False)
@@ -504,13 +551,23 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
 
 
 def load_spec(path: str | Path) -> RobotSpec:
-    """Read and validate a sidecar TOML file."""
+    """Read and validate a sidecar TOML file (at most `MAX_SPEC_BYTES`, UTF-8)."""
     path = Path(path)
     if not path.is_file():
         raise SpecError(str(path), "<file>", "an existing sidecar TOML file", str(path))
     try:
         with path.open("rb") as handle:
-            data = tomllib.load(handle)
+            raw = handle.read(MAX_SPEC_BYTES + 1)
+    except OSError as exc:
+        raise SpecError(str(path), "<file>", f"a readable file ({exc.strerror or exc})") from exc
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(str(path), "<file>", f"a sidecar of at most {MAX_SPEC_BYTES} bytes")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise SpecError(str(path), "<file>", f"UTF-8 text ({exc})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(str(path), "<file>", f"valid TOML ({exc})") from exc
+    except RecursionError as exc:  # tomllib recurses once per nested array or inline table
+        raise SpecError(str(path), "<file>", "valid TOML without deeply nested values") from exc
     return parse_spec(data, path)

@@ -31,6 +31,15 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def _skew_many(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of a stack of vectors (N, 3) -> (N, 3, 3)."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
 @dataclass(frozen=True)
 class Suspension:
     """A linear suspension between the vehicle and the ground.
@@ -57,32 +66,66 @@ class Suspension:
 
     def wrench(self, placement: pin.SE3, twist: np.ndarray) -> np.ndarray:
         """Generalised force on the vehicle coordinates (force, moment; vehicle frame)."""
-        out = -self.damping @ np.asarray(twist)
+        return self.wrench_many(
+            placement.rotation[None],
+            placement.translation[None],
+            np.asarray(twist, dtype=float)[None],
+        )[0]
+
+    def wrench_many(
+        self, rotations: np.ndarray, positions: np.ndarray, twists: np.ndarray
+    ) -> np.ndarray:
+        """`wrench` for a stack of poses (N, 3, 3), (N, 3) and twists (N, 6) -> (N, 6)."""
+        out = -twists @ self.damping.T
         if self.corners is None:
-            return out - self.stiffness @ pin.log6(placement).vector
-        rot, pos = placement.rotation, placement.translation
-        k = self.corner_stiffness
-        for r in self.corners:
-            f_world = -k * (pos + rot @ r - r)
-            f_local = rot.T @ f_world
-            out[:3] += f_local
-            out[3:] += np.cross(r, f_local)
+            xi = np.array(
+                [pin.log6(pin.SE3(r, p)).vector for r, p in zip(rotations, positions, strict=True)]
+            )
+            return out - xi @ self.stiffness.T
+        f_local = self._corner_forces(rotations, positions)  # (N, corners, 3)
+        out[:, :3] += f_local.sum(axis=1)
+        out[:, 3:] += np.einsum("cij,ncj->ni", self._corner_skews, f_local)
         return out
+
+    def _corner_forces(self, rotations, positions) -> np.ndarray:
+        """Spring forces at the corners, vehicle axes: (N, corners, 3)."""
+        corners = self.corners
+        moved = positions[:, None, :] + np.einsum("nij,cj->nci", rotations, corners) - corners
+        return np.einsum("nji,ncj->nci", rotations, -self.corner_stiffness * moved)
+
+    @property
+    def _corner_skews(self) -> np.ndarray:
+        return np.array([skew(r) for r in self.corners])
 
     def stiffness_at(self, placement: pin.SE3) -> np.ndarray:
         """Tangent stiffness K = −∂wrench/∂ξ at ``placement`` (ξ a twist in the vehicle frame,
         M' = M exp(ξ)), including the preload term of the corner springs."""
+        return self.stiffness_many(placement.rotation[None], placement.translation[None])[0]
+
+    def stiffness_many(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """`stiffness_at` for a stack of poses -> (N, 6, 6)."""
+        count = len(rotations)
         if self.corners is None:
-            return self.stiffness @ pin.Jlog6(placement)
-        rot, pos = placement.rotation, placement.translation
-        out = np.zeros((6, 6))
-        k_local = rot.T @ np.diag(self.corner_stiffness) @ rot
-        for r in self.corners:
-            f_local = rot.T @ (-self.corner_stiffness * (pos + rot @ r - r))
-            # δf_local = −K_l (δp − r̃ δθ) + f̃_local δθ  (world-fixed force, rotating frame)
-            d_force = np.hstack([-k_local, k_local @ skew(r) + skew(f_local)])
-            out[:3] -= d_force
-            out[3:] -= skew(r) @ d_force
+            return np.array(
+                [
+                    self.stiffness @ pin.Jlog6(pin.SE3(r, p))
+                    for r, p in zip(rotations, positions, strict=True)
+                ]
+            )
+        k_local = np.einsum(
+            "nji,j,njk->nik", rotations, self.corner_stiffness, rotations
+        )  # Rᵀ diag(k) R
+        f_local = self._corner_forces(rotations, positions)
+        skews = self._corner_skews  # (corners, 3, 3)
+        # δf_local = −K_l (δp − r̃ δθ) + f̃_local δθ  (world-fixed force, rotating frame)
+        d_force = np.zeros((count, len(skews), 3, 6))
+        d_force[..., :3] = -k_local[:, None]
+        d_force[..., 3:] = np.einsum("nij,cjk->ncik", k_local, skews) + _skew_many(
+            f_local.reshape(-1, 3)
+        ).reshape(count, -1, 3, 3)
+        out = np.zeros((count, 6, 6))
+        out[:, :3] = -d_force.sum(axis=1)
+        out[:, 3:] = -np.einsum("cij,ncjk->nik", skews, d_force)
         return out
 
     def linear_stiffness(self) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,7 +16,9 @@ from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, Sampled
 def test_prescribed_joints_need_the_rigid_inverse_dynamics_torques(paper_spec):
     """Joints driven exactly along the command on a locked vehicle: the holding torques are
     the fixed-base inverse dynamics RNEA(q_cmd, qd_cmd, qdd_cmd)."""
-    system = build_system(paper_spec, locked=True, prescribed=True)
+    exact = dataclasses.replace(  # matrices formed at every step: the physics alone
+        paper_spec, simulation=dataclasses.replace(paper_spec.simulation, term_step=0.0))
+    system = build_system(exact, locked=True, prescribed=True)
     result = simulate(system, step=2e-3)
     model = system.models.fixed
     data = model.createData()

@@ -1,0 +1,34 @@
+"""Write tests/data/reference_runs.npz: outputs of the straightforward per-step path
+(matrices assembled at every step, Newmark solving each step), kept as the reference the
+optimised path is tested against. Run only when the physics changes on purpose:
+
+    python benchmarks/make_reference_arrays.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from flexmm.dynamics.simulate import simulate
+from flexmm.scenarios import case_system
+
+CASES = (("S1", "reported_errors"), ("S5", "reported_errors"), ("S4", "design_rule"))
+
+
+def main() -> None:
+    arrays = {}
+    for case, calibration in CASES:
+        result = simulate(case_system(case, calibration=calibration), method="reference")
+        key = f"{case}_{calibration}"
+        arrays[f"{key}_coordinates"] = result.extra["coordinates"]
+        arrays[f"{key}_tip_error"] = result.tip_error
+        arrays[f"{key}_joint_torque"] = result.joint_torque
+    out = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference_runs.npz"
+    np.savez_compressed(out, **arrays)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

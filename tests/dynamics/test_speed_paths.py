@@ -1,0 +1,40 @@
+"""The fast path (matrices formed every 10 ms, interpolated, batched Newmark) gives the
+results of the straightforward per-step path, stored in tests/data/reference_runs.npz by
+benchmarks/make_reference_arrays.py before the optimisation."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexmm.dynamics.simulate import simulate
+from flexmm.scenarios import case_system
+
+REFERENCE = np.load(Path(__file__).resolve().parents[1] / "data" / "reference_runs.npz")
+CASES = [("S1", "reported_errors", 1e-7), ("S4", "design_rule", 1e-7),
+         ("S5", "reported_errors", 2e-5)]  # S5: its vehicle path is sampled at 10 ms, was 5
+
+
+def _relative(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+@pytest.mark.parametrize(("case", "calibration", "tolerance"), CASES)
+def test_fast_path_reproduces_the_stored_per_step_results(case, calibration, tolerance):
+    result = simulate(case_system(case, calibration=calibration))
+    key = f"{case}_{calibration}"
+    assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < tolerance
+    assert _relative(result.tip_error, REFERENCE[f"{key}_tip_error"]) < tolerance
+    assert _relative(result.joint_torque, REFERENCE[f"{key}_joint_torque"]) < tolerance
+
+
+def test_matrices_at_every_step_reproduce_the_stored_results_to_round_off():
+    system = case_system("S4", calibration="design_rule")
+    exact = dataclasses.replace(system.spec, simulation=dataclasses.replace(
+        system.spec.simulation, term_step=0.0))
+    result = simulate(dataclasses.replace(system, spec=exact))
+    key = "S4_design_rule"
+    assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < 1e-11
