@@ -76,18 +76,37 @@ class SweepOutcome:
     resumed: bool = False
 
 
-def _run_one(
-    spec: RobotSpec, variant: Variant, case: str, calibration: str, folder: str | None
-) -> SweepOutcome:
+def _run_one(spec: RobotSpec, variant: Variant, case: str, calibration: str, folder: str | None):
+    """One variant, in a worker. Returns plain data (arrays, metadata) that pickles, or
+    the error message."""
     from flexmm.scenarios import run_case
 
     try:
         result = run_case(case, apply_variant(spec, variant), calibration=calibration)
     except FlexmmError as exc:  # a failed variant is reported, the others go on
-        return SweepOutcome(variant, None, f"{type(exc).__name__}: {exc}")
+        return f"{type(exc).__name__}: {exc}"
+    result = _with_variant(result, variant)
     if folder is not None:
-        result = _with_variant(result, variant)
         result.save(Path(folder) / variant.name)
+    arrays = result.arrays()
+    extra = {k: arrays[k] for k in result.extra}
+    return {
+        "arrays": {k: v for k, v in arrays.items() if k not in extra},
+        "extra": extra,
+        "joint_names": result.joint_names,
+        "metadata": result.metadata_dict(),
+    }
+
+
+def _outcome(variant: Variant, payload) -> SweepOutcome:
+    if isinstance(payload, str):
+        return SweepOutcome(variant, None, payload)
+    result = SimulationResult(
+        **payload["arrays"],
+        joint_names=tuple(payload["joint_names"]),
+        extra=payload["extra"],
+        metadata=payload["metadata"],
+    )
     return SweepOutcome(variant, result)
 
 
@@ -155,7 +174,7 @@ def run_sweep(
         for future in concurrent.futures.as_completed(futures):
             variant = futures[future]
             try:
-                outcomes[variant.name] = future.result()
+                outcomes[variant.name] = _outcome(variant, future.result())
             except Exception as exc:  # a crashed worker must not lose the other runs
                 outcomes[variant.name] = SweepOutcome(variant, None, f"{type(exc).__name__}: {exc}")
             if bar is not None:

@@ -63,6 +63,9 @@ class QuasiStaticVehiclePath:
             joints = trajectory.many(times)[0]
             xi = np.zeros((len(times), 6))
             for k in range(len(times)):
+                if k >= 2:  # linear predictor: Newton then needs about one iteration
+                    guess = self._m0 * pin.exp6(2 * xi[k - 1] - xi[k - 2])
+                    q[:7] = pin.SE3ToXYZQUAT(guess)
                 q = vehicle_equilibrium(models, suspension, joints[k], q_start=q)
                 xi[k] = pin.log6(self._m0.actInv(pin.XYZQUATToSE3(q[:7]))).vector
             pieces.append(CubicSpline(times, xi, axis=0))

@@ -75,24 +75,35 @@ class TermHistory:
         motion), each piece's ends among the samples."""
         times = np.asarray(times, dtype=float)
         edges = [self.t[0], *[b for b in breaks if self.t[0] < b < self.t[-1]], self.t[-1]]
-        fields = {}
-        for name in ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v"):
+        names = ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v")
+        fields, varying = {}, []
+        for name in names:
             samples = getattr(self, name)
             if np.all(samples == samples[:1]):  # constant (e.g. PD gains): no interpolation
                 fields[name] = np.broadcast_to(samples[:1], (len(times), *samples.shape[1:]))
-                continue
-            out = np.empty((len(times), *samples.shape[1:]))
-            for lo, hi in itertools.pairwise(edges):
-                inside = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
-                wanted = (times >= lo - 1e-12) & (times <= hi + 1e-12)
-                if inside.sum() < 2:
-                    raise ValueError(f"term samples do not cover [{lo}, {hi}] s")
-                if inside.sum() < 4:
-                    spline = interp1d(self.t[inside], samples[inside], axis=0)
-                else:
-                    spline = CubicSpline(self.t[inside], samples[inside], axis=0)
-                out[wanted] = spline(times[wanted])
-            fields[name] = out
+            else:
+                varying.append(name)
+        # one spline a piece for all varying fields together, flattened side by side
+        stacked = np.concatenate(
+            [getattr(self, n).reshape(len(self.t), -1) for n in varying], axis=1
+        )
+        out = np.empty((len(times), stacked.shape[1]))
+        for lo, hi in itertools.pairwise(edges):
+            inside = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
+            wanted = (times >= lo - 1e-12) & (times <= hi + 1e-12)
+            if inside.sum() < 2:
+                raise ValueError(f"term samples do not cover [{lo}, {hi}] s")
+            if inside.sum() < 4:
+                spline = interp1d(self.t[inside], stacked[inside], axis=0)
+            else:
+                spline = CubicSpline(self.t[inside], stacked[inside], axis=0)
+            out[wanted] = spline(times[wanted])
+        start = 0
+        for name in varying:
+            shape = getattr(self, name).shape[1:]
+            size = int(np.prod(shape))
+            fields[name] = out[:, start : start + size].reshape(len(times), *shape)
+            start += size
         return TermHistory(times, **fields)
 
 

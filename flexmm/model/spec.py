@@ -52,6 +52,8 @@ MAX_GRAVITY = 1000.0
 MAX_CORNER = 1000.0
 MAX_MATRIX_ENTRY = 1e15
 MAX_POSE_DEG = 36000.0
+#: Lowest suspension target frequency, Hz.
+MIN_FREQUENCY = 0.01
 
 
 @dataclass(frozen=True)
@@ -153,14 +155,14 @@ class SimulationSpec:
         step: fixed time step, s.
         integrator: "newmark" (average acceleration).
         term_step: interval at which M, C, K, F are formed, s; in between they are
-            interpolated (cubic). 0 forms them at every step. The default, 10 ms, samples
+            interpolated (cubic). 0 forms them at every step. The default, 20 ms, samples
             the manoeuvre's smooth variation (seconds) densely; the interpolation changes
             the results by < 1e-6 relative (tests/dynamics/test_speed_paths.py).
     """
 
     step: float = 1e-3
     integrator: str = "newmark"
-    term_step: float = 0.01
+    term_step: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -372,9 +374,10 @@ def _suspension(t: _Table) -> SuspensionSpec:
     damping_ratio = t.number("damping_ratio", 0.65, low=0.0, high=5.0)
     design_pose = t.string("design_pose", "A", ("A", "B"))
     if model == "targets":
-        fx = t.number("frequency_x", 10.0, low=0.0, high=1000.0, low_open=True)
-        fy = t.number("frequency_y", 10.0, low=0.0, high=1000.0, low_open=True)
-        fz = t.number("frequency_z", 1.5, low=0.0, high=1000.0, low_open=True)
+        # Bounds: below 0.01 Hz a spring carrying the robot would sag by kilometres.
+        fx = t.number("frequency_x", 10.0, low=MIN_FREQUENCY, high=1000.0, low_open=True)
+        fy = t.number("frequency_y", 10.0, low=MIN_FREQUENCY, high=1000.0, low_open=True)
+        fz = t.number("frequency_z", 1.5, low=MIN_FREQUENCY, high=1000.0, low_open=True)
         raw = t.raw("corners")
         if not isinstance(raw, (list, tuple)) or len(raw) < 3:
             raise t.fail("corners", "a list of at least 3 points [x, y, z] (m)", raw)
@@ -527,7 +530,7 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     simulation = SimulationSpec(
         step=s.number("step", 1e-3, low=0.0, high=motion.duration, low_open=True),
         integrator=s.string("integrator", "newmark", INTEGRATORS),
-        term_step=s.number("term_step", 0.01, low=0.0, high=motion.duration),
+        term_step=s.number("term_step", 0.02, low=0.0, high=motion.duration),
     )
     span = motion.duration + motion.settle
     if span / simulation.step > MAX_STEPS:

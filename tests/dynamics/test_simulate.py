@@ -17,7 +17,8 @@ def test_prescribed_joints_need_the_rigid_inverse_dynamics_torques(paper_spec):
     """Joints driven exactly along the command on a locked vehicle: the holding torques are
     the fixed-base inverse dynamics RNEA(q_cmd, qd_cmd, qdd_cmd)."""
     exact = dataclasses.replace(  # matrices formed at every step: the physics alone
-        paper_spec, simulation=dataclasses.replace(paper_spec.simulation, term_step=0.0))
+        paper_spec, simulation=dataclasses.replace(paper_spec.simulation, term_step=0.0)
+    )
     system = build_system(exact, locked=True, prescribed=True)
     result = simulate(system, step=2e-3)
     model = system.models.fixed

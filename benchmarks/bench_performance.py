@@ -1,0 +1,127 @@
+"""Performance of flexmm on this machine, all measured in one run (ratios are what count:
+these machines are noisy). Not a timed test: it prints.
+
+    python benchmarks/bench_performance.py [--repeats 5] [--sweep 100]
+
+1. S5 (23 coordinates; 2.5 s manoeuvre + 0.5 s settling) wall time, median of repeats, and
+   real-time factor; the nonlinear ABA rigid reference of the same manoeuvre and the ratio.
+2. Cost split of one S5 run: nominal motion, assembly of M C K F, Newmark solve, outputs.
+3. Scaling: wall time vs total coordinates (23, 50, 100, 200 by adding modes and elements),
+   with the fitted exponent.
+4. A sweep of S5 variants (suspension stiffness) on the default process pool.
+(Craig-Bampton reduction time vs FE size: benchmarks/bench_craig_bampton.py.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+import numpy as np
+
+from flexmm.dynamics.integrator import integrate_history
+from flexmm.dynamics.reference import simulate_reference
+from flexmm.dynamics.simulate import _term_history, simulate
+from flexmm.dynamics.system import build_system
+from flexmm.model.paper_arm import paper_spec_path
+from flexmm.model.spec import load_spec
+from flexmm.scenarios import calibrated_spec, case_system
+from flexmm.sweep import Variant, run_sweep
+
+
+def _median(function, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _with_modes(spec, modes, elements):
+    links = tuple(
+        dataclasses.replace(f, normal_modes=modes, elements=elements) for f in spec.flexible
+    )
+    return dataclasses.replace(spec, flexible=links)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sweep", type=int, default=100, help="variants in the sweep (0: none)")
+    args = parser.parse_args()
+    spec = load_spec(paper_spec_path())
+
+    s5 = case_system("S5")
+    simulated = s5.t_end
+    simulate(s5)  # warm-up
+    build = _median(lambda: case_system("S5"), args.repeats)
+    t_s5 = _median(lambda: simulate(s5), args.repeats)
+    rigid = build_system(spec, locked=False)
+    t_aba = _median(lambda: simulate_reference(rigid, step=5e-4), max(1, args.repeats // 2))
+    print(
+        f"1. S5, {s5.perturbation.size} coordinates, {simulated:.2f} s simulated, step "
+        f"{s5.spec.simulation.step * 1e3:g} ms, median of {args.repeats}"
+    )
+    print(f"   build (FE, Craig-Bampton, suspension, vehicle path)  {build:7.3f} s")
+    print(
+        f"   simulate                                             {t_s5:7.3f} s   "
+        f"real-time factor {simulated / t_s5:5.1f}"
+    )
+    print(
+        f"   build + simulate                                     {build + t_s5:7.3f} s   "
+        f"real-time factor {simulated / (build + t_s5):5.1f}"
+    )
+    print(
+        f"   nonlinear ABA rigid reference (RK4, 0.5 ms)          {t_aba:7.3f} s   "
+        f"real-time factor {simulated / t_aba:5.1f}"
+    )
+    print(f"   ratio ABA / S5 simulate                              {t_aba / t_s5:7.1f}")
+
+    times = np.arange(round(simulated / 1e-3) + 1) * 1e-3
+    t_nominal = _median(lambda: s5.nominal.states(times), args.repeats)
+    t_terms = _median(lambda: _term_history(s5, times, 1e-3), args.repeats)
+    history = _term_history(s5, times, 1e-3)
+    x0 = np.zeros(s5.perturbation.size)
+    t_solve = _median(lambda: integrate_history(history, x0, x0), args.repeats)
+    print(f"2. cost split of one S5 run ({len(times) - 1} steps)")
+    print(f"   nominal motion at every step (Pinocchio config.)     {t_nominal:7.3f} s")
+    print(f"   assembly of M C K F (every 10 ms + interpolation)    {t_terms:7.3f} s")
+    print(f"   Newmark solve                                        {t_solve:7.3f} s")
+    print(
+        f"   outputs (forward kinematics, result)                 "
+        f"{max(t_s5 - t_terms - t_solve, 0.0):7.3f} s"
+    )
+
+    print("3. scaling with the number of coordinates (S5, reported_errors)")
+    sizes, walls = [], []
+    for modes, elements in ((1, 10), (10, 20), (26, 40), (60, 80)):
+        trial = _with_modes(calibrated_spec(spec, "reported_errors"), modes, elements)
+        system = build_system(trial, locked=False, flexible=True)
+        simulate(system)
+        wall = _median(lambda s=system: simulate(s), max(1, args.repeats // 2))
+        sizes.append(system.perturbation.size)
+        walls.append(wall)
+        print(f"   {system.perturbation.size:4d} coordinates  {wall:7.3f} s")
+    slope = np.polyfit(np.log(sizes), np.log(walls), 1)[0]
+    print(f"   fitted exponent: wall time ∝ n^{slope:.2f}")
+
+    if args.sweep:
+        variants = [
+            Variant(f"fz{i:03d}", {"suspension.frequency_z": 1.3 + 0.4 * i / args.sweep})
+            for i in range(args.sweep)
+        ]
+        start = time.perf_counter()
+        outcomes = run_sweep(spec, variants, case="S5", progress=True)
+        wall = time.perf_counter() - start
+        failed = sum(o.result is None for o in outcomes)
+        print(
+            f"4. sweep of {args.sweep} S5 variants (frequency_z 1.3-1.7 Hz), default "
+            f"process pool: {wall:.1f} s, {failed} failed"
+        )
+
+
+if __name__ == "__main__":
+    main()
