@@ -28,7 +28,7 @@ def test_variants_change_nested_spec_fields(paper_spec):
     assert changed.suspension.frequency_z == 1.2 and changed.control.bandwidth == 8.0
     assert [f.youngs_modulus for f in changed.flexible if f.link == "link2"] == [1e11]
     assert paper_spec.suspension.frequency_z == 1.5  # the original is untouched
-    with pytest.raises(SpecError, match="suspension.stiffnes"):
+    with pytest.raises(SpecError, match=r"suspension\.stiffnes"):
         apply_variant(paper_spec, Variant("bad", {"suspension.stiffnes": 1.0}))
 
 
