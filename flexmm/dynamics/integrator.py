@@ -159,32 +159,30 @@ def integrate_history(
 
 
 def _march(s_c, s_k, s_f, z0, h, beta, gamma, progress) -> np.ndarray:
-    """The Newmark recurrence on z = (x, v, a): z_{k+1} = T_k z_k + b_k, with
-    a_{k+1} = S F − (S C) ṽ − (S K) x̃ and x̃ = P_x z, ṽ = P_v z. T_k is formed for all
-    steps at once (in chunks that keep memory bounded), so each step is one product."""
+    """The Newmark recurrence on z = (x, v, a), one small product a step:
+    x̃ = x + h v + (½ − β) h² a, ṽ = v + (1 − γ) h a, a ← S F − [S C | S K] (ṽ, x̃),
+    v = ṽ + γ h a, x = x̃ + β h² a."""
     n = len(z0) // 3
     steps = len(s_f)
-    eye = np.eye(n)
-    p_x = np.hstack([eye, h * eye, (0.5 - beta) * h * h * eye])
-    p_v = np.hstack([0 * eye, eye, (1 - gamma) * h * eye])
+    combined = np.concatenate([s_c, s_k], axis=2)  # acts on y = (v, x)
     out = np.empty((steps + 1, 3 * n))
     out[0] = z0
-    chunk = max(1, int(1e6 // (9 * n * n)))  # ≤ 8 MB of transition matrices at a time
+    y = np.concatenate([z0[n : 2 * n], z0[:n]])
+    v, x = y[:n], y[n:]
+    a = z0[2 * n :].copy()
+    c1, c2, gh, bh2 = (0.5 - beta) * h * h, (1 - gamma) * h, gamma * h, beta * h * h
     report = max(1, steps // 20)
     with np.errstate(over="ignore", invalid="ignore"):  # divergence is located afterwards
-        for start in range(0, steps, chunk):
-            stop = min(steps, start + chunk)
-            g = s_c[start:stop] @ p_v + s_k[start:stop] @ p_x
-            transition = np.concatenate([p_x - beta * h * h * g, p_v - gamma * h * g, -g], axis=1)
-            f = s_f[start:stop]
-            offset = np.concatenate([beta * h * h * f, gamma * h * f, f], axis=1)
-            z = out[start]
-            for k in range(stop - start):
-                z = transition[k] @ z + offset[k]
-                out[start + k + 1] = z
-                j = start + k + 1
-                if progress is not None and (j % report == 0 or j == steps):
-                    progress(j / steps)
+        for k in range(steps):
+            x += h * v + c1 * a
+            v += c2 * a
+            a = s_f[k] - combined[k] @ y
+            v += gh * a
+            x += bh2 * a
+            row = out[k + 1]
+            row[:n], row[n : 2 * n], row[2 * n :] = x, v, a
+            if progress is not None and ((k + 1) % report == 0 or k + 1 == steps):
+                progress((k + 1) / steps)
     return out
 
 

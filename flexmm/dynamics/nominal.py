@@ -90,6 +90,11 @@ class QuasiStaticVehiclePath:
         poses, twists, accels = self.many(np.array([t]))
         return poses[0], twists[0], accels[0]
 
+    def poses(self, times: np.ndarray) -> np.ndarray:
+        """Poses (N, 7: xyz + quaternion) at every time."""
+        xi = self._spline(np.clip(np.asarray(times, dtype=float), 0.0, self._t_end))
+        return np.array([pin.SE3ToXYZQUAT(self._m0 * pin.exp6(row)) for row in xi])
+
     def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Poses (N, 7), twists (N, 6) and accelerations (N, 6) at every time."""
         times = np.asarray(times, dtype=float)
@@ -160,6 +165,15 @@ class NominalMotion:
         """Nominal (q, v, a) of the Pinocchio model at time t."""
         q, v, a = self.states(np.array([t]))
         return q[0], v[0], a[0]
+
+    def configurations(self, times: np.ndarray) -> np.ndarray:
+        """Nominal Pinocchio configurations (N, nq) at every time."""
+        times = np.asarray(times, dtype=float)
+        q = np.tile(self._base, (len(times), 1))
+        q[:, self.arm_q] = self.trajectory.many(times)[0]
+        if self.vehicle_path is not None:
+            q[:, :7] = self.vehicle_path.poses(times)
+        return q
 
     def states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nominal (q, v, a) at every time: arrays (N, nq), (N, nv), (N, nv)."""

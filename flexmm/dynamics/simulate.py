@@ -237,7 +237,7 @@ def simulate(
             - np.einsum("njc,nc->nj", history.gain_q, run.x)
             - np.einsum("njc,nc->nj", history.gain_v, run.v)
         )
-    nominal_q = system.nominal.states(times)[0]
+    nominal_q = system.nominal.configurations(times)
     full = np.zeros((len(times), pert.n_full))
     full[:, pert.kept] = run.x
     model = pert.model

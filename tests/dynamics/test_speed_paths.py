@@ -27,7 +27,7 @@ def _relative(a, b):
 
 @pytest.mark.parametrize(("case", "calibration", "tolerance"), CASES)
 def test_fast_path_reproduces_the_stored_per_step_results(case, calibration, tolerance):
-    result = simulate(case_system(case, calibration=calibration))
+    result = simulate(case_system(case, calibration=calibration), step=1e-3)
     key = f"{case}_{calibration}"
     assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < tolerance
     assert _relative(result.tip_error, REFERENCE[f"{key}_tip_error"]) < tolerance
@@ -39,6 +39,6 @@ def test_matrices_at_every_step_reproduce_the_stored_results_to_round_off():
     exact = dataclasses.replace(
         system.spec, simulation=dataclasses.replace(system.spec.simulation, term_step=0.0)
     )
-    result = simulate(dataclasses.replace(system, spec=exact))
+    result = simulate(dataclasses.replace(system, spec=exact), step=1e-3)
     key = "S4_design_rule"
     assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < 1e-11
