@@ -80,15 +80,17 @@ def main() -> None:
     )
     print(f"   ratio ABA / S5 simulate                              {t_aba / t_s5:7.1f}")
 
-    times = np.arange(round(simulated / 1e-3) + 1) * 1e-3
-    t_nominal = _median(lambda: s5.nominal.states(times), args.repeats)
-    t_terms = _median(lambda: _term_history(s5, times, 1e-3), args.repeats)
-    history = _term_history(s5, times, 1e-3)
+    step = s5.spec.simulation.step
+    times = np.arange(round(simulated / step) + 1) * step
+    t_nominal = _median(lambda: s5.nominal.configurations(times), args.repeats)
+    t_terms = _median(lambda: _term_history(s5, times, step), args.repeats)
+    history = _term_history(s5, times, step)
     x0 = np.zeros(s5.perturbation.size)
     t_solve = _median(lambda: integrate_history(history, x0, x0), args.repeats)
     print(f"2. cost split of one S5 run ({len(times) - 1} steps)")
     print(f"   nominal motion at every step (Pinocchio config.)     {t_nominal:7.3f} s")
-    print(f"   assembly of M C K F (every 10 ms + interpolation)    {t_terms:7.3f} s")
+    print(f"   assembly of M C K F (every {1e3 * s5.spec.simulation.term_step:g} ms + "
+          f"interpolation)    {t_terms:7.3f} s")
     print(f"   Newmark solve                                        {t_solve:7.3f} s")
     print(
         f"   outputs (forward kinematics, result)                 "
