@@ -4,14 +4,12 @@ the reproduction report."""
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from flexmm.model.spec import RobotSpec
-from flexmm.results import SimulationResult
+from flexmm.results import SimulationResult, write_file_atomically
 from flexmm.scenarios import (
     CALIBRATIONS,
     ComparisonRow,
@@ -280,12 +278,8 @@ def write_report(study: PaperStudy, folder: Path) -> Path:
         *[f"![{p.stem}]({p.name})" for p in figures],
         "",
     ]
-    path = folder / "README.md"
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".README.", suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        handle.write("\n".join(text))
-    os.replace(tmp, path)
-    return path
+    body = "\n".join(text).encode()
+    return write_file_atomically(folder / "README.md", lambda stream: stream.write(body))
 
 
 def file_name(text: str) -> str:

@@ -53,6 +53,7 @@ from flexmm.fem import MassProperties as FEMassProperties
 from flexmm.fem.tuning import MassTuningReport
 from flexmm.model.flexible_urdf import FlexibleInterface
 from flexmm.model.spec import FlexibleLinkSpec
+from flexmm.spatial import force_cross_many, skew_many
 
 __all__ = ["FlexibleLink", "LinkKinematics", "build_flexible_link", "flexible_link_terms"]
 
@@ -119,8 +120,8 @@ def _rotation_generators(n_nodes: int) -> list[sp.csr_matrix]:
         e = np.zeros(3)
         e[j] = 1.0
         block = np.zeros((6, 6))
-        block[:3, :3] = _skew_many(e)
-        block[3:, 3:] = _skew_many(e)
+        block[:3, :3] = skew_many(e)
+        block[3:, 3:] = skew_many(e)
         out.append(sp.kron(sp.identity(n_nodes), sp.csr_matrix(block), format="csr"))
     return out
 
@@ -254,25 +255,6 @@ class LinkKinematics:
     interface_wrench: np.ndarray
 
 
-def _skew_many(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices of a stack of vectors (..., 3) -> (..., 3, 3)."""
-    out = np.zeros((*v.shape[:-1], 3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
-def _force_cross_many(twist: np.ndarray) -> np.ndarray:
-    """f ↦ V ×* f for a stack of twists (N, 6) -> (N, 6, 6)."""
-    out = np.zeros((twist.shape[0], 6, 6))
-    w = _skew_many(twist[:, 3:])
-    out[:, :3, :3] = w
-    out[:, 3:, :3] = _skew_many(twist[:, :3])
-    out[:, 3:, 3:] = w
-    return out
-
-
 def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     """Quasi-static beam axial forces (N, tension > 0) under the nominal loads: inertial
     −M̄ a (a = S A + Ω̂ S V, the nodes' absolute acceleration), gravity M̄ S g and the
@@ -321,8 +303,8 @@ def flexible_link_terms(
     h_eta[:, 3:] += np.einsum("tk,jke->tje", twist, link.h_rot, optimize=True)
     h_eta_dot = (omega_dot @ h_flat).reshape(count, 6, ne)
     h_eta_dot[:, 3:] += np.einsum("tk,jke->tje", accel, link.h_rot, optimize=True)
-    cross = _force_cross_many(twist)
-    g_skew = _skew_many(g)
+    cross = force_cross_many(twist)
+    g_skew = skew_many(g)
     gravity_wrench = np.zeros((count, 6, link.n_coordinates))
     gravity_wrench[:, 3:] = g_skew @ gamma[:3]
     gyro = (omega @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)

@@ -35,7 +35,8 @@ from flexmm.control.base import Controller
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.flexible import FlexibleLink, LinkKinematics, flexible_link_terms
 from flexmm.dynamics.nominal import NominalMotion
-from flexmm.model.suspension import Suspension, _skew_many
+from flexmm.model.suspension import Suspension
+from flexmm.spatial import skew_many
 
 __all__ = ["FlexibleAttachment", "LinearTerms", "PerturbationModel", "TermHistory"]
 
@@ -295,10 +296,10 @@ class PerturbationModel:
         for rows in self._six_dof:
             f, m = force[:, rows[:3]], force[:, rows[3:]]
             block = np.zeros((len(force), 6, 6))
-            fx = _skew_many(f)
+            fx = skew_many(f)
             block[:, :3, 3:] = fx
             block[:, 3:, :3] = fx
-            block[:, 3:, 3:] = _skew_many(m)
+            block[:, 3:, 3:] = skew_many(m)
             stiffness[:, rows[:, None], rows] += 0.5 * block
 
     def history(self, times: np.ndarray) -> TermHistory:

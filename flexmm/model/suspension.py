@@ -23,21 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["Suspension", "skew"]
+from flexmm.spatial import skew, skew_many
 
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix: skew(a) @ b = a × b."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def _skew_many(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices of a stack of vectors (N, 3) -> (N, 3, 3)."""
-    out = np.zeros((len(v), 3, 3))
-    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
-    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
-    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
-    return out
+__all__ = ["Suspension"]
 
 
 @dataclass(frozen=True)
@@ -120,7 +108,7 @@ class Suspension:
         # δf_local = −K_l (δp − r̃ δθ) + f̃_local δθ  (world-fixed force, rotating frame)
         d_force = np.zeros((count, len(skews), 3, 6))
         d_force[..., :3] = -k_local[:, None]
-        d_force[..., 3:] = np.einsum("nij,cjk->ncik", k_local, skews) + _skew_many(
+        d_force[..., 3:] = np.einsum("nij,cjk->ncik", k_local, skews) + skew_many(
             f_local.reshape(-1, 3)
         ).reshape(count, -1, 3, 3)
         out = np.zeros((count, 6, 6))

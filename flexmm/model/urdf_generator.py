@@ -14,7 +14,6 @@ product of the DH matrices.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -198,17 +197,9 @@ def arm_urdf_string(arm: ArmDescription) -> str:
 
 def write_arm_urdf(arm: ArmDescription, path: str | os.PathLike) -> Path:
     """Write the URDF of ``arm`` to ``path`` atomically; returns the path."""
+    from flexmm.results import write_file_atomically
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = arm_urdf_string(arm)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    text = arm_urdf_string(arm).encode()
+    return write_file_atomically(path, lambda stream: stream.write(text))
