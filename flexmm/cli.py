@@ -7,8 +7,9 @@
     flexmm calibrate                        recompute the two calibrations
     flexmm cases                            list the cases
 
-Exit codes: 0 success, 2 bad input, 3 numerical failure. Errors go to stderr without a
-traceback unless ``--debug``.
+Exit codes: 0 success, 2 bad input, 3 numerical failure, 1 internal error (a bug), 130
+interrupted. Errors go to stderr without a traceback unless ``--debug`` (accepted anywhere on
+the command line); flexmm's warnings go to stderr as ``flexmm: warning: ...``.
 """
 
 from __future__ import annotations
@@ -17,9 +18,12 @@ import argparse
 import dataclasses
 import json
 import sys
+import warnings
 from pathlib import Path
 
-from flexmm.errors import DivergenceError, FlexmmError
+import numpy as np
+
+from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.spec import load_spec
 
@@ -155,7 +159,12 @@ def _cmd_run(args) -> int:
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
     case = CASES[args.case]
-    system = case_system(case.name, spec, args.calibration)
+    calibration = args.calibration or (
+        "reported_errors"
+        if Path(spec.file).resolve() == paper_spec_path().resolve()
+        else "as_specified"
+    )
+    system = case_system(case.name, spec, calibration)
     progress = None if args.quiet else Progress(f"{case.name} perturbation")
     results = {case.name: simulate(system, step=args.step, progress=progress, name=case.name)}
     if args.reference:
@@ -221,9 +230,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--calibration",
-        choices=("design_rule", "reported_errors"),
-        default="reported_errors",
-        help="for the flexible cases S3-S5",
+        choices=("design_rule", "reported_errors", "as_specified"),
+        default=None,
+        help="for the flexible cases S3-S5 (default: reported_errors for the paper's robot, "
+        "as_specified for another spec)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.set_defaults(func=_cmd_run)
@@ -257,20 +267,69 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit codes of `main`.
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+# Numerical failures that are not flexmm's own DivergenceError (a singular matrix met outside
+# the integrator, an overflow): a computation failed, the input may well be valid.
+_NUMERICAL = (DivergenceError, np.linalg.LinAlgError, FloatingPointError, OverflowError)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    if issubclass(category, FlexmmWarning):
+        print(f"flexmm: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
+def _arguments(argv: list[str] | None) -> list[str]:
+    """The arguments with ``--debug`` moved first, so that it may follow the subcommand."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--debug" not in argv:
+        return argv
+    return ["--debug", *(a for a in argv if a != "--debug")]
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except DivergenceError as exc:
-        if args.debug:
-            raise
-        print(f"flexmm: numerical failure: {exc}", file=sys.stderr)
-        return 3
-    except (FlexmmError, ValueError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f"flexmm: error: {exc}", file=sys.stderr)
-        return 2
+    """Run the command line; returns the exit code (see the module docstring)."""
+    args = _parser().parse_args(_arguments(argv))
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            return args.func(args)
+        except _NUMERICAL as exc:
+            if args.debug:
+                raise
+            print(f"flexmm: numerical failure: {exc}", file=sys.stderr)
+            return EXIT_NUMERICAL
+        except (FlexmmError, ValueError, OSError) as exc:
+            if args.debug:
+                raise
+            print(f"flexmm: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except MemoryError:
+            if args.debug:
+                raise
+            print(
+                "flexmm: numerical failure: out of memory (a smaller problem or a larger "
+                "step may fit)",
+                file=sys.stderr,
+            )
+            return EXIT_NUMERICAL
+        except KeyboardInterrupt:
+            if args.debug:
+                raise
+            print("flexmm: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except Exception as exc:
+            if args.debug:
+                raise
+            print(
+                f"flexmm: internal error: {type(exc).__name__}: {exc} (this is a bug in flexmm; "
+                "run again with --debug for the traceback and report it)",
+                file=sys.stderr,
+            )
+            return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,6 +1,9 @@
 """Exception tree of flexmm: every failure a user can cause has a named error.
 
 ``FlexmmError`` is the root; catch it to handle anything flexmm raises on purpose.
+``FlexmmWarning`` is the category of every warning flexmm issues on purpose (a result that is
+computed but should be looked at: a command beyond the joint limits, results made from inputs
+that have changed since).
 """
 
 from __future__ import annotations
@@ -8,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "DivergenceError",
     "FlexmmError",
+    "FlexmmWarning",
     "ModelError",
     "SpecError",
 ]
@@ -15,6 +19,10 @@ __all__ = [
 
 class FlexmmError(Exception):
     """Base class of every error flexmm raises on purpose."""
+
+
+class FlexmmWarning(UserWarning):
+    """Category of the warnings flexmm issues on purpose; filter it to silence or raise them."""
 
 
 class SpecError(FlexmmError, ValueError):
@@ -35,6 +43,10 @@ class SpecError(FlexmmError, ValueError):
         found = "missing" if got is None else f"got {got!r}"
         super().__init__(f"{self.file}: key '{key}': expected {expected} ({found})")
 
+    def __reduce__(self):
+        # rebuilt from its fields, so that it survives pickling (process pools, sweeps)
+        return type(self), (self.file, self.key, self.expected, self.got)
+
 
 class ModelError(FlexmmError, ValueError):
     """A model (URDF, FE body, link description) does not fit what flexmm needs.
@@ -48,20 +60,37 @@ class DivergenceError(FlexmmError, RuntimeError):
 
     Attributes:
         time: simulation time of the failing step, s.
-        step: index of the failing step.
+        step: index of the failing step (or iteration, for an iterative solve).
         coordinate: index (or name) of the worst coordinate.
         norm: norm of the state when it was stopped.
+        hint: what may be at fault.
+        what: what diverged ("simulation" unless an iterative solve says otherwise, e.g.
+            "vehicle equilibrium (Newton)"), the message's first word(s).
     """
 
-    def __init__(self, time: float, step: int, coordinate: object, norm: float, hint: str = ""):
+    def __init__(
+        self,
+        time: float,
+        step: int,
+        coordinate: object,
+        norm: float,
+        hint: str = "",
+        what: str = "simulation",
+    ):
         self.time = time
         self.step = step
         self.coordinate = coordinate
         self.norm = norm
+        self.hint = hint
+        self.what = what
         msg = (
-            f"simulation diverged at t = {time:.6g} s (step {step}): coordinate {coordinate}, "
+            f"{what} diverged at t = {time:.6g} s (step {step}): coordinate {coordinate}, "
             f"state norm {norm:.3g}"
         )
         if hint:
             msg += f". Hint: {hint}"
         super().__init__(msg)
+
+    def __reduce__(self):
+        # rebuilt from its fields, so that it survives pickling (process pools, sweeps)
+        return type(self), (self.time, self.step, self.coordinate, self.norm, self.hint, self.what)

@@ -121,7 +121,7 @@ def run_paper_study(
     for case in RIGID_CASES:
         results[case] = run_case(case, spec, step=step, progress=progress(case))
     frequencies = {}
-    for cal in CALIBRATIONS:
+    for cal in ("design_rule", "reported_errors"):
         frequencies[cal] = lowest_frequency(calibrated_spec(spec, cal))
         for case in FLEXIBLE_CASES:
             name = label(case, cal)

@@ -9,6 +9,10 @@ A results folder holds two files:
 Both are written atomically, the npz first and the metadata last: the metadata is the commit
 marker, and its ``npz_sha256`` lets :meth:`SimulationResult.load` detect an npz that belongs to
 another (e.g. interrupted) save.
+
+A run's metadata records the sha256 of its sidecar and URDF (``spec_sha256``, ``urdf_sha256``);
+:func:`check_inputs` compares them with the files as they are now and warns
+(:class:`~flexmm.errors.FlexmmWarning`) when a result was made from different inputs.
 """
 
 from __future__ import annotations
@@ -17,8 +21,10 @@ import hashlib
 import json
 import math
 import os
+import platform
 import re
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -28,7 +34,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from flexmm.errors import FlexmmError
+from flexmm.errors import FlexmmError, FlexmmWarning
 
 __all__ = [
     "ARRAY_FIELDS",
@@ -39,6 +45,7 @@ __all__ = [
     "RESULTS_FILE",
     "ResultsError",
     "SimulationResult",
+    "check_inputs",
     "load_result",
     "write_file_atomically",
 ]
@@ -69,6 +76,11 @@ RESERVED_METADATA_KEYS = frozenset(
 # and never one of np.savez's own parameter names.
 _EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SAVEZ_PARAMETERS = frozenset({"file", "args", "kwds", "allow_pickle"})
+_TEMP_SUFFIX = ".tmp"
+# .<file>.<host>.<pid>.<random>.tmp: a later save can tell a killed writer's leftovers
+_TEMP_NAME = re.compile(
+    r"\.(?P<file>results\.npz|metadata\.json)\.(?P<host>[A-Za-z0-9_-]+)\.(?P<pid>\d+)\..+\.tmp"
+)
 _FILE_MODE = 0o644  # temp files are created 0600; results are meant to be shared
 _HASH_CHUNK = 1 << 20
 
@@ -262,32 +274,63 @@ class SimulationResult:
     def save(self, folder: str | os.PathLike[str]) -> Path:
         """Write results.npz then metadata.json into ``folder`` (created if needed), atomically.
 
-        Returns the folder as a Path. An interrupted save leaves either the previous complete
-        result or an npz whose hash does not match metadata.json, which :meth:`load` rejects.
+        Both files are first written in full to temporary files (fsync'ed), then renamed onto
+        their names back to back, npz first. Returns the folder as a Path. An interrupted save
+        leaves the previous complete result (killed before the renames), the new one (after),
+        or — killed in the microseconds between the two renames — an npz whose hash does not
+        match metadata.json, which :meth:`load` rejects. Temporary files of a killed save are
+        removed by the next save into the folder.
         """
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
         folder.mkdir(parents=True, exist_ok=True)
+        _remove_stale_temporaries(folder)
 
         npz_path = folder / RESULTS_FILE
-        write_file_atomically(npz_path, lambda stream: np.savez(stream, **self.arrays()))
-        document = self.metadata_dict()
-        document.update(
-            format=FORMAT,
-            format_version=FORMAT_VERSION,
-            joint_names=list(self.joint_names),
-            extra_arrays=list(self.extra),
-            npz_sha256=_sha256_of_file(npz_path),
-        )
-        text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
-        write_file_atomically(folder / METADATA_FILE, lambda stream: stream.write(text.encode()))
+        npz_temp = _write_temporary(npz_path, lambda stream: np.savez(stream, **self.arrays()))
+        try:
+            document = self.metadata_dict()
+            document.update(
+                format=FORMAT,
+                format_version=FORMAT_VERSION,
+                joint_names=list(self.joint_names),
+                extra_arrays=list(self.extra),
+                npz_sha256=_sha256_of_file(npz_temp),
+            )
+            text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
+            metadata_temp = _write_temporary(
+                folder / METADATA_FILE, lambda stream: stream.write(text.encode())
+            )
+            try:
+                os.replace(npz_temp, npz_path)
+                os.replace(metadata_temp, folder / METADATA_FILE)
+            except BaseException:
+                metadata_temp.unlink(missing_ok=True)
+                raise
+        except BaseException:
+            # BaseException too: a Ctrl-C mid-save must not leave a stray temp file.
+            npz_temp.unlink(missing_ok=True)
+            raise
+        _fsync_directory(folder)
         return folder
 
     @classmethod
-    def load(cls, folder: str | os.PathLike[str]) -> SimulationResult:
-        """Read a folder written by :meth:`save`; raise ResultsError naming the problem."""
-        folder = Path(folder)
+    def load(
+        cls, folder: str | os.PathLike[str], *, warn_if_inputs_changed: bool = False
+    ) -> SimulationResult:
+        """Read a folder written by :meth:`save`; raise ResultsError naming the problem.
+
+        With ``warn_if_inputs_changed``, :func:`check_inputs` then warns if the sidecar or
+        URDF the result was made from has changed (or gone) since.
+        """
+        result = cls._load(Path(folder))
+        if warn_if_inputs_changed:
+            check_inputs(result)
+        return result
+
+    @classmethod
+    def _load(cls, folder: Path) -> SimulationResult:
         if not folder.is_dir():
             raise ResultsError(f"{folder}: results folder does not exist (or is not a folder)")
         document = _read_metadata(folder)
@@ -298,7 +341,11 @@ class SimulationResult:
             raise ResultsError(
                 f"{folder}: {RESULTS_FILE} is missing although {METADATA_FILE} is present"
             )
-        if _sha256_of_file(npz_path) != document["npz_sha256"]:
+        try:
+            npz_hash = _sha256_of_file(npz_path)
+        except OSError as exc:
+            raise ResultsError(f"{folder}: cannot read {RESULTS_FILE}: {exc}") from exc
+        if npz_hash != document["npz_sha256"]:
             if not zipfile.is_zipfile(npz_path):
                 raise ResultsError(
                     f"{folder}: {RESULTS_FILE} is corrupt or truncated "
@@ -322,9 +369,67 @@ class SimulationResult:
             raise ResultsError(f"{folder}: stored result is invalid: {exc}") from exc
 
 
-def load_result(folder: str | os.PathLike[str]) -> SimulationResult:
+def load_result(
+    folder: str | os.PathLike[str], *, warn_if_inputs_changed: bool = False
+) -> SimulationResult:
     """Read a results folder; same as :meth:`SimulationResult.load`."""
-    return SimulationResult.load(folder)
+    return SimulationResult.load(folder, warn_if_inputs_changed=warn_if_inputs_changed)
+
+
+def check_inputs(
+    result: SimulationResult,
+    spec_path: str | os.PathLike[str] | None = None,
+    urdf_path: str | os.PathLike[str] | None = None,
+) -> tuple[str, ...]:
+    """Compare the input-file hashes a result records with the files as they are now.
+
+    ``spec_path`` and ``urdf_path`` default to the files named in the result's metadata
+    (``spec.file``, ``spec.model.urdf``). Each file whose sha256 differs from the recorded
+    ``spec_sha256`` / ``urdf_sha256``, that no longer exists, or whose hash the result does not
+    record although a path was given, gives one message; all of them are issued as one
+    :class:`~flexmm.errors.FlexmmWarning`.
+
+    Returns:
+        The messages (empty when every checked input is unchanged).
+    """
+    metadata = result.metadata
+    spec = metadata.get("spec")
+    spec = spec if isinstance(spec, Mapping) else {}
+    model = spec.get("model")
+    model = model if isinstance(model, Mapping) else {}
+    problems = []
+    for label, key, given, recorded in (
+        ("sidecar", "spec_sha256", spec_path, spec.get("file")),
+        ("URDF", "urdf_sha256", urdf_path, model.get("urdf")),
+    ):
+        stored = metadata.get(key)
+        path = given if given is not None else recorded
+        if not isinstance(stored, str):
+            if given is not None:
+                problems.append(f"the result records no {key}: cannot check the {label} {path}")
+            continue
+        if not isinstance(path, (str, os.PathLike)) or os.fspath(path) in ("", "<spec>"):
+            problems.append(f"the result records {key} but no {label} path to compare with")
+            continue
+        path = Path(path)
+        if not path.is_file():
+            problems.append(f"the {label} {path} the result was made from no longer exists")
+            continue
+        current = _sha256_of_file(path)
+        if current != stored:
+            problems.append(
+                f"the {label} {path} has changed since the result was made "
+                f"(sha256 {stored[:12]}… then, {current[:12]}… now)"
+            )
+    if problems:
+        case = metadata.get("case")
+        which = f"result '{case}'" if isinstance(case, str) else "result"
+        warnings.warn(
+            f"{which} may not match its inputs: " + "; ".join(problems),
+            FlexmmWarning,
+            stacklevel=2,
+        )
+    return tuple(problems)
 
 
 def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[bytes]], Any]) -> Path:
@@ -335,8 +440,20 @@ def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[byte
     removed if anything fails. Returns ``path``.
     """
     path = Path(path)
+    temp = _write_temporary(path, write)
+    try:
+        os.replace(temp, path)
+    except BaseException:
+        temp.unlink(missing_ok=True)
+        raise
+    _fsync_directory(path.parent)
+    return path
+
+
+def _write_temporary(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
+    """A complete, fsync'ed temporary file beside ``path`` holding what ``write`` wrote."""
     descriptor, temp_name = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+        dir=path.parent, prefix=_temp_prefix(path.name), suffix=_TEMP_SUFFIX
     )
     try:
         with os.fdopen(descriptor, "wb") as stream:
@@ -344,13 +461,11 @@ def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[byte
             stream.flush()
             os.fsync(stream.fileno())
         os.chmod(temp_name, _FILE_MODE)
-        os.replace(temp_name, path)
     except BaseException:
         # BaseException too: a Ctrl-C mid-write must not leave a stray temp file.
         Path(temp_name).unlink(missing_ok=True)
         raise
-    _fsync_directory(path.parent)
-    return path
+    return Path(temp_name)
 
 
 # -- validation ---------------------------------------------------------------------------------
@@ -518,6 +633,36 @@ def _sha256_of_file(path: Path) -> str:
     return digest.hexdigest()
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9_-]", "_", platform.node()) or "host"
+
+
+def _temp_prefix(name: str) -> str:
+    return f".{name}.{_host()}.{os.getpid()}."
+
+
+def _remove_stale_temporaries(folder: Path) -> None:
+    """Delete the temporary files of saves into ``folder`` whose process died (SIGKILL, power
+    loss) on this host: they are never results, and a large one would otherwise stay for good.
+    A writer still running, or on another host, is left alone."""
+    if os.name != "posix":
+        return
+    host = _host()
+    for path in folder.iterdir():
+        match = _TEMP_NAME.fullmatch(path.name)
+        if match is None or match["host"] != host:
+            continue
+        pid = int(match["pid"])
+        if pid == os.getpid():
+            continue
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            path.unlink(missing_ok=True)
+        except (PermissionError, OSError):
+            continue  # alive (another user's), or unknown: keep
+
+
 def _fsync_directory(folder: Path) -> None:
     # Makes the rename itself durable on POSIX; Windows cannot open a folder, and needs not.
     try:
@@ -543,6 +688,10 @@ def _read_metadata(folder: Path) -> dict[str, Any]:
         document = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ResultsError(f"{folder}: {METADATA_FILE} is not valid JSON: {exc}") from exc
+    except RecursionError as exc:  # json recurses once per nested array or object
+        raise ResultsError(f"{folder}: {METADATA_FILE} is nested too deeply") from exc
+    except OSError as exc:
+        raise ResultsError(f"{folder}: cannot read {METADATA_FILE}: {exc}") from exc
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         found = document.get("format") if isinstance(document, dict) else type(document).__name__
         raise ResultsError(

@@ -120,6 +120,7 @@ class Calibration:
 JOINT_TRANSLATIONAL_STIFFNESS = 1e9
 
 CALIBRATIONS: Mapping[str, Calibration] = {
+    "as_specified": Calibration("as_specified", "the sidecar's own flexible-link values"),
     "design_rule": Calibration(
         "design_rule",
         "lowest natural frequency (joints clamped, pose B) = 3 x 10 Hz bandwidth",

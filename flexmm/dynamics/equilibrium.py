@@ -39,6 +39,7 @@ def vehicle_equilibrium(
     q = models.configuration(False, joints, None if q_start is None else q_start[:7])
     scale = 1.0
     residual = np.zeros(6)
+    step_size = np.inf
     for _ in range(max_iter):
         placement = pin.XYZQUATToSE3(q[:7])
         gravity = pin.computeGeneralizedGravity(model, data, q)[:6]
@@ -47,17 +48,33 @@ def vehicle_equilibrium(
         scale = max(scale, float(np.abs(gravity).max()))
         if np.abs(residual).max() <= tol * scale:
             return q
+        if step_size < 1e-13:  # the last step was at round-off: as converged as it can be
+            return q
         dg_dq = pin.computeGeneralizedGravityDerivatives(model, data, q)
         tangent = np.asarray(dg_dq)[:6, :6] + suspension.stiffness_at(placement)
+        try:
+            delta = -np.linalg.solve(tangent, residual)
+        except np.linalg.LinAlgError as exc:
+            raise DivergenceError(
+                0.0,
+                _,
+                "vehicle pose",
+                float(np.abs(residual).max()),
+                "the vehicle has no stable rest on its suspension (it tips over): the "
+                "suspension is too soft to carry the robot",
+                what="vehicle equilibrium (Newton)",
+            ) from exc
+        step_size = float(np.abs(delta).max())
         step = np.zeros(model.nv)
-        step[:6] = -np.linalg.solve(tangent, residual)
+        step[:6] = delta
         q = pin.integrate(model, q, step)
     raise DivergenceError(
         0.0,
         max_iter,
         "vehicle pose",
         float(np.abs(residual).max()),
-        "the suspension may be too soft to carry the robot",
+        "the suspension may be too soft to carry the robot (or its targets unreachable)",
+        what="vehicle equilibrium (Newton)",
     )
 
 

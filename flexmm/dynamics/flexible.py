@@ -126,33 +126,65 @@ def _rotation_generators(n_nodes: int) -> list[sp.csr_matrix]:
     return out
 
 
+# Stiffness of the rigid offsets between a tube's ends and the link's interfaces when the
+# tube does not run from joint to joint (an elbow offset): 1e10 N/m and 1e8 N·m/rad, four
+# orders above the bending stiffness of the tubes here, far from ill-conditioning.
+_OFFSET_STIFFNESS = (1e10, 1e10, 1e10, 1e8, 1e8, 1e8)
+
+
 def _tube(spec: FlexibleLinkSpec, interface: FlexibleInterface) -> FEBody:
-    """The FE tube from the joint (link-frame origin) to the distal interface."""
+    """The FE tube from ``tube_start`` to ``tube_end`` (link frame; default: the joint at
+    the origin and the distal interface). Its end nodes are "start" and, when the tube
+    reaches the interface, "end"; otherwise "tube_end" (joined to the interface later)."""
     material = Material.from_poisson_ratio(
         spec.youngs_modulus, spec.poisson_ratio, spec.density, name=f"{spec.link} material"
     )
     section = circular_tube(
         spec.outer_diameter, spec.inner_diameter, poisson_ratio=spec.poisson_ratio
     )
+    start = np.zeros(3) if spec.tube_start is None else np.asarray(spec.tube_start, float)
+    end = interface.distal if spec.tube_end is None else np.asarray(spec.tube_end, float)
+    end_label = "end" if np.allclose(end, interface.distal, atol=1e-9) else "tube_end"
     return straight_link(
-        np.zeros(3), interface.distal, spec.elements, section, material, name=spec.link
+        start, end, spec.elements, section, material, end_node=end_label, name=spec.link
     )
 
 
-def _with_joint_spring(spec: FlexibleLinkSpec, body: FEBody) -> tuple[FEBody, str]:
-    """With a joint spring, a separate massless node ``joint`` (clamped to the link frame)
-    holds the tube's first node through the shaft/bearing spring. Returns (body, the
-    clamped proximal node)."""
-    if spec.joint_stiffness is None:
-        return body, "start"
-    labels = ("joint", *body.node_labels)
-    positions = np.vstack([np.zeros(3), body.node_positions])
-    spring = Spring(
-        ("joint", "start"), np.asarray(spec.joint_stiffness, dtype=float), location=np.zeros(3)
-    )
+def _with_interfaces(
+    spec: FlexibleLinkSpec, interface: FlexibleInterface, body: FEBody
+) -> tuple[FEBody, str]:
+    """Add what holds the tube: at the joint a massless node ``joint`` at the link origin
+    (clamped to the link frame) tied to the tube's first node by the shaft/bearing spring,
+    or by a rigid offset when the tube starts away from the joint; at the far end an
+    interface node ``end`` tied rigidly to ``tube_end`` when the tube stops short of it.
+    Returns (body, the clamped proximal node)."""
+    labels, positions = list(body.node_labels), [*body.node_positions]
+    elements = list(body.elements)
+    starts_at_joint = np.allclose(body.node_position("start"), 0.0, atol=1e-9)
+    clamped = "start"
+    if spec.joint_stiffness is not None or not starts_at_joint:
+        stiffness = (
+            spec.joint_stiffness if spec.joint_stiffness is not None else (_OFFSET_STIFFNESS)
+        )
+        labels.insert(0, "joint")
+        positions.insert(0, np.zeros(3))
+        elements.append(
+            Spring(("joint", "start"), np.asarray(stiffness, dtype=float), location=np.zeros(3))
+        )
+        clamped = "joint"
+    if "tube_end" in labels:
+        labels.append("end")
+        positions.append(np.asarray(interface.distal, dtype=float))
+        elements.append(
+            Spring(
+                ("tube_end", "end"),
+                np.asarray(_OFFSET_STIFFNESS),
+                location=np.asarray(interface.distal, dtype=float),
+            )
+        )
     return FEBody(
-        labels, positions, (*body.elements, spring), body.lumped_masses, spec.link
-    ), "joint"
+        tuple(labels), np.array(positions), tuple(elements), body.lumped_masses, spec.link
+    ), clamped
 
 
 def build_flexible_link(
@@ -164,7 +196,7 @@ def build_flexible_link(
     )
     # tuned before the joint node is added: that node is massless
     tuned = tune_mass_properties(_tube(spec, interface), target, name=spec.link)
-    body, clamped = _with_joint_spring(spec, tuned.body)
+    body, clamped = _with_interfaces(spec, interface, tuned.body)
     kept = tuple(spec.boundary_dofs)
     reduced = craig_bampton(body, {clamped: DOF_NAMES, "end": kept}, spec.normal_modes)
     columns = [c.index for c in reduced.layout if c.node != clamped]

@@ -66,8 +66,9 @@ def body_motion(
     commanded = np.zeros_like(placements)
     tip = np.zeros((len(times), 3))
     tip_frame = models.tip_frame(locked)
-    flexible = {item.link.name: np.zeros((len(times), item.link.body.n_nodes, 3))
-                for item in pert.flexible}
+    flexible = {
+        item.link.name: np.zeros((len(times), item.link.body.n_nodes, 3)) for item in pert.flexible
+    }
     base0 = None
     for k in range(len(times)):
         full = pert.expand(coordinates[k])

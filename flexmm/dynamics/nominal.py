@@ -59,7 +59,9 @@ class QuasiStaticVehiclePath:
         self._m0 = pin.XYZQUATToSE3(q[:7])
         pieces = []
         for lo, hi in itertools.pairwise(edges):
-            times = np.linspace(lo, hi, max(4, int(np.ceil((hi - lo) / h)) + 1))
+            # after the motion the command holds still, and so does the equilibrium
+            count = 4 if lo >= duration else max(4, int(np.ceil((hi - lo) / h)) + 1)
+            times = np.linspace(lo, hi, count)
             joints = trajectory.many(times)[0]
             xi = np.zeros((len(times), 6))
             for k in range(len(times)):

@@ -24,7 +24,8 @@ import scipy.linalg
 from flexmm.control.base import MeasuredState
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.system import RobotSystem
-from flexmm.errors import DivergenceError
+from flexmm.errors import DivergenceError, SpecError
+from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
 
 __all__ = ["Progress", "result_from_configurations", "run_metadata", "simulate"]
@@ -219,7 +220,16 @@ def simulate(
     """
     step = system.spec.simulation.step if step is None else float(step)
     if not (np.isfinite(step) and 0 < step <= system.t_end):
-        raise ValueError(f"step must be in (0, {system.t_end}] s, got {step}")
+        raise SpecError(
+            str(system.spec.file), "simulation.step", f"a step in (0, {system.t_end}] s", step
+        )
+    if system.t_end / step > MAX_STEPS:
+        raise SpecError(
+            str(system.spec.file),
+            "simulation.step",
+            f"at most {MAX_STEPS} steps over {system.t_end:g} s",
+            step,
+        )
     pert = system.perturbation
     layout = pert.layout
     times = np.arange(max(1, round(system.t_end / step)) + 1) * step

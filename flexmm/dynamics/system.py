@@ -13,6 +13,7 @@ from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.errors import SpecError
+from flexmm.model.joint_limits import check_joint_limits
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
 from flexmm.model.suspension_design import SuspensionDesign, design_suspension
@@ -117,6 +118,7 @@ def build_system(
         m = spec.motion
         trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
     t_end = trajectory.duration + spec.motion.settle
+    check_joint_limits(hardware, trajectory, t_end, source=str(spec.file), key="motion")
     start = trajectory(0.0)[0]
     design = None
     vehicle_pose = None

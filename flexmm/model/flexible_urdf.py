@@ -23,6 +23,8 @@ import yourdfpy
 from lxml import etree
 
 from flexmm.errors import ModelError
+from flexmm.model.mounting import is_mounted_urdf
+from flexmm.model.urdf_check import check_urdf
 
 __all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_urdf"]
 
@@ -99,9 +101,15 @@ def flexible_urdf(
 ) -> tuple[str, tuple[FlexibleInterface, ...]]:
     """The URDF text with elastic joints for ``links`` and each link's interface geometry."""
     urdf = Path(urdf)
+    # safe parse first: yourdfpy's XML parser expands entities
+    check_urdf(urdf, check_meshes=not is_mounted_urdf(urdf))
     try:
         model = yourdfpy.URDF.load(
-            str(urdf), build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False
+            str(urdf),
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            filename_handler=yourdfpy.filename_handler_null,
         )
     except Exception as exc:  # yourdfpy raises many kinds
         raise ModelError(f"{urdf}: not a readable URDF ({exc})") from exc
@@ -130,6 +138,11 @@ def flexible_urdf(
                 origin=shift,
             )
         )
-    edited = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
+    edited = yourdfpy.URDF(
+        robot=robot,
+        build_scene_graph=False,
+        load_meshes=False,
+        filename_handler=yourdfpy.filename_handler_null,
+    )
     text = etree.tostring(edited.write_xml(), pretty_print=True, encoding="unicode")
     return text, tuple(interfaces)

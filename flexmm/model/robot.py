@@ -18,7 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from flexmm.errors import ModelError
+from flexmm.model.mounting import is_mounted_urdf
 from flexmm.model.spec import RobotSpec
+from flexmm.model.urdf_check import check_urdf
 
 __all__ = ["RobotModels", "build_models"]
 
@@ -104,8 +106,26 @@ def _check_actuated(model: pin.Model, names, urdf, n_base: int) -> None:
 
 def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
     """Load the spec's URDF (or ``urdf_text``, an edited version of it) into the
-    floating-base and fixed-base Pinocchio models."""
+    floating-base and fixed-base Pinocchio models.
+
+    The URDF is first checked by `flexmm.model.urdf_check.check_urdf` (safe XML, a tree,
+    physical inertials...): Pinocchio never sees a file that would give wrong dynamics.
+    ``urdf_text`` may hold flexmm's own elastic joints (``<link>__elastic``, floating, whose
+    distal bodies may be massless).
+    """
     urdf = str(spec.model.urdf)
+    if urdf_text is None:
+        # a mounted arm's meshes were checked in the arm's own file
+        check_urdf(spec.model.urdf, check_meshes=not is_mounted_urdf(spec.model.urdf))
+    else:
+        elastic = {f"{f.link}__elastic" for f in spec.flexible}
+        check_urdf(
+            spec.model.urdf,
+            text=urdf_text,
+            extra_joint_types=("floating",),
+            check_meshes=False,  # checked in the original file; the text is flexmm's edit
+            massless_bodies=elastic,
+        )
     try:
         if urdf_text is None:
             floating = pin.buildModelFromUrdf(urdf, pin.JointModelFreeFlyer())

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from flexmm.errors import SpecError
+from flexmm.errors import ModelError, SpecError
 from flexmm.model.urdf_check import check_urdf
 
 if sys.version_info >= (3, 11):
@@ -52,7 +52,8 @@ MAX_GRAVITY = 1000.0
 MAX_CORNER = 1000.0
 MAX_MATRIX_ENTRY = 1e15
 MAX_POSE_DEG = 36000.0
-#: Lowest suspension target frequency, Hz.
+#: Lowest suspension target frequency and PD bandwidth, Hz (below it a suspension would sag
+#: by kilometres, PD gains J (2π f)² underflow towards zero).
 MIN_FREQUENCY = 0.01
 
 
@@ -66,6 +67,8 @@ class ModelSpec:
         tip_link: link whose origin is the payload point (the "tip").
         arm_joints: the actuated revolute joints, base to tip.
         gravity: gravity acceleration in the world frame, m/s².
+        arm: with ``model.arm``, the arm mounted on ``vehicle.body`` (an example-robot-data
+            name or a URDF path); ``urdf`` is then the combined URDF flexmm wrote.
     """
 
     urdf: Path
@@ -73,6 +76,7 @@ class ModelSpec:
     tip_link: str
     arm_joints: tuple[str, ...]
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    arm: str | None = None
 
 
 @dataclass(frozen=True)
@@ -176,6 +180,9 @@ class FlexibleLinkSpec:
         outer_diameter, inner_diameter: tube section, m.
         youngs_modulus: Pa; poisson_ratio: -; density: kg/m³.
         damping_ratio: modal structural damping ratio.
+        tube_start, tube_end: where the tube runs in the link frame, m (default: from the
+            joint to the distal interface); ends away from an interface are joined to it
+            by a rigid offset (an elbow offset such as a UR5's).
         boundary_dofs: DOFs of the distal interface kept as Craig-Bampton constraint modes
             (the others are held rigid), names from ux uy uz rx ry rz in the link axes.
         joint_stiffness: 6 stiffnesses (N/m ×3, N·m/rad ×3, link axes) of the joint's shaft
@@ -193,6 +200,8 @@ class FlexibleLinkSpec:
     damping_ratio: float = 0.02
     boundary_dofs: tuple[str, ...] = ("ux", "uy", "uz", "rx", "ry", "rz")
     joint_stiffness: tuple[float, ...] | None = None
+    tube_start: tuple[float, float, float] | None = None
+    tube_end: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -423,6 +432,11 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
     for name in out.boundary_dofs:
         if name not in ("ux", "uy", "uz", "rx", "ry", "rz"):
             raise t.fail("boundary_dofs", "names from ux, uy, uz, rx, ry, rz", name)
+    for key in ("tube_start", "tube_end"):
+        if t.has(key):
+            out = replace(out, **{key: t.numbers(key, length=3)})
+        else:
+            t.used.add(key)
     if t.has("joint_stiffness"):
         values = t.numbers("joint_stiffness", length=6)
         if min(values) <= 0:
@@ -445,8 +459,49 @@ def _urdf_names(urdf: Path, file: str) -> tuple[set[str], dict[str, str], str]:
     `flexmm.model.urdf_check.check_urdf` (ModelError naming the file and element at fault)."""
     if not urdf.is_file():
         raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
-    summary = check_urdf(urdf)
+    from flexmm.model.mounting import is_mounted_urdf
+
+    summary = check_urdf(urdf, check_meshes=not is_mounted_urdf(urdf))
     return set(summary.links), summary.joint_types, summary.root
+
+
+def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> Path:
+    """The URDF of ``model.arm``: mounted on ``vehicle.body`` when given (a combined URDF
+    written by `flexmm.model.mounting`), else the arm's own (fixed base)."""
+    from flexmm.model.mounting import VehicleBody, arm_urdf_path, write_mounted_urdf
+
+    try:
+        path = arm_urdf_path(arm, base)
+    except ModelError as exc:
+        raise m.fail(
+            "arm", f"an existing URDF file or an example-robot-data robot ({exc})", arm
+        ) from exc
+    vehicle = top.data.get("vehicle", {})
+    if not isinstance(vehicle, Mapping) or "body" not in vehicle:
+        return path
+    b = (
+        _Table(file, vehicle["body"], "vehicle.body.")
+        if isinstance(vehicle["body"], Mapping)
+        else None
+    )
+    if b is None:
+        raise SpecError(file, "vehicle.body", "a table", vehicle["body"])
+    inertia = b.numbers("inertia", length=3)
+    if min(inertia) <= 0:
+        raise b.fail("inertia", "3 positive principal inertias (kg·m²)", list(inertia))
+    size = b.numbers("size", length=3)
+    if min(size) <= 0:
+        raise b.fail("size", "3 positive box dimensions (m)", list(size))
+    body = VehicleBody(
+        mass=b.number("mass", low=0.0, high=1e7, low_open=True),
+        inertia=inertia,
+        size=size,
+        mount_xyz=b.numbers("mount_xyz", length=3),
+        mount_rpy=b.numbers("mount_rpy", [0.0, 0.0, 0.0], length=3),
+        name=b.string("name", "vehicle"),
+    )
+    b.finish()
+    return write_mounted_urdf(path, body)
 
 
 def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpec:
@@ -458,7 +513,14 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     base = Path(file).parent if file != "<spec>" else Path.cwd()
     top = _Table(file, data)
     m = top.table("model")
-    urdf_name = m.string("urdf")
+    arm = None
+    if m.has("arm"):
+        if m.has("urdf"):
+            raise m.fail("urdf", "either model.urdf or model.arm, not both", data["model"]["urdf"])
+        arm = m.string("arm")
+        urdf_name = str(_arm_urdf(m, top, arm, base, file))
+    else:
+        urdf_name = m.string("urdf")
     if "\x00" in urdf_name:
         raise m.fail("urdf", "a file path (without NUL characters)", urdf_name)
     try:
@@ -471,6 +533,7 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         tip_link=m.string("tip_link"),
         arm_joints=m.strings("arm_joints"),
         gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY),
+        arm=arm,
     )
     m.finish()
     links, joints, root = _urdf_names(urdf, file)
@@ -497,6 +560,11 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     n = len(model.arm_joints)
 
     vehicle = top.table("vehicle")
+    vehicle.used.add("body")  # read with model.arm (`_arm_urdf`)
+    if arm is None and vehicle.has("body"):
+        raise vehicle.fail(
+            "body", "no vehicle.body unless model.arm names an arm to mount", "a table"
+        )
     suspension = _suspension(vehicle.table("suspension"))
     locked = vehicle.boolean("locked", suspension.locked)
     if locked != suspension.locked:
@@ -505,7 +573,7 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
 
     c = top.table("control")
     control = ControlSpec(
-        bandwidth=c.number("bandwidth", 10.0, low=0.0, high=1000.0, low_open=True),
+        bandwidth=c.number("bandwidth", 10.0, low=MIN_FREQUENCY, high=1000.0, low_open=True),
         damping_ratio=c.number("damping_ratio", 0.707, low=0.0, high=10.0, low_open=True),
         feedforward=c.string("feedforward", "gravity", FEEDFORWARD_KINDS),
         design_pose=c.string("design_pose", "A", ("A", "B")),

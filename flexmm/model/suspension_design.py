@@ -6,9 +6,9 @@ damping ratio of 0.65 in all directions. Here the rigid model is the whole robot
 arm locked at the design pose, payload) on its corner springs, linearised about its static
 equilibrium — including gravity's tilt (geometric) stiffness and the springs' preload, so
 the frequencies are those the simulation will actually show. The three corner stiffnesses
-kx, ky, kz are scaled by (f_target / f)² until the X-, Y- and Z-dominated modes (largest
-share of kinetic energy in that translation) hit their targets; the rotational frequencies
-then follow from the corner geometry and are reported.
+kx, ky, kz are found by Newton's method (on log f against log k) so that the X-, Y- and
+Z-dominated modes (largest share of kinetic energy in that translation) hit their targets;
+the rotational frequencies then follow from the corner geometry and are reported.
 
 Damping is modal: C = M Φ diag(2 ζ ω_i) Φᵀ M with Φ the mass-normalised modes, which gives
 exactly ζ in each of the six rigid-body modes.
@@ -16,13 +16,14 @@ exactly ζ in each of the six rigid-body modes.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from flexmm.errors import FlexmmError
+from flexmm.errors import FlexmmError, FlexmmWarning
 from flexmm.model.robot import RobotModels
 from flexmm.model.spec import SuspensionSpec
 from flexmm.model.suspension import Suspension
@@ -87,7 +88,7 @@ def _dominant(modes: np.ndarray, mass: np.ndarray) -> tuple[str, ...]:
 
 
 def design_suspension(
-    spec: SuspensionSpec, models: RobotModels, design_joints: np.ndarray, *, tol: float = 1e-10
+    spec: SuspensionSpec, models: RobotModels, design_joints: np.ndarray, *, tol: float = 1e-9
 ) -> SuspensionDesign:
     """Suspension meeting ``spec`` for the robot with the arm at ``design_joints`` (rad)."""
     from flexmm.dynamics.equilibrium import vehicle_equilibrium
@@ -102,27 +103,54 @@ def design_suspension(
     targets = np.array([spec.frequency_x, spec.frequency_y, spec.frequency_z])
     data = models.floating.createData()
     total_mass = pin.computeTotalMass(models.floating, data)
-    k = total_mass * (2 * np.pi * targets) ** 2 / len(corners)
     zero_damping = np.zeros((6, 6))
-    for iteration in range(1, 60):  # noqa: B007 (reported in the design)
+
+    def evaluate(k):
         trial = Suspension(damping=zero_damping, corners=corners, corner_stiffness=k)
         q_eq = vehicle_equilibrium(models, trial, design_joints)
         freqs, modes, mass, _ = rigid_vehicle_modes(models, trial, q_eq)
         dominant = _dominant(modes, mass)
-        achieved = []
         for axis in _AXES:
             if axis not in dominant:
                 raise FlexmmError(
                     f"suspension design: no mode is dominated by translation {axis}; the corner "
                     "geometry couples the directions too strongly for frequency targets"
                 )
-            achieved.append(freqs[dominant.index(axis)])
-        achieved = np.array(achieved)
-        if np.all(np.abs(achieved / targets - 1) < tol):
+        achieved = np.array([freqs[dominant.index(axis)] for axis in _AXES])
+        return achieved, (q_eq, freqs, modes, mass, dominant)
+
+    # Newton's method on log f(log k): the three targets are nearly decoupled, but not
+    # quite (the arm's mass couples X and Y through the tilt), so the Jacobian is formed.
+    log_k = np.log(total_mass * (2 * np.pi * targets) ** 2 / len(corners))
+    best = None
+    for iteration in range(1, 40):
+        achieved, state = evaluate(np.exp(log_k))
+        residual = np.log(achieved / targets)
+        if best is None or np.abs(residual).max() < np.abs(best[1]).max():
+            best = (log_k, residual, achieved, state)
+        if np.all(np.abs(residual) < tol):
             break
-        k = k * (targets / achieved) ** 2
+        if iteration >= 12 and np.abs(best[1]).max() < 0.01:
+            # Near-equal X and Y targets on a light arm: the two modes couple and split, so
+            # both cannot be met exactly; the closest design, within 1 %, is kept and said.
+            log_k, residual, achieved, state = best
+            warnings.warn(
+                f"suspension targets met to {100 * np.abs(residual).max():.2g} %: the X and Y "
+                f"modes couple ({achieved[0]:.4g}, {achieved[1]:.4g}, {achieved[2]:.4g} Hz)",
+                FlexmmWarning,
+                stacklevel=2,
+            )
+            break
+        jacobian = np.zeros((3, 3))
+        for c in range(3):
+            step = np.zeros(3)
+            step[c] = 1e-4
+            jacobian[:, c] = (np.log(evaluate(np.exp(log_k + step))[0] / targets) - residual) / 1e-4
+        log_k = log_k - np.clip(np.linalg.solve(jacobian, residual), -1.0, 1.0)
     else:
         raise FlexmmError(f"suspension design did not converge: {achieved} Hz vs {targets} Hz")
+    k = np.exp(log_k)
+    q_eq, freqs, modes, mass, dominant = state
     omega = 2 * np.pi * freqs
     damping = mass @ modes @ np.diag(2 * spec.damping_ratio * omega) @ modes.T @ mass
     damping = 0.5 * (damping + damping.T)

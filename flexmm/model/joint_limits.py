@@ -1,0 +1,171 @@
+"""Does a commanded joint trajectory stay within the URDF's joint limits?
+
+flexmm's equations do not enforce joint limits (the arm is PD-controlled along its command),
+so a command that leaves them gives a result for a robot that cannot move that way.
+`check_joint_limits` samples the command and warns (`FlexmmWarning`) or raises (`SpecError`)
+when a joint angle leaves the URDF's ``<limit lower upper>`` or its rate exceeds
+``<limit velocity>``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexmm.errors import FlexmmWarning, SpecError
+from flexmm.model.robot import RobotModels
+
+__all__ = ["ACTIONS", "JointLimitViolation", "check_joint_limits"]
+
+#: What `check_joint_limits` does on a violation.
+ACTIONS = ("warn", "raise")
+
+_SAMPLE_STEP = 1e-3  # s
+_MAX_SAMPLES = 100_000
+_UNLIMITED = 1e300  # Pinocchio's "no limit" is the largest float
+
+
+@dataclass(frozen=True)
+class JointLimitViolation:
+    """Where a command leaves a joint's limits.
+
+    Attributes:
+        joint: joint name.
+        kind: "position" (rad or m) or "velocity" (rad/s or m/s).
+        time: first sampled time outside the limits, s.
+        worst: the value farthest outside the limits, at ``worst_time`` (s).
+        lower, upper: the limits (velocity: −limit, +limit).
+    """
+
+    joint: str
+    kind: str
+    time: float
+    worst: float
+    worst_time: float
+    lower: float
+    upper: float
+
+    def describe(self) -> str:
+        """One line naming the joint, the value, the time and the limits."""
+        quantity = "angle" if self.kind == "position" else "rate"
+        return (
+            f"joint '{self.joint}': commanded {quantity} leaves [{self.lower:.6g}, "
+            f"{self.upper:.6g}] from t = {self.time:.4g} s, reaching {self.worst:.6g} at "
+            f"t = {self.worst_time:.4g} s"
+        )
+
+
+def _times(t_end: float, duration: float) -> np.ndarray:
+    count = min(max(math.ceil(t_end / _SAMPLE_STEP), 100), _MAX_SAMPLES)
+    times = np.linspace(0.0, t_end, count + 1)
+    if 0.0 < duration < t_end:
+        times = np.union1d(times, [duration])
+    return times
+
+
+def _sample(trajectory, times: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Angles and rates (len(times), n); vectorised when the trajectory has ``many``."""
+    many = getattr(trajectory, "many", None)
+    if callable(many):
+        q, qd, _ = many(times)
+        q = np.asarray(q, dtype=float).reshape(times.size, n)
+        qd = np.asarray(qd, dtype=float).reshape(times.size, n)
+        return q, qd
+    q = np.empty((times.size, n))
+    qd = np.empty((times.size, n))
+    for k, t in enumerate(times):
+        sample = trajectory(float(t))
+        q[k] = np.asarray(sample[0], dtype=float).reshape(n)
+        qd[k] = np.asarray(sample[1], dtype=float).reshape(n)
+    return q, qd
+
+
+def _violation(name, kind, times, values, lower, upper) -> JointLimitViolation | None:
+    tol = 1e-9 * (1.0 + max(abs(lower), abs(upper)))
+    excess = np.maximum(values - upper, lower - values)
+    outside = excess > tol
+    if not np.any(outside):
+        return None
+    first = int(np.argmax(outside))
+    worst = int(np.argmax(excess))
+    return JointLimitViolation(
+        name, kind, float(times[first]), float(values[worst]), float(times[worst]), lower, upper
+    )
+
+
+def check_joint_limits(
+    models: RobotModels,
+    trajectory,
+    t_end: float,
+    *,
+    action: str = "warn",
+    velocity: bool = True,
+    source: str = "<trajectory>",
+    key: str = "trajectory",
+) -> tuple[JointLimitViolation, ...]:
+    """Sample ``trajectory`` (a `JointTrajectory`) on [0, ``t_end``] s every millisecond (at
+    most 100 001 samples, the end of the motion included) against the URDF limits in
+    ``models`` (Pinocchio's position limits and, if ``velocity``, velocity limits; a joint
+    without a finite limit, or with a velocity limit of 0, is not checked).
+
+    Args:
+        action: "warn" issues one `FlexmmWarning` listing every violation; "raise" raises
+            `SpecError` (file ``source``, key ``key``).
+        source, key: where the command came from, for the messages (e.g. the spec file and
+            ``"motion"``).
+
+    Returns:
+        The violations, first per joint and kind (empty when the command is within limits).
+
+    Raises:
+        SpecError: bad arguments, a non-finite command, or (``action="raise"``) a violation.
+    """
+    if action not in ACTIONS:
+        raise SpecError(source, "action", "one of " + ", ".join(map(repr, ACTIONS)), action)
+    if (
+        isinstance(t_end, bool)
+        or not isinstance(t_end, (int, float))
+        or not (math.isfinite(t_end) and t_end > 0)
+    ):
+        raise SpecError(source, "t_end", "a positive, finite time (s)", t_end)
+    n = models.n_joints
+    if getattr(trajectory, "n_joints", n) != n:
+        raise SpecError(
+            source, key, f"a command of the {n} joints {list(models.joint_names)}", trajectory
+        )
+    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)))
+    q, qd = _sample(trajectory, times, n)
+    bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
+    if np.any(bad):
+        t = times[int(np.argmax(bad))]
+        raise SpecError(source, key, f"finite joint angles and rates at t = {t:.6g} s")
+
+    model = models.fixed
+    lower = np.asarray(model.lowerPositionLimit)[models.arm_q_fixed]
+    upper = np.asarray(model.upperPositionLimit)[models.arm_q_fixed]
+    rate = np.asarray(model.velocityLimit)[models.arm_v_fixed]
+    found = []
+    for i, name in enumerate(models.joint_names):
+        lo, hi = float(lower[i]), float(upper[i])
+        if math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < _UNLIMITED:
+            hit = _violation(name, "position", times, q[:, i], lo, hi)
+            if hit is not None:
+                found.append(hit)
+        limit = float(rate[i])
+        if velocity and math.isfinite(limit) and 0.0 < limit < _UNLIMITED:
+            hit = _violation(name, "velocity", times, qd[:, i], -limit, limit)
+            if hit is not None:
+                found.append(hit)
+    if found:
+        text = "; ".join(v.describe() for v in found)
+        if action == "raise":
+            raise SpecError(source, key, "a command within the URDF joint limits", text)
+        warnings.warn(
+            f"{source}: the command leaves the URDF joint limits: {text}",
+            FlexmmWarning,
+            stacklevel=2,
+        )
+    return tuple(found)

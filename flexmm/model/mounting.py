@@ -1,0 +1,166 @@
+"""Put any URDF arm on a vehicle: the arm's file (a path, or an example-robot-data name),
+a box-shaped vehicle body from the sidecar, one fixed joint between them — combined with
+yourdfpy into one URDF whose root is the vehicle."""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yourdfpy
+from lxml import etree
+
+from flexmm.errors import ModelError
+
+__all__ = [
+    "VehicleBody",
+    "arm_urdf_path",
+    "is_mounted_urdf",
+    "mounted_urdf",
+    "write_mounted_urdf",
+]
+
+# Combined URDFs are written here; their meshes are the arm's, checked in the arm's own
+# file (`flexmm.model.urdf_check`), since they lie outside this folder.
+MOUNTED_FOLDER = Path(tempfile.gettempdir()) / "flexmm-models"
+
+
+def is_mounted_urdf(path: str | Path) -> bool:
+    """True for a URDF that `write_mounted_urdf` wrote."""
+    return Path(path).resolve().parent == MOUNTED_FOLDER.resolve()
+
+
+@dataclass(frozen=True)
+class VehicleBody:
+    """The vehicle an arm is mounted on.
+
+    Attributes:
+        mass: kg; inertia: principal inertias about its centre of mass (its frame's axes),
+            kg·m²; size: box drawn for it, m; mount_xyz, mount_rpy: placement of the arm's
+            root link in the vehicle frame (origin at the vehicle's centre of mass), m, rad.
+        name: URDF name of the vehicle link.
+    """
+
+    mass: float
+    inertia: tuple[float, float, float]
+    size: tuple[float, float, float]
+    mount_xyz: tuple[float, float, float]
+    mount_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    name: str = "vehicle"
+
+
+def arm_urdf_path(arm: str, base: Path) -> Path:
+    """The URDF file of ``arm``: a path (relative to ``base``) or an example-robot-data
+    robot name such as "ur5" or "panda"."""
+    candidate = (base / arm).resolve()
+    if candidate.is_file():
+        return candidate
+    try:
+        from example_robot_data import robots_loader
+    except ImportError as exc:  # pragma: no cover - a dependency of flexmm
+        raise ModelError(f"arm '{arm}': not a file and example-robot-data is missing") from exc
+    loaders = robots_loader.ROBOTS
+    if arm not in loaders:
+        raise ModelError(
+            f"arm '{arm}': neither a URDF file under {base} nor an example-robot-data robot "
+            f"(known: {', '.join(sorted(loaders))})"
+        )
+    path = Path(loaders[arm]().df_path).resolve()
+    if path.suffix != ".urdf" or not path.is_file():
+        raise ModelError(f"arm '{arm}': example-robot-data gives {path}, not a URDF file")
+    return path
+
+
+def _origin(xyz, rpy) -> np.ndarray:
+    cr, cp, cy = np.cos(rpy)
+    sr, sp, sy = np.sin(rpy)
+    out = np.eye(4)
+    out[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    out[:3, 3] = xyz
+    return out
+
+
+def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
+    """URDF text of the arm of ``arm_urdf`` fixed on ``vehicle`` (the new root link)."""
+    try:
+        arm = yourdfpy.URDF.load(
+            str(arm_urdf),
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            filename_handler=yourdfpy.filename_handler_null,
+        )
+    except Exception as exc:  # yourdfpy raises many kinds
+        raise ModelError(f"{arm_urdf}: not a readable URDF ({exc})") from exc
+    robot = arm.robot
+    names = {link.name for link in robot.links}
+    roots = sorted(names - {joint.child for joint in robot.joints})
+    if len(roots) != 1:
+        raise ModelError(f"{arm_urdf}: expected one root link, found {roots}")
+    if vehicle.name in names:
+        raise ModelError(f"{arm_urdf}: already has a link named '{vehicle.name}' (the vehicle)")
+    ixx, iyy, izz = vehicle.inertia
+    body = yourdfpy.Link(
+        name=vehicle.name,
+        inertial=yourdfpy.Inertial(
+            origin=np.eye(4),
+            mass=float(vehicle.mass),
+            inertia=np.diag([ixx, iyy, izz]).astype(float),
+        ),
+        visuals=[
+            yourdfpy.Visual(
+                name=f"{vehicle.name}_box",
+                origin=np.eye(4),
+                geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(vehicle.size, float))),
+                material=yourdfpy.Material(
+                    name="vehicle_blue", color=yourdfpy.Color(rgba=np.array([0.2, 0.4, 0.8, 1]))
+                ),
+            )
+        ],
+    )
+    mount = yourdfpy.Joint(
+        name=f"{vehicle.name}_mount",
+        type="fixed",
+        parent=vehicle.name,
+        child=roots[0],
+        origin=_origin(vehicle.mount_xyz, vehicle.mount_rpy),
+    )
+    combined = yourdfpy.Robot(
+        name=f"{robot.name}_on_{vehicle.name}",
+        links=[body, *robot.links],
+        joints=[mount, *robot.joints],
+        materials=list(robot.materials),
+    )
+    urdf = yourdfpy.URDF(
+        robot=combined,
+        build_scene_graph=False,
+        load_meshes=False,
+        filename_handler=yourdfpy.filename_handler_null,
+    )
+    return etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode")
+
+
+def write_mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> Path:
+    """`mounted_urdf` written (atomically, named by its content hash) to flexmm's folder in
+    the system's temporary directory; returns its path. The arm's file is checked first."""
+    from flexmm.model.urdf_check import check_urdf
+    from flexmm.results import write_file_atomically
+
+    check_urdf(arm_urdf)
+
+    text = mounted_urdf(arm_urdf, vehicle).encode()
+    folder = MOUNTED_FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    path = (
+        folder / f"{arm_urdf.stem}_on_{vehicle.name}_{hashlib.sha256(text).hexdigest()[:12]}.urdf"
+    )
+    if not path.is_file():
+        write_file_atomically(path, lambda stream: stream.write(text))
+    return path

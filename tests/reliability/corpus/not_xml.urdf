@@ -1,0 +1,2 @@
+this is not XML: <robot name='mini'
+  <link name="vehicle">
