@@ -89,8 +89,10 @@ def main() -> None:
     t_solve = _median(lambda: integrate_history(history, x0, x0), args.repeats)
     print(f"2. cost split of one S5 run ({len(times) - 1} steps)")
     print(f"   nominal motion at every step (Pinocchio config.)     {t_nominal:7.3f} s")
-    print(f"   assembly of M C K F (every {1e3 * s5.spec.simulation.term_step:g} ms + "
-          f"interpolation)    {t_terms:7.3f} s")
+    print(
+        f"   assembly of M C K F (every {1e3 * s5.spec.simulation.term_step:g} ms + "
+        f"interpolation)    {t_terms:7.3f} s"
+    )
     print(f"   Newmark solve                                        {t_solve:7.3f} s")
     print(
         f"   outputs (forward kinematics, result)                 "
