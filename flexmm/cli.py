@@ -1,7 +1,7 @@
 """Command line: a thin layer over the public API.
 
     flexmm paper [--out DIR] [--json]       the paper's cases, comparison table, figures
-    flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference]
+    flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference] [--html]
     flexmm modes [--pose B] [--joints clamped|controlled] [--base locked|suspension]
     flexmm report [--out docs/reproduction] the reproduction report
     flexmm calibrate                        recompute the two calibrations
@@ -184,6 +184,17 @@ def _cmd_run(args) -> int:
     for label, result in results.items():
         result.save(out / label.replace(" ", "_"))
     figures = _figures(results, out)
+    if args.html:
+        from flexmm.viz import save_playback_html
+
+        figures.append(
+            save_playback_html(
+                system,
+                results[case.name],
+                out / f"{case.name}.html",
+                magnification=args.magnification,
+            )
+        )
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
     if args.reference:
         ref = results[f"{case.name} ABA"]
@@ -236,6 +247,15 @@ def _parser() -> argparse.ArgumentParser:
         "as_specified for another spec)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--html", action="store_true", help="also write the 3D playback as one HTML file (meshcat)"
+    )
+    run.add_argument(
+        "--magnification",
+        type=float,
+        default=None,
+        help="deformation magnification in the playback (default: automatic)",
+    )
     run.set_defaults(func=_cmd_run)
 
     cases = sub.add_parser("cases", help="list the cases")
