@@ -78,3 +78,19 @@ def test_unknown_arm_names_the_key(tmp_path):
     (tmp_path / "bad.toml").write_text(UR5.read_text().replace('arm = "ur5"', 'arm = "ur55"'))
     with pytest.raises(SpecError, match=r"model\.arm"):
         load_spec(tmp_path / "bad.toml")
+
+
+def test_an_arm_without_a_vehicle_body_runs_on_a_fixed_base(tmp_path):
+    text = UR5.read_text()
+    start = text.index("[vehicle.body]")
+    end = text.index("[vehicle.suspension]")
+    text = text[:start] + text[end:]
+    # the UR5 file's root link is "world" (fixed to its base_link)
+    text = text.replace('vehicle_link = "vehicle"', 'vehicle_link = "world"')
+    text = text.replace("locked = false", "locked = true")
+    (tmp_path / "fixed.toml").write_text(text)
+    spec = load_spec(tmp_path / "fixed.toml")
+    assert spec.model.urdf == arm_urdf_path("ur5", UR5.parent)
+    result = simulate(build_system(spec, flexible=True))
+    assert 0 < result.max_tip_error < 0.05
+    assert np.all(result.vehicle_pose == 0.0)
