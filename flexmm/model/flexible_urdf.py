@@ -23,8 +23,7 @@ import yourdfpy
 from lxml import etree
 
 from flexmm.errors import ModelError
-from flexmm.model.mounting import is_mounted_urdf
-from flexmm.model.urdf_check import check_urdf
+from flexmm.model.urdf_reader import read_urdf
 
 __all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_urdf"]
 
@@ -101,19 +100,7 @@ def flexible_urdf(
 ) -> tuple[str, tuple[FlexibleInterface, ...]]:
     """The URDF text with elastic joints for ``links`` and each link's interface geometry."""
     urdf = Path(urdf)
-    # safe parse first: yourdfpy's XML parser expands entities
-    check_urdf(urdf, check_meshes=not is_mounted_urdf(urdf))
-    try:
-        model = yourdfpy.URDF.load(
-            str(urdf),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            filename_handler=yourdfpy.filename_handler_null,
-        )
-    except Exception as exc:  # yourdfpy raises many kinds
-        raise ModelError(f"{urdf}: not a readable URDF ({exc})") from exc
-    robot = model.robot
+    robot = read_urdf(urdf)
     names = {link.name for link in robot.links}
     interfaces = []
     for link in links:

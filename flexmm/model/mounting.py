@@ -5,7 +5,6 @@ yourdfpy into one URDF whose root is the vehicle."""
 from __future__ import annotations
 
 import hashlib
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import yourdfpy
 from lxml import etree
 
 from flexmm.errors import ModelError
+from flexmm.model.urdf_reader import MOUNTED_FOLDER, is_mounted_urdf, read_urdf
 
 __all__ = [
     "VehicleBody",
@@ -22,15 +22,6 @@ __all__ = [
     "mounted_urdf",
     "write_mounted_urdf",
 ]
-
-# Combined URDFs are written here; their meshes are the arm's, checked in the arm's own
-# file (`flexmm.model.urdf_check`), since they lie outside this folder.
-MOUNTED_FOLDER = Path(tempfile.gettempdir()) / "flexmm-models"
-
-
-def is_mounted_urdf(path: str | Path) -> bool:
-    """True for a URDF that `write_mounted_urdf` wrote."""
-    return Path(path).resolve().parent == MOUNTED_FOLDER.resolve()
 
 
 @dataclass(frozen=True)
@@ -89,17 +80,7 @@ def _origin(xyz, rpy) -> np.ndarray:
 
 def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
     """URDF text of the arm of ``arm_urdf`` fixed on ``vehicle`` (the new root link)."""
-    try:
-        arm = yourdfpy.URDF.load(
-            str(arm_urdf),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            filename_handler=yourdfpy.filename_handler_null,
-        )
-    except Exception as exc:  # yourdfpy raises many kinds
-        raise ModelError(f"{arm_urdf}: not a readable URDF ({exc})") from exc
-    robot = arm.robot
+    robot = read_urdf(arm_urdf)
     names = {link.name for link in robot.links}
     roots = sorted(names - {joint.child for joint in robot.joints})
     if len(roots) != 1:
@@ -149,11 +130,9 @@ def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
 
 def write_mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> Path:
     """`mounted_urdf` written (atomically, named by its content hash) to flexmm's folder in
-    the system's temporary directory; returns its path. The arm's file is checked first."""
-    from flexmm.model.urdf_check import check_urdf
+    the system's temporary directory; returns its path. The arm's file is checked as it is
+    read (`read_urdf`)."""
     from flexmm.results import write_file_atomically
-
-    check_urdf(arm_urdf)
 
     text = mounted_urdf(arm_urdf, vehicle).encode()
     folder = MOUNTED_FOLDER

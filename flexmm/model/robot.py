@@ -18,9 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from flexmm.errors import ModelError
-from flexmm.model.mounting import is_mounted_urdf
 from flexmm.model.spec import RobotSpec
 from flexmm.model.urdf_check import check_urdf
+from flexmm.model.urdf_reader import is_mounted_urdf
 
 __all__ = ["RobotModels", "build_models"]
 

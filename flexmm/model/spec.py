@@ -459,7 +459,7 @@ def _urdf_names(urdf: Path, file: str) -> tuple[set[str], dict[str, str], str]:
     `flexmm.model.urdf_check.check_urdf` (ModelError naming the file and element at fault)."""
     if not urdf.is_file():
         raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
-    from flexmm.model.mounting import is_mounted_urdf
+    from flexmm.model.urdf_reader import is_mounted_urdf
 
     summary = check_urdf(urdf, check_meshes=not is_mounted_urdf(urdf))
     return set(summary.links), summary.joint_types, summary.root
