@@ -11,12 +11,13 @@ The public API, in the order a user meets it::
 """
 
 from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.control.compensation import VehicleFeedbackPD, compensated_command
 from flexmm.control.free import FreeJoints
 from flexmm.control.pd import PDController, design_pd
 from flexmm.dynamics.modes import NaturalFrequencies, natural_frequencies
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import RobotSystem, build_system
+from flexmm.dynamics.system import RobotSystem, build_system, with_controller
 from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
 from flexmm.errors import DivergenceError, FlexmmError, ModelError, SpecError
 from flexmm.model.paper_arm import paper_arm, paper_spec_path, paper_urdf_path
@@ -55,10 +56,12 @@ __all__ = [
     "SimulationResult",
     "SpecError",
     "Suspension",
+    "VehicleFeedbackPD",
     "build_models",
     "build_system",
     "calibrated_spec",
     "compare_with_paper",
+    "compensated_command",
     "design_pd",
     "design_suspension",
     "load_result",
@@ -75,6 +78,7 @@ __all__ = [
     "run_paper_study",
     "simulate",
     "simulate_reference",
+    "with_controller",
     "write_arm_urdf",
     "write_report",
 ]

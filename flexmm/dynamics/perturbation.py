@@ -258,7 +258,7 @@ class PerturbationModel:
         """Nominal kinematics of each flexible link's frame at time t (stacks of one)."""
         return self._rigid_many(self.nominal.states([t]))[4]
 
-    def _suspension_many(self, times):
+    def _suspension_many(self, times, static: bool = False):
         count, n = len(times), self.n_full
         stiffness = np.zeros((count, n, n))
         damping = np.zeros((count, n, n))
@@ -266,6 +266,8 @@ class PerturbationModel:
         if self.suspension is None:
             return stiffness, damping, force
         rotations, positions, twists = self.nominal.vehicle_motion(times)
+        if static:
+            twists = np.zeros_like(twists)
         stiffness[:, :6, :6] = self.suspension.stiffness_many(rotations, positions)
         damping[:, :6, :6] = self.suspension.damping
         force[:, :6] = self.suspension.wrench_many(rotations, positions, twists)
@@ -302,13 +304,17 @@ class PerturbationModel:
             block[:, 3:, 3:] = skew_many(m)
             stiffness[:, rows[:, None], rows] += 0.5 * block
 
-    def history(self, times: np.ndarray) -> TermHistory:
+    def history(self, times: np.ndarray, *, static: bool = False) -> TermHistory:
         """Every term at every time, stacked (the nominal motion does not depend on the
-        perturbation, so all of it can be formed before integrating)."""
+        perturbation, so all of it can be formed before integrating). ``static``: the
+        nominal configurations held at rest (velocities and accelerations zero), e.g. for
+        the quasi-static response to gravity along the path."""
         times = np.asarray(times, dtype=float)
         states = self.nominal.states(times)
+        if static:
+            states = (states[0], np.zeros_like(states[1]), np.zeros_like(states[2]))
         mass, damping, stiffness, force, rigid_force = self._structural_many(states)
-        k_susp, c_susp, f_susp = self._suspension_many(times)
+        k_susp, c_susp, f_susp = self._suspension_many(times, static=static)
         force += f_susp
         # the wrenches on the 6-DOF joints: rigid bodies and suspension (the flexible links'
         # terms are already linearised in their own vector-space coordinates η)

@@ -167,12 +167,13 @@ def result_from_configurations(
     tip_actual = np.zeros((n, 3))
     tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
     q_cmd = system.trajectory.many(times)[0]
-    q_ref = models.configuration(locked, q_cmd[0])  # vehicle at its reference pose
+    q_target = q_cmd if system.reference is None else system.reference.many(times)[0]
+    q_ref = models.configuration(locked, q_target[0])  # vehicle at its reference pose
     for k in range(n):
         pin.forwardKinematics(model, data, configurations[k])
         tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
-        # rigid forward kinematics of the command: elastic joints at rest
-        q_ref[arm_q] = q_cmd[k]
+        # rigid forward kinematics of the (reference) command: elastic joints at rest
+        q_ref[arm_q] = q_target[k]
         pin.forwardKinematics(model, data, q_ref)
         tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
     if locked:

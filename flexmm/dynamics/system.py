@@ -18,7 +18,7 @@ from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
 from flexmm.model.suspension_design import SuspensionDesign, design_suspension
 
-__all__ = ["RobotSystem", "build_system"]
+__all__ = ["RobotSystem", "build_system", "with_controller"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,13 @@ class RobotSystem:
     nominal: NominalMotion
     perturbation: PerturbationModel
     t_end: float
+    reference: JointTrajectory | None = None
+
+    @property
+    def tip_reference(self) -> JointTrajectory:
+        """The command whose rigid forward kinematics is the tip's target: ``reference`` when
+        the controller is given a corrected command (compensation), else the command."""
+        return self.trajectory if self.reference is None else self.reference
 
     @property
     def suspension(self):
@@ -65,6 +72,7 @@ def build_system(
     vehicle_nominal: str = "quasi_static",
     flexible: bool = False,
     stiffness_scale: float = 1.0,
+    reference: JointTrajectory | None = None,
 ) -> RobotSystem:
     """Build a `RobotSystem`.
 
@@ -81,6 +89,8 @@ def build_system(
         flexible: model the spec's ``[flexible.*]`` links as FE bodies.
         stiffness_scale: multiplies the flexible links' Young's moduli and joint
             stiffnesses (a large value gives the stiff-link limit).
+        reference: the command the tip error is measured against when ``trajectory`` is a
+            corrected one (default: ``trajectory``).
     """
     if vehicle_nominal not in ("quasi_static", "stationary"):
         raise SpecError(
@@ -146,5 +156,31 @@ def build_system(
         n_full,
     )
     return RobotSystem(
-        spec, models, locked, gravity, trajectory, design, controller, nominal, perturbation, t_end
+        spec,
+        models,
+        locked,
+        gravity,
+        trajectory,
+        design,
+        controller,
+        nominal,
+        perturbation,
+        t_end,
+        reference,
     )
+
+
+def with_controller(system: RobotSystem, controller: Controller) -> RobotSystem:
+    """``system`` with another controller (same nominal motion, bodies and suspension); for
+    controllers built from the system itself, e.g. `flexmm.control.compensation`."""
+    old = system.perturbation
+    perturbation = PerturbationModel(
+        old.nominal,
+        system.suspension,
+        controller,
+        old.flexible,
+        old.layout,
+        old.kept,
+        old.n_full,
+    )
+    return dataclasses.replace(system, controller=controller, perturbation=perturbation)
