@@ -184,10 +184,12 @@ class VehicleFeedbackPD(PDController):
     Attributes:
         nominal: the nominal motion the Jacobians are taken along.
         gain: fraction of the correction applied (1: full).
+        damping: λ² of the damped least-squares inverse of J_θ, m².
     """
 
     nominal: object = field(default=None, repr=False, compare=False)
     gain: float = 1.0
+    damping: float = 1e-3  # m²: λ² of the damped least squares (bounded near singularity)
 
     def _correction(self, t: float) -> np.ndarray:
         """(joints x 6) ∂Δθ/∂ξ at time t."""
@@ -201,7 +203,9 @@ class VehicleFeedbackPD(PDController):
         jac = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
         j_theta = jac[:, nominal.arm_v]
         j_xi = jac[:, :6]
-        return -self.gain * np.linalg.pinv(j_theta) @ j_xi
+        # damped least squares: the paper's pose B (arm straight) is a singular pose
+        inverse = j_theta.T @ np.linalg.inv(j_theta @ j_theta.T + self.damping * np.eye(3))
+        return -self.gain * inverse @ j_xi
 
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         g_q, g_v = super().gains(t, layout)
@@ -226,6 +230,8 @@ class VehicleFeedbackPD(PDController):
         )
 
     @classmethod
-    def from_pd(cls, pd: PDController, nominal, gain: float = 1.0) -> VehicleFeedbackPD:
+    def from_pd(
+        cls, pd: PDController, nominal, gain: float = 1.0, damping: float = 1e-3
+    ) -> VehicleFeedbackPD:
         fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
-        return cls(**fields, nominal=nominal, gain=gain)
+        return cls(**fields, nominal=nominal, gain=gain, damping=damping)

@@ -55,7 +55,7 @@ def test_the_tip_target_stays_the_original_command(s5):
 
 def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
     """S5 (reported_errors): 104 mm uncompensated; the corrected command removes the slow
-    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm."""
+    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (2.0 mm)."""
     baseline, _, compensated, both = s5
     print(
         f"S5 max tip error: {1e3 * baseline.max_tip_error:.1f} mm, compensated command "
@@ -66,3 +66,24 @@ def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
     assert compensated.max_tip_error < baseline.max_tip_error
     assert both.max_tip_error < baseline.max_tip_error / 10
     assert both.max_tip_error < 5e-3
+
+
+def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
+    """S4 (locked, reported_errors): 12 mm with the rigid gravity feed-forward; with the
+    static sag of the flexible model compensated in the command, what is left is about the
+    dynamic flexing of S3 (1.9 mm)."""
+    spec = calibrated_spec(paper_spec, "reported_errors")
+    m = spec.motion
+    reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+
+    def build(trajectory):
+        return build_system(
+            spec, locked=True, flexible=True, trajectory=trajectory, reference=reference
+        )
+
+    s4 = simulate(build(reference)).max_tip_error
+    command, _ = compensated_command(build, reference)
+    fed_forward = simulate(build(command)).max_tip_error
+    s3 = simulate(build_system(spec, locked=True, gravity=False, flexible=True)).max_tip_error
+    assert fed_forward < s4 / 4
+    assert fed_forward == pytest.approx(s3, rel=0.25)
