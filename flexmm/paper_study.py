@@ -131,7 +131,8 @@ def run_paper_study(
     return PaperStudy(results, frequencies, spec)
 
 
-def _file_name(text: str) -> str:
+def file_name(text: str) -> str:
+    """A result label as a folder name: "S4 [reported_errors]" -> "S4_reported_errors"."""
     return text.replace(" [", "_").replace("]", "").replace("/", "_")
 
 
@@ -280,8 +281,3 @@ def write_report(study: PaperStudy, folder: Path) -> Path:
     ]
     body = "\n".join(text).encode()
     return write_file_atomically(folder / "README.md", lambda stream: stream.write(body))
-
-
-def file_name(text: str) -> str:
-    """A result label as a folder name."""
-    return _file_name(text)

@@ -80,12 +80,9 @@ class QuasiStaticVehiclePath:
         self._spline = spline
         self._delta = 1e-5
 
-    def _xi(self, t: float, order: int = 0) -> np.ndarray:
-        return self._spline(min(max(t, 0.0), self._t_end), order)
-
     def pose(self, t: float) -> np.ndarray:
         """Equilibrium configuration (7: xyz + quaternion) at time t."""
-        return pin.SE3ToXYZQUAT(self._m0 * pin.exp6(self._xi(t)))
+        return self.poses(np.array([t]))[0]
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose 7, twist 6, acceleration 6) at time t, vehicle frame."""
@@ -102,15 +99,14 @@ class QuasiStaticVehiclePath:
         times = np.asarray(times, dtype=float)
         clipped = np.clip(times, 0.0, self._t_end)
         xi = self._spline(clipped)
+        poses = self.poses(times)
         xid, xidd = self._spline(clipped, 1), self._spline(clipped, 2)
         d = self._delta
         xi_plus = self._spline(np.clip(clipped + d, 0.0, self._t_end))
         xi_minus = self._spline(np.clip(clipped - d, 0.0, self._t_end))
-        poses = np.zeros((len(times), 7))
         twists = np.zeros((len(times), 6))
         accels = np.zeros((len(times), 6))
         for k in range(len(times)):
-            poses[k] = pin.SE3ToXYZQUAT(self._m0 * pin.exp6(xi[k]))
             if times[k] < 0.0 or times[k] > self._t_end:
                 continue
             jac = pin.Jexp6(xi[k])
@@ -249,7 +245,3 @@ class NominalMotion:
             self.model, self.data, joint_id, placement, pin.LOCAL_WORLD_ALIGNED
         )
         return np.array(a_da), 0.5 * np.array(a_dv), np.array(a_dq)
-
-    def body_inertia(self, joint_id: int) -> np.ndarray:
-        """M̄_i: 6x6 spatial inertia of the body of joint ``joint_id`` in its own frame."""
-        return self.model.inertias[joint_id].matrix()

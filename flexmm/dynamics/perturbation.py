@@ -254,10 +254,6 @@ class PerturbationModel:
         mass, damping, stiffness, force, _ = self._rigid_many(self.nominal.states([t]))
         return self._first(self._select(mass, damping, stiffness, force))
 
-    def link_kinematics(self, t: float) -> list[LinkKinematics]:
-        """Nominal kinematics of each flexible link's frame at time t (stacks of one)."""
-        return self._rigid_many(self.nominal.states([t]))[4]
-
     def _suspension_many(self, times, static: bool = False):
         count, n = len(times), self.n_full
         stiffness = np.zeros((count, n, n))
