@@ -88,20 +88,44 @@ def _cmd_paper(args) -> int:
         result.save(out / file_name(name))
     rows = study.rows()
     figures = paper_figures(study, out)
+    control = _control_study(spec, args, out) if args.extended else None
+    if control is not None:
+        figures.append(control[1])
     if args.json:
-        print(json.dumps([dataclasses.asdict(r) for r in rows], indent=2))
+        table = [dataclasses.asdict(r) for r in rows]
+        if control is not None:
+            table = {"paper": table, "control": control[0].as_dicts()}
+        print(json.dumps(table, indent=2))
     else:
         print(_format_table(rows))
+        if control is not None:
+            from flexmm.control_study import control_table
+
+            print(f"\nBeyond the paper: S5 [{control[0].calibration}] with each controller\n")
+            print("\n".join(control_table(control[0])))
         print(f"\nresults and figures in {out}/: " + ", ".join(p.name for p in figures))
     return 0
 
 
+def _control_study(spec, args, out: Path):
+    """The controllers on S5 (`flexmm.control_study`): runs saved under out/control/."""
+    from flexmm.control_study import control_figure, run_control_study
+    from flexmm.paper_study import file_name
+
+    study = run_control_study(spec, progress=_progress(args.quiet))
+    for name, result in study.results.items():
+        result.save(out / "control" / file_name(name.replace(" ", "_").replace(",", "")))
+    return study, control_figure(study, out)
+
+
 def _cmd_report(args) -> int:
+    from flexmm.control_study import run_control_study
     from flexmm.paper_study import run_paper_study, write_report
 
     spec = _load(args.spec, None)
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
-    print(f"report written to {write_report(study, Path(args.out))}")
+    control = run_control_study(spec, progress=_progress(args.quiet))
+    print(f"report written to {write_report(study, Path(args.out), control=control)}")
     return 0
 
 
@@ -228,6 +252,12 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
     paper.add_argument("--step", type=float, default=None, help="time step, s")
     paper.add_argument("--quiet", action="store_true", help="no progress output")
+    paper.add_argument(
+        "--extended",
+        action="store_true",
+        help="also run S5 with the controllers beyond the paper (compensation, vehicle and "
+        "end-point feedback), their torques, actuator limits and stability",
+    )
     paper.set_defaults(func=_cmd_paper)
 
     run = sub.add_parser("run", help="run one case, save results and figures")

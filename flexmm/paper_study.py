@@ -182,12 +182,18 @@ def _table(rows) -> list[str]:
     return lines
 
 
-def write_report(study: PaperStudy, folder: Path) -> Path:
-    """Write ``folder/README.md`` (table, figures, explanation of each difference) and the
-    figures beside it; returns the report's path."""
+def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
+    """Write ``folder/README.md`` (table, figures, explanation of each difference, and with
+    ``control`` — a `flexmm.control_study.ControlStudy` — the controllers beyond the paper)
+    and the figures beside it; returns the report's path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(study, folder)
+    extended = []
+    if control is not None:
+        from flexmm.control_study import control_figure, control_report
+
+        extended = control_report(control, control_figure(control, folder))
     rows = study.rows()
     rep = "reported_errors"
     des = "design_rule"
@@ -274,6 +280,7 @@ def write_report(study: PaperStudy, folder: Path) -> Path:
             for p in convergence_study(study.spec, cal)
         ],
         "",
+        *extended,
         "## Figures",
         "",
         *[f"![{p.stem}]({p.name})" for p in figures],

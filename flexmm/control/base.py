@@ -74,6 +74,20 @@ class Controller(ABC):
         pairs = [self.gains(float(t), layout) for t in times]
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
+    def sensor_terms(self, perturbation, times):
+        """The sensors' states and their gains (`flexmm.control.sensor.SensorFeedback`) at
+        ``times``, appended after the perturbation coordinates; None: no sensor states."""
+        return None
+
+    def sensor_noise(self, times, n_coordinates: int):
+        """(N, s) noise forcing of the sensor states on the integration grid; None: none."""
+        return None
+
+    def nonlinear_force(self, system, times):
+        """A `flexmm.dynamics.nonlinear.NonlinearForce` (e.g. a sensor's range limit), or
+        None."""
+        return None
+
     def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
         """Torques from a measured nonlinear state; default: the linear law on the joint
         deviations and the vehicle deviation."""

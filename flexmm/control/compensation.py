@@ -25,8 +25,11 @@ from scipy.interpolate import CubicSpline
 
 from flexmm.control.base import JointCommand, MeasuredState
 from flexmm.control.pd import PDController
+from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
+from flexmm.control.tip_kinematics import damped_inverse, nominal_tip
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.trajectory import JointTrajectory
+from flexmm.errors import FlexmmError
 
 __all__ = [
     "CompensationReport",
@@ -161,12 +164,13 @@ def _quasi_static_tips(system, times, trajectory, *, rigid: bool):
     # The vehicle's quasi-static motion is its nominal path already; solving its soft
     # suspension against the arm's inertial loads would make it respond to dynamics it
     # cannot follow, so only the arm's coordinates take the quasi-static response.
-    free = np.ones(pert.size, dtype=bool)
+    size = history.K.shape[1]  # with a controller's sensor states after the coordinates
+    free = np.ones(size, dtype=bool)
     free[pert.layout.vehicle] = False
     for k in range(len(times)):
-        x = np.zeros(pert.size)
+        x = np.zeros(size)
         x[free] = np.linalg.solve(history.K[k][np.ix_(free, free)], history.F[k][free])
-        q = pin.integrate(model, q_nom[k], pert.pinocchio_displacement(x))
+        q = pin.integrate(model, q_nom[k], pert.pinocchio_displacement(x[: pert.size]))
         pin.framesForwardKinematics(model, data, q)
         tips[k] = data.oMf[tip].translation
         jacobians[k] = _tip_jacobian(model, data, q_nom[k], tip)[:, arm_v]
@@ -185,11 +189,19 @@ class VehicleFeedbackPD(PDController):
         nominal: the nominal motion the Jacobians are taken along.
         gain: fraction of the correction applied (1: full).
         damping: λ² of the damped least-squares inverse of J_θ, m².
+        sensor: the IMU/height sensor's bandwidth, delay, noise and range (None: ideal,
+            the feedback is then plain gains on the vehicle coordinates); its states join
+            the perturbation coordinates (`flexmm.control.sensor`).
     """
 
     nominal: object = field(default=None, repr=False, compare=False)
     gain: float = 1.0
-    damping: float = 1e-3  # m²: λ² of the damped least squares (bounded near singularity)
+    # m²: λ² of the damped least squares. Pose B (the straight arm) is singular, and the
+    # smaller λ² the larger the IK gains near it: with 1e-3 m² S5's closed loop is unstable
+    # at rest at B (Re λ = +0.4/s); 5e-3 m² is the round value that keeps the frozen-time
+    # closed loop stable along the whole path (docs/reproduction, "Beyond the paper").
+    damping: float = 5e-3
+    sensor: SensorModel | None = None
 
     def _correction(self, t: float) -> np.ndarray:
         """(joints x 6) ∂Δθ/∂ξ at time t."""
@@ -209,7 +221,7 @@ class VehicleFeedbackPD(PDController):
 
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         g_q, g_v = super().gains(t, layout)
-        if len(layout.vehicle) == 6:
+        if len(layout.vehicle) == 6 and self.sensor is None:
             correction = self._correction(t)
             g_q[:, layout.vehicle] -= self.kp[:, None] * correction
             g_v[:, layout.vehicle] -= self.kd[:, None] * correction
@@ -219,7 +231,50 @@ class VehicleFeedbackPD(PDController):
         pairs = [self.gains(float(t), layout) for t in times]
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
+    def _sensor_inputs(self, perturbation, times):
+        """(S, G_u, G_u') of the vehicle deviation ξ = S x read by the sensor."""
+        layout = perturbation.layout
+        tip = nominal_tip(perturbation, times)
+        correction = (
+            -self.gain * damped_inverse(tip.arm_jacobian, self.damping) @ (tip.vehicle_jacobian)
+        )
+        selection = np.zeros((len(times), 6, layout.size))
+        selection[:, np.arange(6), layout.vehicle] = 1.0
+        return selection, -self.kp[None, :, None] * correction, -self.kd[None, :, None] * correction
+
+    def sensor_terms(self, perturbation, times):
+        if self.sensor is None or len(perturbation.layout.vehicle) != 6:
+            return None
+        selection, gain, rate_gain = self._sensor_inputs(perturbation, times)
+        zero = np.zeros((len(times), 6))
+        return sensor_feedback(self.sensor, selection, zero, zero, gain, rate_gain, "imu")
+
+    def sensor_noise(self, times, n_coordinates: int):
+        if self.sensor is None:
+            return None
+        noise = self.sensor.noise_samples(times, 6)
+        if not noise.any():
+            return None
+        return noise @ np.kron(np.eye(6), self.sensor.channel().b[:, None]).T
+
+    def nonlinear_force(self, system, times):
+        if self.sensor is None or self.sensor.range is None or system.locked:
+            return None
+        pert = system.perturbation
+        selection, _, _ = self._sensor_inputs(pert, times)
+        b = np.kron(np.eye(6), self.sensor.channel().b[:, None])
+        n = pert.size
+        signal = self.sensor.noise_samples(times, 6)
+        return SaturationForce(
+            np.arange(n, n + b.shape[0]), b, selection, signal, self.sensor.range, n + b.shape[0]
+        )
+
     def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
+        if self.sensor is not None:
+            raise FlexmmError(
+                "the nonlinear rigid reference has no sensor dynamics; simulate a "
+                "VehicleFeedbackPD with a sensor by the perturbation method"
+            )
         correction = self._correction(t)
         offset = correction @ state.vehicle_deviation
         rate = correction @ state.vehicle_twist
@@ -231,7 +286,12 @@ class VehicleFeedbackPD(PDController):
 
     @classmethod
     def from_pd(
-        cls, pd: PDController, nominal, gain: float = 1.0, damping: float = 1e-3
+        cls,
+        pd: PDController,
+        nominal,
+        gain: float = 1.0,
+        damping: float = 5e-3,
+        sensor: SensorModel | None = None,
     ) -> VehicleFeedbackPD:
         fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
-        return cls(**fields, nominal=nominal, gain=gain, damping=damping)
+        return cls(**fields, nominal=nominal, gain=gain, damping=damping, sensor=sensor)

@@ -84,6 +84,8 @@ class TermHistory:
                 fields[name] = np.broadcast_to(samples[:1], (len(times), *samples.shape[1:]))
             else:
                 varying.append(name)
+        if not varying:  # a system held still: nothing to interpolate
+            return TermHistory(times, **fields)
         # one spline a piece for all varying fields together, flattened side by side
         stacked = np.concatenate(
             [getattr(self, n).reshape(len(self.t), -1) for n in varying], axis=1
@@ -321,17 +323,50 @@ class PerturbationModel:
         feedforward = np.zeros((len(times), nj))
         gain_q = np.zeros((len(times), nj, self.size))
         gain_v = np.zeros((len(times), nj, self.size))
+        mass = terms.M
         if self.controller is not None:
             commands = self.nominal.trajectory.many(times)
             feedforward = self.controller.feedforward_many(times, *commands)
             gain_q, gain_v = self.controller.gains_many(times, self.layout)
+            sensors = self.controller.sensor_terms(self, times)
+            if sensors is not None:
+                mass, damping, stiffness, force, gain_q, gain_v = _with_sensor_states(
+                    sensors, mass, damping, stiffness, force, gain_q, gain_v
+                )
+                feedforward = feedforward + sensors.feedforward
             rows = self.layout.joints
             stiffness[:, rows] += gain_q
             damping[:, rows] += gain_v
             force[:, rows] += feedforward
-        return TermHistory(times, terms.M, damping, stiffness, force, feedforward, gain_q, gain_v)
+        return TermHistory(times, mass, damping, stiffness, force, feedforward, gain_q, gain_v)
 
     def terms(self, t: float) -> LinearTerms:
         """Every term at time t."""
         h = self.history(np.array([t]))
         return LinearTerms(h.M[0], h.C[0], h.K[0], h.F[0])
+
+
+def _with_sensor_states(sensors, mass, damping, stiffness, force, gain_q, gain_v):
+    """The terms on the augmented coordinates (x, z), z the sensors' states: their filters'
+    rows z'' + A₁z' + A₀z − B S x = B y₀, and the controller's gains on z (added to the joint
+    rows by the caller)."""
+    count, n = force.shape
+    s = sensors.size
+    out = []
+    for matrix, own in ((mass, sensors.mass), (damping, sensors.damping), (stiffness, None)):
+        grown = np.zeros((count, n + s, n + s))
+        grown[:, :n, :n] = matrix
+        if own is not None:
+            grown[:, n:, n:] = own
+        out.append(grown)
+    out[2][:, n:, n:] = sensors.stiffness
+    out[2][:, n:, :n] = sensors.input_stiffness
+    grown_force = np.zeros((count, n + s))
+    grown_force[:, :n] = force
+    grown_force[:, n:] = sensors.force
+    joints = gain_q.shape[1]
+    g_q = np.zeros((count, joints, n + s))
+    g_v = np.zeros((count, joints, n + s))
+    g_q[:, :, :n] = gain_q
+    g_v[:, :, :n] = gain_v
+    return (*out, grown_force, g_q + sensors.gain_q, g_v + sensors.gain_v)

@@ -8,9 +8,11 @@ configuration q_n(t) ⊕ x(t).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import sys
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, is_dataclass
 from importlib import metadata as importlib_metadata
@@ -24,7 +26,7 @@ import scipy.linalg
 from flexmm.control.base import MeasuredState
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.system import RobotSystem
-from flexmm.errors import DivergenceError, SpecError
+from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
 
@@ -234,11 +236,14 @@ def simulate(
     pert = system.perturbation
     layout = pert.layout
     times = np.arange(max(1, round(system.t_end / step)) + 1) * step
-    history = _term_history(system, times, step)
+    history = _with_sensor_noise(_term_history(system, times, step), system)
+    _check_sensor_step(system, step)
     x0 = _static_equilibrium(history, system)
     prescribed = layout.joints if system.controller is None else None
+    n = layout.size
+    names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
     run = integrate_history(
-        history, x0, np.zeros_like(x0), prescribed=prescribed, names=layout.names, progress=progress
+        history, x0, np.zeros_like(x0), prescribed=prescribed, names=names, progress=progress
     )
     if system.controller is None:
         torques = run.constraint_force[:, layout.joints]
@@ -250,7 +255,7 @@ def simulate(
         )
     nominal_q = system.nominal.configurations(times)
     full = np.zeros((len(times), pert.n_full))
-    full[:, pert.kept] = run.x
+    full[:, pert.kept] = run.x[:, :n]
     model = pert.model
     configurations = np.array(
         [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(times))]
@@ -262,8 +267,47 @@ def simulate(
         configurations,
         torques,
         meta,
-        extra={"coordinates": run.x, "coordinate_rates": run.v},
+        extra={
+            "coordinates": run.x[:, :n],
+            "coordinate_rates": run.v[:, :n],
+            **(
+                {"sensor_states": run.x[:, n:], "sensor_state_rates": run.v[:, n:]}
+                if run.x.shape[1] > n
+                else {}
+            ),
+        },
     )
+
+
+def _with_sensor_noise(history, system: RobotSystem):
+    """The history with the controller's sensor noise added to its sensor states' rows (on
+    the integration grid: noise is not interpolated)."""
+    controller = system.controller
+    if controller is None:
+        return history
+    noise = controller.sensor_noise(history.t, history.F.shape[1])
+    if noise is None:
+        return history
+    force = np.array(history.F)
+    force[:, force.shape[1] - noise.shape[1] :] += noise
+    return dataclasses.replace(history, F=force)
+
+
+def _check_sensor_step(system: RobotSystem, step: float) -> None:
+    """Warn when the step cannot resolve the controller's sensor filter (Newmark's period
+    error grows as (ωh)²/12: 2 % at ωh = 0.5)."""
+    sensor = getattr(system.controller, "sensor", None)
+    if sensor is None:
+        return
+    omega = sensor.highest_frequency()
+    if omega * step > 0.5:
+        warnings.warn(
+            f"the sensor's fastest state ({omega / (2 * np.pi):.0f} Hz) is poorly resolved by "
+            f"the step {step:g} s (ωh = {omega * step:.2f} > 0.5); use a step below "
+            f"{0.5 / omega:.2g} s",
+            FlexmmWarning,
+            stacklevel=3,
+        )
 
 
 def _term_history(system: RobotSystem, times: np.ndarray, step: float):
@@ -291,7 +335,7 @@ def _term_history(system: RobotSystem, times: np.ndarray, step: float):
 def _static_equilibrium(history, system: RobotSystem) -> np.ndarray:
     """K(0) x₀ = F(0) on the coordinates that are not prescribed."""
     layout = system.perturbation.layout
-    n = layout.size
+    n = history.K.shape[1]  # the coordinates and any sensor states after them
     free = np.ones(n, dtype=bool)
     if system.controller is None:
         free[layout.joints] = False

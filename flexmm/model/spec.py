@@ -52,6 +52,8 @@ MAX_GRAVITY = 1000.0
 MAX_CORNER = 1000.0
 MAX_MATRIX_ENTRY = 1e15
 MAX_POSE_DEG = 36000.0
+#: Largest actuator torque limit, N·m (the largest industrial joint drives are ~1e5 N·m).
+MAX_EFFORT = 1e9
 #: Lowest suspension target frequency and PD bandwidth, Hz (below it a suspension would sag
 #: by kilometres, PD gains J (2π f)² underflow towards zero).
 MIN_FREQUENCY = 0.01
@@ -125,12 +127,15 @@ class ControlSpec:
         feedforward: "gravity" (fixed-base rigid model, the paper's), "none" or
             "inverse_dynamics" (full rigid inverse dynamics of the command).
         design_pose: "A" or "B".
+        effort_limits: the actuators' torque limits, N·m, one per arm joint (None: the
+            URDF's ``<limit effort>``); runs report the peak torque against them.
     """
 
     bandwidth: float = 10.0
     damping_ratio: float = 0.707
     feedforward: str = "gravity"
     design_pose: str = "A"
+    effort_limits: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -377,6 +382,17 @@ def _check_spd(table: _Table, name: str, matrix: np.ndarray, *, semi: bool) -> N
         raise table.fail(name, f"a {kind} matrix (eigenvalues {eig.round(6).tolist()})")
 
 
+def _effort_limits(c: _Table, n: int) -> tuple[float, ...] | None:
+    """``control.effort_limits``: n positive torques, N·m (absent: the URDF's)."""
+    if not c.has("effort_limits"):
+        return None
+    values = c.numbers("effort_limits", length=n, bound=MAX_EFFORT)
+    for i, value in enumerate(values):
+        if value <= 0:
+            raise c.fail(f"effort_limits[{i}]", "a positive torque, N·m", value)
+    return values
+
+
 def _suspension(t: _Table) -> SuspensionSpec:
     locked = t.boolean("locked", False)
     model = t.string("model", "targets", ("targets", "matrices"))
@@ -577,6 +593,7 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         damping_ratio=c.number("damping_ratio", 0.707, low=0.0, high=10.0, low_open=True),
         feedforward=c.string("feedforward", "gravity", FEEDFORWARD_KINDS),
         design_pose=c.string("design_pose", "A", ("A", "B")),
+        effort_limits=_effort_limits(c, n),
     )
     c.finish()
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from flexmm.control.compensation import VehicleFeedbackPD, compensated_command
+from flexmm.control.sensor import SensorModel
+from flexmm.control.stability import closed_loop_spectrum
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import build_system, with_controller
 from flexmm.dynamics.trajectory import PointToPoint
@@ -34,11 +36,11 @@ def s5(paper_spec):
     compensated = simulate(system)
     feedback = with_controller(system, VehicleFeedbackPD.from_pd(system.controller, system.nominal))
     both = simulate(feedback)
-    return baseline, report, compensated, both
+    return baseline, report, compensated, both, system
 
 
 def test_newton_on_the_static_tip_error_converges(s5):
-    _, report, _, _ = s5
+    _, report, _, _, _ = s5
     assert report.residuals[-1] < 2e-3  # m
     assert report.residuals[-1] < report.residuals[-2] < report.residuals[-3]
 
@@ -47,7 +49,7 @@ def test_the_tip_target_stays_the_original_command(s5):
     """The target is the rigid tip of the original command with the vehicle at the run's
     initial equilibrium, which the corrected start pose moves (and tilts) slightly: the
     target path moves by less than 0.2 mm, an order below what is left of the error."""
-    baseline, _, compensated, both = s5
+    baseline, _, compensated, both, _ = s5
     for run in (compensated, both):
         shift = np.linalg.norm(run.tip_position_cmd - baseline.tip_position_cmd, axis=1)
         assert shift.max() < 2e-4
@@ -55,8 +57,8 @@ def test_the_tip_target_stays_the_original_command(s5):
 
 def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
     """S5 (reported_errors): 104 mm uncompensated; the corrected command removes the slow
-    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (2.0 mm)."""
-    baseline, _, compensated, both = s5
+    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (3.4 mm)."""
+    baseline, _, compensated, both, _ = s5
     print(
         f"S5 max tip error: {1e3 * baseline.max_tip_error:.1f} mm, compensated command "
         f"{1e3 * compensated.max_tip_error:.1f} mm, + vehicle feedback "
@@ -87,3 +89,42 @@ def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
     s3 = simulate(build_system(spec, locked=True, gravity=False, flexible=True)).max_tip_error
     assert fed_forward < s4 / 4
     assert fed_forward == pytest.approx(s3, rel=0.25)
+
+
+def test_the_vehicle_feedback_keeps_the_closed_loop_stable(s5):
+    """With the default λ² the frozen-time closed loop is stable along the whole path and at
+    rest at pose B; with λ² = 1e-3 m² (larger IK gains near the straight arm) it is not."""
+    *_, system = s5
+    good = with_controller(system, VehicleFeedbackPD.from_pd(system.controller, system.nominal))
+    assert closed_loop_spectrum(good, spacing=0.02).stable
+    aggressive = VehicleFeedbackPD.from_pd(system.controller, system.nominal, damping=1e-3)
+    rest = closed_loop_spectrum(with_controller(system, aggressive), times=np.array([3.0]))
+    assert not rest.stable
+
+
+def test_an_ideal_imu_gives_the_plain_feedback_bit_for_bit(s5):
+    """The sensor path (states, gains through `sensor_feedback`) with an ideal sensor has no
+    states and reproduces the plain gains exactly."""
+    *_, both, system = s5
+    ideal = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=SensorModel())
+    again = simulate(with_controller(system, ideal))
+    assert np.array_equal(again.tip_error, both.tip_error)
+    assert np.array_equal(again.joint_torque, both.joint_torque)
+
+
+def test_a_slower_imu_leaves_more_error(s5):
+    """Bandwidth 50 → 10 Hz, then 10 ms of delay on top: each costs tip error, none
+    destabilises the loop."""
+    *_, both, system = s5
+    errors = []
+    for sensor in (
+        SensorModel(bandwidth=50.0),
+        SensorModel(bandwidth=10.0),
+        SensorModel(bandwidth=10.0, delay=0.01),
+    ):
+        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
+        run = with_controller(system, ctrl)
+        errors.append(simulate(run, step=1e-3).max_tip_error)
+        assert closed_loop_spectrum(run, times=np.array([3.0])).stable
+    print("IMU 50 Hz, 10 Hz, 10 Hz + 10 ms:", [f"{1e3 * e:.2f} mm" for e in errors])
+    assert both.max_tip_error < errors[0] < errors[1] < errors[2] < 5 * both.max_tip_error

@@ -81,6 +81,7 @@ def _spec_for(urdf: Path):
     data["model"]["arm_joints"] = ["joint1"]
     data["motion"]["pose_a_deg"] = [0.0]
     data["motion"]["pose_b_deg"] = [90.0]
+    data["control"].pop("effort_limits", None)  # three limits for the paper's three joints
     del data["flexible"]
     return data
 
