@@ -160,3 +160,12 @@ def test_end_point_feedback_turns_unstable_beyond_the_predicted_gain(s5_long):
         print(f"stiffness x {factor}: predicted {predicted:+.3f}/s, simulated {rate:+.3f}/s")
         assert (predicted < 0) == stable
         assert rate == pytest.approx(predicted, rel=0.05)
+
+
+def test_the_rigid_reference_refuses_a_controller_it_cannot_measure_for(held_at_a):
+    """The nonlinear ABA reference has no tip sensor: a clear error, not a wrong run."""
+    from flexmm.dynamics.reference import simulate_reference
+    from flexmm.errors import FlexmmError
+
+    with pytest.raises(FlexmmError, match="perturbation method"):
+        simulate_reference(end_point(held_at_a, law="dls", gain=1.0))

@@ -35,6 +35,7 @@ def test_paper_spec_loads_with_the_papers_values(paper_spec):
     assert paper_spec.control.damping_ratio == 0.707
     assert paper_spec.motion.duration == 2.5
     assert paper_spec.model.arm_joints == ("joint1", "joint2", "joint3")
+    assert paper_spec.control.effort_limits == (250.0, 1200.0, 400.0)  # chosen, see the file
     np.testing.assert_allclose(paper_spec.motion.pose_b, np.radians([90, 0, 0]))
 
 
@@ -65,6 +66,9 @@ BAD = [
     ("vehicle.locked", "yes", "vehicle.locked", "true or false"),
     ("control.bandwidth", -10.0, "control.bandwidth", "> 0"),
     ("control.feedforward", "psychic", "control.feedforward", "'gravity'"),
+    ("control.effort_limits", [250.0, 1200.0], "control.effort_limits", "3 numbers"),
+    ("control.effort_limits", [250.0, 0.0, 400.0], "control.effort_limits[1]", "positive"),
+    ("control.effort_limits", [250.0, 1e99, 400.0], "control.effort_limits[1]", "≤ 1e+09"),
     ("motion.pose_a_deg", [0, 0], "motion.pose_a_deg", "3 numbers"),
     ("motion.duration", 0, "motion.duration", "> 0"),
     ("motion.profile", "jerky", "motion.profile", "'quintic'"),
