@@ -196,6 +196,7 @@ def _cmd_run(args) -> int:
             )
         )
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
+    _print_lift_off(results[case.name])
     if args.reference:
         ref = results[f"{case.name} ABA"]
         print(
@@ -204,6 +205,25 @@ def _cmd_run(args) -> int:
         )
     print(f"\nresults and figures in {out}/: " + ", ".join(p.name for p in figures))
     return 0
+
+
+def _print_lift_off(result) -> None:
+    """The corner contact of a run with the nonlinear suspension: lift-off events, forces."""
+    from flexmm.dynamics.nonlinear import lift_off_events
+
+    contact = result.metadata.get("corner_contact")
+    if not contact:
+        return
+    events = lift_off_events(result)
+    print(f"\nwheel lift-off: {len(events) or 'none'}")
+    for e in events:
+        down = "end of run" if e.touch_down_s is None else f"{e.touch_down_s:.3f} s"
+        print(f"  corner {e.corner} ({e.name}): lifted {e.lift_off_s:.3f} s, touched down {down}")
+    for c in contact:
+        print(
+            f"  corner {c['corner']} ({c['name']}): normal force {c['min_normal_force_N']:.0f} "
+            f"to {c['max_normal_force_N']:.0f} N"
+        )
 
 
 def _cmd_cases(args) -> int:

@@ -8,6 +8,17 @@
 | S4  | flexible | locked | on  | gravity | 12 mm (48 × S1) |
 | S5  | flexible | on     | on  | gravity | 250 mm; 250 / 1200 N·m; yaw 0.014° |
 | S5R | rigid | on     | on  | gravity | (not in the paper: S5 with stiff links) |
+| S5L | flexible | lift-off | on  | gravity | (not in the paper: S5, a wheel lifting) |
+
+S5L is S5 (flexible, ``reported_errors``) pushed until a wheel leaves the ground: the
+payload is 100 kg instead of 25 (`flexmm.model.paper_arm.HEAVY_PAYLOAD_MASS`; the
+suspension is designed again for it from the same frequency targets) and the manoeuvre
+takes 1.0 s instead of 2.5 (the fastest quintic A → B within joint 1's 3 rad/s limit:
+peak rate 1.875 · 90° / 1.0 s = 2.95 rad/s), it settles for 1.0 s instead of 0.5 (the
+lifted wheel is back on the ground only after ≈ 1.6 s), and the corners carry the nonlinear law with
+tyre lift-off (`flexmm.model.corner_law.CornerLaw()` defaults: designed spring, no bump
+stop, no tension, 2 mm contact ramp). The same case on the linear springs
+(``run_case("S5L", linear_suspension=True)``) lets the rear-right spring pull the ground.
 
 The flexible cases run with one of two calibrations (`CALIBRATIONS`) of what the paper does
 not give — the links' stiffness — because its numbers point two ways (design brief §3):
@@ -38,7 +49,8 @@ import numpy as np
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import build_system
 from flexmm.errors import FlexmmError, SpecError
-from flexmm.model.paper_arm import paper_spec_path
+from flexmm.model.corner_law import CornerLaw
+from flexmm.model.paper_arm import heavy_payload_urdf_path, paper_spec_path, paper_urdf_path
 from flexmm.model.spec import RobotSpec, load_spec
 from flexmm.results import SimulationResult
 
@@ -52,6 +64,7 @@ __all__ = [
     "calibrate_design_rule",
     "calibrate_reported_errors",
     "calibrated_spec",
+    "case_spec",
     "case_system",
     "compare_with_paper",
     "lowest_frequency",
@@ -85,6 +98,11 @@ class Case:
         feedforward: "gravity", "none" or "inverse_dynamics".
         paper: values the paper reports for it.
         flexible: links modelled as FE bodies.
+        heavy_payload: the paper's robot with the `HEAVY_PAYLOAD_MASS` payload (the spec's
+            URDF replaced by `heavy_payload_urdf_path`).
+        duration: the manoeuvre's duration, s (None: the spec's).
+        settle: time simulated after the manoeuvre, s (None: the spec's).
+        suspension_law: a nonlinear corner law for the suspension (None: the spec's).
     """
 
     name: str
@@ -94,6 +112,10 @@ class Case:
     feedforward: str
     paper: tuple[PaperValue, ...] = ()
     flexible: bool = False
+    heavy_payload: bool = False
+    duration: float | None = None
+    settle: float | None = None
+    suspension_law: CornerLaw | None = None
 
 
 @dataclass(frozen=True)
@@ -264,6 +286,19 @@ CASES: Mapping[str, Case] = {
         True,
         "gravity",
     ),
+    "S5L": Case(
+        "S5L",
+        "S5 with 100 kg payload, 1.0 s manoeuvre, nonlinear suspension with tyre lift-off "
+        "(a wheel lifts)",
+        False,
+        True,
+        "gravity",
+        flexible=True,
+        heavy_payload=True,
+        duration=1.0,
+        settle=1.0,
+        suspension_law=CornerLaw(),
+    ),
 }
 
 _UNITS = {
@@ -318,10 +353,42 @@ def compare_with_paper(results: Mapping[str, SimulationResult]) -> list[Comparis
     return rows
 
 
+def case_spec(case: Case, spec: RobotSpec, *, linear_suspension: bool = False) -> RobotSpec:
+    """``spec`` changed as ``case`` says (payload, duration, suspension law);
+    ``linear_suspension`` drops any nonlinear corner law (the linear springs instead)."""
+    if case.heavy_payload:
+        if spec.model.urdf.resolve() != paper_urdf_path().resolve():
+            raise SpecError(
+                str(spec.file),
+                "model.urdf",
+                f"the paper's robot for case {case.name} (its payload is made heavier)",
+                str(spec.model.urdf),
+            )
+        spec = dataclasses.replace(
+            spec, model=dataclasses.replace(spec.model, urdf=heavy_payload_urdf_path())
+        )
+    for name in ("duration", "settle"):
+        if getattr(case, name) is not None:
+            spec = dataclasses.replace(
+                spec, motion=dataclasses.replace(spec.motion, **{name: getattr(case, name)})
+            )
+    law = None if linear_suspension else (case.suspension_law or spec.suspension.nonlinear)
+    if law is not spec.suspension.nonlinear:
+        spec = dataclasses.replace(
+            spec, suspension=dataclasses.replace(spec.suspension, nonlinear=law)
+        )
+    return spec
+
+
 def case_system(
-    name: str, spec: RobotSpec | str | Path | None = None, calibration: str = "reported_errors"
+    name: str,
+    spec: RobotSpec | str | Path | None = None,
+    calibration: str = "reported_errors",
+    *,
+    linear_suspension: bool = False,
 ):
-    """The `RobotSystem` of case ``name`` (flexible cases with ``calibration``)."""
+    """The `RobotSystem` of case ``name`` (flexible cases with ``calibration``);
+    ``linear_suspension``: the case on the linear corner springs, any nonlinear law dropped."""
     if name not in CASES:
         raise SpecError("<cases>", "case", "one of " + ", ".join(CASES), name)
     case = CASES[name]
@@ -329,6 +396,7 @@ def case_system(
         spec = paper_spec_path()
     if not isinstance(spec, RobotSpec):
         spec = load_spec(spec)
+    spec = case_spec(case, spec, linear_suspension=linear_suspension)
     if case.flexible:
         spec = calibrated_spec(spec, calibration)
     return build_system(
@@ -347,10 +415,12 @@ def run_case(
     calibration: str = "reported_errors",
     step: float | None = None,
     progress: Callable[[float], None] | None = None,
+    linear_suspension: bool = False,
 ) -> SimulationResult:
     """Simulate case ``name`` (a key of `CASES`) for ``spec`` (the paper's robot if None);
-    flexible cases use ``calibration`` (a key of `CALIBRATIONS`)."""
-    system = case_system(name, spec, calibration)
+    flexible cases use ``calibration`` (a key of `CALIBRATIONS`); ``linear_suspension``
+    runs it on the linear corner springs (any nonlinear law dropped)."""
+    system = case_system(name, spec, calibration, linear_suspension=linear_suspension)
     label = f"{name} [{calibration}]" if CASES[name].flexible else name
     result = simulate(system, step=step, progress=progress, name=label)
     return result

@@ -10,15 +10,26 @@ are far above the manoeuvre's frequencies. Each step solves
 
 Coordinates listed as ``prescribed`` are held at zero (a joint driven kinematically along
 its command); the forces that hold them are returned.
+
+With nonlinear terms (`flexmm.dynamics.nonlinear.NonlinearForce`, extra forces f(x, v) on
+the right-hand side) the march goes step by step and each step solves
+
+    R(a) = M a + C v + K x − F − Σ f(x, v) = 0,   x = x̃ + β h² a,  v = ṽ + γ h a,
+
+by Newton's method from the previous acceleration, with the Jacobian
+M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) (the precomputed linear one where the Jacobians of f
+are zero), until ‖R‖∞ ≤ tol × the force scale (the largest of ‖M a‖, ‖C v‖, ‖K x‖, ‖F‖,
+‖f‖), at most ``max_iter`` iterations.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import LinearTerms, TermHistory
 from flexmm.errors import DivergenceError
 
@@ -32,6 +43,9 @@ class Trajectory:
     Attributes:
         t: (n,) s; x, v, a: (n, size) coordinates, rates, accelerations (SI);
         constraint_force: (n, size) forces holding the prescribed coordinates (zero elsewhere).
+        nonlinear_force: (n, size) Σ f of the nonlinear terms (None without them).
+        newton_iterations: (n,) Newton iterations of each step (None without nonlinear
+            terms; 0 at t = 0).
     """
 
     t: np.ndarray
@@ -39,6 +53,8 @@ class Trajectory:
     v: np.ndarray
     a: np.ndarray
     constraint_force: np.ndarray
+    nonlinear_force: np.ndarray | None = None
+    newton_iterations: np.ndarray | None = None
 
 
 def integrate_newmark(
@@ -88,16 +104,22 @@ def integrate_history(
     bound: float = 1e6,
     names: tuple[str, ...] | None = None,
     progress: Callable[[float], None] | None = None,
+    nonlinear: Sequence[NonlinearForce] = (),
+    tol: float = 1e-10,
+    max_iter: int = 30,
 ) -> Trajectory:
     """Integrate over the (uniform) times of ``history``.
 
     The step's matrices do not depend on the state, so every effective matrix
     S_k = (M + γhC + βh²K)⁻¹ is formed at once (batched); the march is then two small
-    matrix-vector products a step: a_{k+1} = S_k F − (S_k C) ṽ − (S_k K) x̃.
+    matrix-vector products a step: a_{k+1} = S_k F − (S_k C) ṽ − (S_k K) x̃. With
+    ``nonlinear`` terms each step is Newton-iterated instead (module docstring); ``tol``
+    and ``max_iter`` are its relative tolerance and iteration bound.
 
     Raises:
-        DivergenceError: a state becomes non-finite or exceeds ``bound`` in magnitude, or a
-            system matrix is singular or ill-conditioned (reported with its time and step).
+        DivergenceError: a state becomes non-finite or exceeds ``bound`` in magnitude, a
+            system matrix is singular or ill-conditioned, or Newton's method does not
+            converge (reported with its time and step).
     """
     times = history.t
     h = float(times[1] - times[0])
@@ -118,7 +140,22 @@ def integrate_history(
     acc = np.zeros((n_steps + 1, n))
     x[0, free] = np.asarray(x0)[free]
     v[0, free] = np.asarray(v0)[free]
-    if free.size:
+    nonlinear = tuple(nonlinear)
+    forces = iterations = None
+    if nonlinear and free.size:
+        effective = m + gamma * h * c + beta * h * h * k
+        inverse = _inverse(np.concatenate([m[:1], effective[1:]]), times)
+        forces, iterations = _march_newton(
+            (m, c, k, f, effective, inverse),
+            free,
+            (x, v, acc),
+            nonlinear,
+            times,
+            (beta, gamma, tol, max_iter),
+            (names, progress),
+        )
+        _check_divergence(x, v, times, bound, names)
+    elif free.size:
         effective = m + gamma * h * c + beta * h * h * k
         effective[0] = m[0]  # the first "step" finds a₀ from M(0) a₀ = F − C v₀ − K x₀
         inverse = _inverse(effective, times)
@@ -155,7 +192,106 @@ def integrate_history(
             + np.einsum("nij,nj->ni", history.K[:, rows], x)
             - history.F[:, rows]
         )
-    return Trajectory(times, x, v, acc, reaction)
+        if forces is not None:
+            reaction[:, rows] -= forces[:, rows]
+    if nonlinear and forces is None:  # every coordinate prescribed: the forces at rest
+        forces = np.zeros_like(x)
+        iterations = np.zeros(len(times), dtype=int)
+    return Trajectory(times, x, v, acc, reaction, forces, iterations)
+
+
+def _sum_forces(nonlinear, k, x, v):
+    """Σ f, Σ ∂f/∂x, Σ ∂f/∂v of the nonlinear terms at step k (None: zero)."""
+    total = np.zeros(len(x))
+    d_x = d_v = None
+    for term in nonlinear:
+        f, jx, jv = term.force(k, x, v)
+        total += f
+        if jx is not None:
+            d_x = jx if d_x is None else d_x + jx
+        if jv is not None:
+            d_v = jv if d_v is None else d_v + jv
+    return total, d_x, d_v
+
+
+def _march_newton(matrices, free, state, nonlinear, times, options, report):
+    """Step-by-step Newmark with Newton iterations on each step's acceleration; fills
+    ``state`` = (x, v, a) in place; returns (Σ f (steps, n), iterations (steps,))."""
+    m, c, k, f, effective, inverse = matrices
+    x, v, acc = state
+    beta, gamma, tol, max_iter = options
+    names, progress = report
+    h = float(times[1] - times[0])
+    n = x.shape[1]
+    steps = len(times) - 1
+    forces = np.zeros_like(x)
+    iterations = np.zeros(len(times), dtype=int)
+    block = np.ix_(free, free)
+    gh, bh2 = gamma * h, beta * h * h
+    c1, c2 = (0.5 - beta) * h * h, (1 - gamma) * h
+    # t = 0: M a₀ = F − C v₀ − K x₀ + f(x₀, v₀)
+    total, _, _ = _sum_forces(nonlinear, 0, x[0], v[0])
+    forces[0] = total
+    xf, vf = x[0, free], v[0, free]
+    acc[0, free] = inverse[0] @ (f[0] + total[free] - c[0] @ vf - k[0] @ xf)
+    full_x, full_v = np.zeros(n), np.zeros(n)
+    report_every = max(1, steps // 20)
+    for step in range(1, steps + 1):
+        a_old = acc[step - 1, free]
+        x_pred = x[step - 1, free] + h * v[step - 1, free] + c1 * a_old
+        v_pred = v[step - 1, free] + c2 * a_old
+        a = a_old.copy()
+        for it in range(max_iter + 1):
+            xf = x_pred + bh2 * a
+            vf = v_pred + gh * a
+            full_x[free], full_v[free] = xf, vf
+            total, d_x, d_v = _sum_forces(nonlinear, step, full_x, full_v)
+            terms = (m[step] @ a, c[step] @ vf, k[step] @ xf, f[step], total[free])
+            residual = terms[0] + terms[1] + terms[2] - terms[3] - terms[4]
+            scale = max(float(np.abs(t).max()) for t in terms)
+            error = float(np.abs(residual).max())
+            if not np.isfinite(error):
+                raise DivergenceError(
+                    float(times[step]),
+                    step,
+                    _worst(residual, free, names),
+                    error,
+                    "the state or a nonlinear force became non-finite",
+                    what="Newton-Newmark",
+                )
+            if error <= tol * max(scale, 1e-300):
+                break
+            if it == max_iter:
+                raise DivergenceError(
+                    float(times[step]),
+                    step,
+                    _worst(residual, free, names),
+                    error,
+                    f"Newton's method did not converge in {max_iter} iterations (residual "
+                    f"{error:.3g} against a force scale of {scale:.3g}); a smaller step may help",
+                    what="Newton-Newmark",
+                )
+            if d_x is None and d_v is None:
+                delta = inverse[step] @ residual
+            else:
+                jacobian = effective[step].copy()
+                if d_x is not None:
+                    jacobian -= bh2 * d_x[block]
+                if d_v is not None:
+                    jacobian -= gh * d_v[block]
+                delta = np.linalg.solve(jacobian, residual)
+            a = a - delta
+        iterations[step] = it
+        x[step, free], v[step, free], acc[step, free] = xf, vf, a
+        forces[step] = total
+        if progress is not None and (step % report_every == 0 or step == steps):
+            progress(step / steps)
+    return forces, iterations
+
+
+def _worst(residual, free, names):
+    index = int(free[int(np.argmax(np.abs(residual)))])
+    return names[index] if names else index
 
 
 def _march(s_c, s_k, s_f, z0, h, beta, gamma, progress) -> np.ndarray:

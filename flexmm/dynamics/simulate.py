@@ -1,9 +1,10 @@
 """Simulation by the perturbation method, and the conversion of any run to a result.
 
 `simulate` starts from the static equilibrium of the perturbation equations at t = 0
-(K(0) x₀ = F(0), the nominal motion being at rest then), integrates them with Newmark's
-method and evaluates the outputs with the nonlinear kinematics of the perturbed
-configuration q_n(t) ⊕ x(t).
+(K(0) x₀ = F(0), the nominal motion being at rest then; with nonlinear terms f, e.g. the
+nonlinear suspension, K(0) x₀ − F(0) − f(x₀, 0) = 0 by Newton's method), integrates them
+with Newmark's method (Newton-iterated with nonlinear terms) and evaluates the outputs with
+the nonlinear kinematics of the perturbed configuration q_n(t) ⊕ x(t).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import scipy.linalg
 
 from flexmm.control.base import MeasuredState
 from flexmm.dynamics.integrator import integrate_history
+from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.system import RobotSystem
 from flexmm.errors import DivergenceError, SpecError
 from flexmm.model.spec import MAX_STEPS
@@ -203,8 +205,12 @@ def result_from_configurations(
 
 
 def initial_perturbation(system: RobotSystem) -> np.ndarray:
-    """Static equilibrium of the perturbation equations at t = 0: K(0) x₀ = F(0)."""
-    return _static_equilibrium(system.perturbation.history(np.array([0.0])), system)
+    """Static equilibrium of the perturbation equations at t = 0: K(0) x₀ = F(0) (with the
+    system's nonlinear terms f: K(0) x₀ − F(0) − f(x₀, 0) = 0)."""
+    times = np.array([0.0])
+    return _static_equilibrium(
+        system.perturbation.history(times), system, nonlinear_forces(system, times)
+    )
 
 
 def simulate(
@@ -217,7 +223,12 @@ def simulate(
     """Integrate the perturbation equations of ``system`` and return its outputs.
 
     The nominal motion does not depend on the perturbation, so M, C, K and F are formed for
-    every step at once (`PerturbationModel.history`) and the Newmark march only solves.
+    every step at once (`PerturbationModel.history`) and the Newmark march only solves. The
+    system's nonlinear terms (`flexmm.dynamics.nonlinear.nonlinear_forces`) are iterated by
+    Newton's method at every step; with the nonlinear suspension the result carries
+    ``extra["corner_normal_force"]`` (steps, corners; vertical ground force, N) and
+    ``metadata["corner_contact"]`` (each corner's max/min normal force and lift-off events,
+    read by `flexmm.dynamics.nonlinear.lift_off_events`).
     """
     step = system.spec.simulation.step if step is None else float(step)
     if not (np.isfinite(step) and 0 < step <= system.t_end):
@@ -235,10 +246,17 @@ def simulate(
     layout = pert.layout
     times = np.arange(max(1, round(system.t_end / step)) + 1) * step
     history = _term_history(system, times, step)
-    x0 = _static_equilibrium(history, system)
+    nonlinear = nonlinear_forces(system, times)
+    x0 = _static_equilibrium(history, system, nonlinear)
     prescribed = layout.joints if system.controller is None else None
     run = integrate_history(
-        history, x0, np.zeros_like(x0), prescribed=prescribed, names=layout.names, progress=progress
+        history,
+        x0,
+        np.zeros_like(x0),
+        prescribed=prescribed,
+        names=layout.names,
+        progress=progress,
+        nonlinear=nonlinear,
     )
     if system.controller is None:
         torques = run.constraint_force[:, layout.joints]
@@ -256,14 +274,20 @@ def simulate(
         [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(times))]
     )
     meta = run_metadata(system, "perturbation", step, case=name)
-    return result_from_configurations(
-        system,
-        times,
-        configurations,
-        torques,
-        meta,
-        extra={"coordinates": run.x, "coordinate_rates": run.v},
-    )
+    extra = {"coordinates": run.x, "coordinate_rates": run.v}
+    if nonlinear:
+        meta["newton"] = {
+            "terms": [type(term).__name__ for term in nonlinear],
+            "max_iterations": int(run.newton_iterations.max()),
+            "total_iterations": int(run.newton_iterations.sum()),
+        }
+    for term in nonlinear:
+        report = getattr(term, "report", None)
+        if callable(report):  # what the term records of the run, e.g. the corner contact
+            arrays, info = report(times, run.x)
+            extra.update(arrays)
+            meta.update(_jsonable(info))
+    return result_from_configurations(system, times, configurations, torques, meta, extra=extra)
 
 
 def _term_history(system: RobotSystem, times: np.ndarray, step: float):
@@ -288,10 +312,14 @@ def _term_history(system: RobotSystem, times: np.ndarray, step: float):
     return pert.history(samples).resampled(times, breaks=tuple(edges[1:-1]))
 
 
-def _static_equilibrium(history, system: RobotSystem) -> np.ndarray:
-    """K(0) x₀ = F(0) on the coordinates that are not prescribed."""
+def _static_equilibrium(
+    history, system: RobotSystem, nonlinear=(), tol: float = 1e-10, max_iter: int = 50
+) -> np.ndarray:
+    """K(0) x₀ = F(0) on the coordinates that are not prescribed; with nonlinear terms,
+    K(0) x₀ − F(0) − Σ f(x₀, 0) = 0 by Newton's method from the linear solution (tangent
+    K − Σ ∂f/∂x), converged when the residual is ≤ ``tol`` × the force scale."""
     layout = system.perturbation.layout
-    n = layout.size
+    n = history.K.shape[1]
     free = np.ones(n, dtype=bool)
     if system.controller is None:
         free[layout.joints] = False
@@ -308,7 +336,36 @@ def _static_equilibrium(history, system: RobotSystem) -> np.ndarray:
             "the stiffness at t = 0 is singular: nothing holds a coordinate",
         )
     x0[free] = scipy.linalg.solve(stiffness, history.F[0][free])
-    return x0
+    if not nonlinear:
+        return x0
+    zero = np.zeros(n)
+    residual = np.zeros(int(free.sum()))
+    for iteration in range(max_iter + 1):
+        total = np.zeros(n)
+        tangent = stiffness.copy()
+        for term in nonlinear:
+            f, d_x, _ = term.force(0, x0, zero)
+            total += f
+            if d_x is not None:
+                tangent -= d_x[np.ix_(free, free)]
+        k_x, load = stiffness @ x0[free], history.F[0][free]
+        residual = k_x - load - total[free]
+        scale = max(float(np.abs(k_x).max()), float(np.abs(load).max()), 1e-300)
+        if not np.isfinite(residual).all():
+            break
+        if float(np.abs(residual).max()) <= tol * scale:
+            return x0
+        if iteration < max_iter:
+            x0[free] -= scipy.linalg.solve(tangent, residual)
+    raise DivergenceError(
+        0.0,
+        max_iter,
+        "static equilibrium",
+        float(np.abs(residual).max()),
+        "Newton's method on the nonlinear static equilibrium did not converge (the vehicle "
+        "may tip over: too few wheels on the ground to carry it)",
+        what="static equilibrium (Newton)",
+    )
 
 
 def measured_state(system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray) -> MeasuredState:

@@ -35,8 +35,11 @@ from flexmm.model.arm_description import ArmDescription, Attachment, MassPropert
 from flexmm.model.dh import DHRow
 
 __all__ = [
+    "HEAVY_PAYLOAD_MASS",
     "PAPER_LINK_INNER_DIAMETER",
     "PAPER_LINK_OUTER_DIAMETER",
+    "PAPER_PAYLOAD_MASS",
+    "heavy_payload_urdf_path",
     "models_dir",
     "paper_arm",
     "paper_spec_path",
@@ -47,10 +50,15 @@ PAPER_LINK_OUTER_DIAMETER = 0.2  # m (paper, Fig. 3)
 PAPER_LINK_INNER_DIAMETER = 0.196  # m (paper, Fig. 3)
 _ACTUATOR_RADIUS = 0.1  # m: a sphere of the tube's radius (chosen)
 _PAYLOAD_RADIUS = 0.1  # m: 25 kg steel-dense sphere (chosen)
+PAPER_PAYLOAD_MASS = 25.0  # kg (paper)
+#: Payload of the lift-off case S5L (`flexmm.scenarios`), kg: 4 x the paper's, enough for a
+#: wheel to leave the ground in the fastest manoeuvre joint 1's rate limit allows.
+HEAVY_PAYLOAD_MASS = 100.0
 
 
-def paper_arm() -> ArmDescription:
-    """The paper's arm and vehicle as an `ArmDescription`."""
+def paper_arm(payload_mass: float = PAPER_PAYLOAD_MASS) -> ArmDescription:
+    """The paper's arm and vehicle as an `ArmDescription`; ``payload_mass`` (kg) changes the
+    payload sphere's mass (same radius), e.g. `HEAVY_PAYLOAD_MASS`."""
     lengths = (0.5, 0.75, 0.75)
     dh = (
         DHRow(d=lengths[0], a=0.0, alpha=np.pi / 2),
@@ -66,7 +74,7 @@ def paper_arm() -> ArmDescription:
         Attachment("actuator_1", 0, solid_sphere(20.0, _ACTUATOR_RADIUS)),
         Attachment("actuator_2", 1, solid_sphere(50.0, _ACTUATOR_RADIUS)),
         Attachment("actuator_3", 2, solid_sphere(20.0, _ACTUATOR_RADIUS)),
-        Attachment("payload", 3, solid_sphere(25.0, _PAYLOAD_RADIUS)),
+        Attachment("payload", 3, solid_sphere(payload_mass, _PAYLOAD_RADIUS)),
     )
     return ArmDescription(
         name="paper_mobile_manipulator",
@@ -100,6 +108,12 @@ def models_dir() -> Path:
 def paper_urdf_path() -> Path:
     """Path of the committed, generated URDF of the paper's robot."""
     return models_dir() / "paper_arm.urdf"
+
+
+def heavy_payload_urdf_path() -> Path:
+    """Path of the committed, generated URDF of the paper's robot with the
+    `HEAVY_PAYLOAD_MASS` payload (``paper_arm(HEAVY_PAYLOAD_MASS)``)."""
+    return models_dir() / "paper_arm_heavy_payload.urdf"
 
 
 def paper_spec_path() -> Path:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from flexmm.errors import ModelError, SpecError
+from flexmm.model.corner_law import CornerLaw
 from flexmm.model.urdf_check import check_urdf
 
 if sys.version_info >= (3, 11):
@@ -89,6 +90,9 @@ class SuspensionSpec:
     modal, ``damping_ratio`` in every one of the six rigid-body modes.
     ``model = "matrices"``: explicit 6x6 stiffness (N/m, N·m/rad) and damping matrices on the
     vehicle's pose deviation (translation then rotation, vehicle frame).
+    A ``[vehicle.suspension.nonlinear]`` table (corner springs only, not with a locked
+    vehicle) gives the corners a nonlinear vertical law (`flexmm.model.corner_law`): its
+    keys are the fields of `CornerLaw`; absent, the suspension is linear.
 
     Attributes:
         locked: vehicle welded to the ground (no suspension DOF).
@@ -98,6 +102,7 @@ class SuspensionSpec:
         corners: spring attachment points in the vehicle frame, m.
         design_pose: "A" or "B", the arm pose at which the targets hold.
         stiffness, damping: 6x6 matrices for ``model = "matrices"``.
+        nonlinear: the corner law, or None for the linear springs.
     """
 
     locked: bool = False
@@ -110,6 +115,7 @@ class SuspensionSpec:
     design_pose: str = "A"
     stiffness: np.ndarray | None = field(default=None, compare=False)
     damping: np.ndarray | None = field(default=None, compare=False)
+    nonlinear: CornerLaw | None = None
 
 
 @dataclass(frozen=True)
@@ -396,8 +402,19 @@ def _suspension(t: _Table) -> SuspensionSpec:
         xy = np.array(corners)[:, :2]
         if np.linalg.matrix_rank(xy - xy.mean(axis=0), tol=1e-6) < 2:
             raise t.fail("corners", "points that span an area in the vehicle's x-y plane", raw)
+        nonlinear = _corner_law(t.table("nonlinear"), locked) if t.has("nonlinear") else None
+        t.used.add("nonlinear")
         t.finish()
-        return SuspensionSpec(locked, model, fx, fy, fz, damping_ratio, corners, design_pose)
+        return SuspensionSpec(
+            locked, model, fx, fy, fz, damping_ratio, corners, design_pose, nonlinear=nonlinear
+        )
+    if t.has("nonlinear"):
+        raise t.fail(
+            "nonlinear",
+            "no nonlinear corner law with model = 'matrices' (the law acts on corner springs; "
+            "use model = 'targets' with corners)",
+            "a table",
+        )
     stiffness = t.matrix("stiffness", (6, 6), bound=MAX_MATRIX_ENTRY)
     damping = t.matrix("damping", (6, 6), bound=MAX_MATRIX_ENTRY)
     _check_spd(t, "stiffness", stiffness, semi=False)
@@ -413,6 +430,35 @@ def _suspension(t: _Table) -> SuspensionSpec:
         stiffness=stiffness,
         damping=damping,
     )
+
+
+def _corner_law(t: _Table, locked: bool) -> CornerLaw:
+    """``[vehicle.suspension.nonlinear]``: the keys of `CornerLaw`, its defaults."""
+    if locked:
+        raise SpecError(
+            t.file,
+            t.prefix.rstrip("."),
+            "no nonlinear suspension on a locked vehicle (it has no suspension DOF)",
+            "a table",
+        )
+    default = CornerLaw()
+    breakpoints = t.numbers("breakpoints", list(default.breakpoints), bound=1e300)
+    ratios = t.numbers("stiffness_ratios", list(default.stiffness_ratios) * (len(breakpoints) + 1))
+    travel = t.number("bump_stop_travel") if t.has("bump_stop_travel") else None
+    t.used.add("bump_stop_travel")
+    try:
+        law = CornerLaw(
+            breakpoints=breakpoints,
+            stiffness_ratios=ratios,
+            bump_stop_travel=travel,
+            bump_stop_ratio=t.number("bump_stop_ratio", default.bump_stop_ratio),
+            lift_off=t.boolean("lift_off", default.lift_off),
+            contact_ramp=t.number("contact_ramp", default.contact_ramp),
+        )
+    except SpecError as exc:  # the law names its key; the file is the spec's
+        raise SpecError(t.file, exc.key, exc.expected, exc.got) from None
+    t.finish()
+    return law
 
 
 def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
@@ -568,6 +614,13 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     suspension = _suspension(vehicle.table("suspension"))
     locked = vehicle.boolean("locked", suspension.locked)
     if locked != suspension.locked:
+        if locked and suspension.nonlinear is not None:
+            raise vehicle.fail(
+                "locked",
+                "false with a [vehicle.suspension.nonlinear] table (a locked vehicle has no "
+                "suspension for the law to act on)",
+                locked,
+            )
         suspension = replace(suspension, locked=locked)
     vehicle.finish()
 

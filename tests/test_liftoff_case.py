@@ -1,0 +1,82 @@
+"""Case S5L: a wheel lifts; reported in the result, after a save/load and by the CLI; the
+linear springs would have pulled the ground instead."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexmm.cli import main
+from flexmm.dynamics.nonlinear import SuspensionForce, lift_off_events
+from flexmm.model.corner_law import CornerLaw
+from flexmm.model.nonlinear_suspension import NonlinearCorners
+from flexmm.model.paper_arm import HEAVY_PAYLOAD_MASS, heavy_payload_urdf_path, paper_arm
+from flexmm.model.urdf_generator import arm_urdf_string
+from flexmm.results import SimulationResult
+from flexmm.scenarios import CASES, case_system, run_case
+
+
+def test_committed_heavy_payload_urdf_equals_generator_output():
+    assert heavy_payload_urdf_path().read_text() == arm_urdf_string(paper_arm(HEAVY_PAYLOAD_MASS))
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return run_case("S5L"), run_case("S5L", linear_suspension=True)
+
+
+def test_a_rear_wheel_lifts_and_touches_down_again(runs):
+    result, _ = runs
+    assert CASES["S5L"].suspension_law == CornerLaw()
+    events = lift_off_events(result)
+    assert len(events) == 1
+    (event,) = events
+    assert (event.corner, event.name) == (2, "rear_right")
+    assert 0.5 < event.lift_off_s < event.touch_down_s < result.t[-1]
+    normal = result.extra["corner_normal_force"]
+    assert normal.shape == (len(result.t), 4) and (normal >= 0).all()
+    lifted = (result.t >= event.lift_off_s) & (result.t < event.touch_down_s)
+    assert not normal[lifted, 2].any() and (normal[~lifted, 2] > 0).all()
+    contact = result.metadata["corner_contact"]
+    assert [c["name"] for c in contact] == ["front_left", "rear_left", "rear_right", "front_right"]
+    assert contact[2]["min_normal_force_N"] == 0.0
+    np.testing.assert_allclose([c["max_normal_force_N"] for c in contact], normal.max(axis=0))
+    # until the wheel is within the contact ramp of lifting the law is the linear spring:
+    # the correction is exactly zero and the two runs agree to round-off
+    k_z = case_system("S5L").suspension.corner_stiffness[2]
+    ramp = CASES["S5L"].suspension_law.contact_ramp
+    first = int(np.argmax(normal[:, 2] < k_z * ramp))
+    assert first > 0
+    same = np.abs(result.tip_error[:first] - runs[1].tip_error[:first]).max()
+    assert same < 1e-9 * runs[1].max_tip_error
+
+
+def test_the_linear_springs_pull_the_ground_instead(runs):
+    result, linear = runs
+    assert "corner_normal_force" not in linear.extra and not lift_off_events(linear)
+    system = case_system("S5L", linear_suspension=True)
+    rot, pos, _ = system.nominal.vehicle_motion(linear.t)
+    spring = SuspensionForce(
+        NonlinearCorners(system.suspension, CornerLaw.linear()),
+        rot,
+        pos,
+        system.perturbation.layout.vehicle,
+    )
+    normal = spring.normal_forces(linear.extra["coordinates"])
+    assert normal[:, 2].min() < 0  # tension: the spring holds the wheel down
+    assert (normal[:, [0, 1, 3]] > 0).all()
+    # without that pull the vehicle rolls further and the tip strays further
+    assert result.max_tip_error > 1.05 * linear.max_tip_error
+
+
+def test_events_survive_save_and_load(runs, tmp_path):
+    result, _ = runs
+    result.save(tmp_path / "s5l")
+    assert lift_off_events(SimulationResult.load(tmp_path / "s5l")) == lift_off_events(result)
+
+
+def test_cli_run_prints_the_lift_off(tmp_path, capsys):
+    assert main(["run", "S5L", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "wheel lift-off: 1" in out
+    assert "corner 2 (rear_right): lifted 0.6" in out
