@@ -16,9 +16,13 @@ suspension is designed again for it from the same frequency targets) and the man
 takes 1.0 s instead of 2.5 (the fastest quintic A → B within joint 1's 3 rad/s limit:
 peak rate 1.875 · 90° / 1.0 s = 2.95 rad/s), it settles for 1.0 s instead of 0.5 (the
 lifted wheel is back on the ground only after ≈ 1.6 s), and the corners carry the nonlinear law with
-tyre lift-off (`flexmm.model.corner_law.CornerLaw()` defaults: designed spring, no bump
-stop, no tension, 2 mm contact ramp). The same case on the linear springs
-(``run_case("S5L", linear_suspension=True)``) lets the rear-right spring pull the ground.
+tyre lift-off (`flexmm.model.corner_law.CornerLaw` defaults: designed spring, no bump
+stop, no tension, 2 mm contact ramp) with ``exact_geometry``: the fast manoeuvre rocks the
+vehicle ≈ 0.1 rad off its quasi-static path, where the linearised springs' second-order
+geometry is no longer small (with rigid links the tip-error history is then within 4 % of
+the nonlinear ABA reference, against 29 % with the law's correction alone). The same case on
+the linear springs (``run_case("S5L", linear_suspension=True)``) lets the rear-right spring
+pull the ground.
 
 The flexible cases run with one of two calibrations (`CALIBRATIONS`) of what the paper does
 not give — the links' stiffness — because its numbers point two ways (design brief §3):
@@ -297,7 +301,7 @@ CASES: Mapping[str, Case] = {
         heavy_payload=True,
         duration=1.0,
         settle=1.0,
-        suspension_law=CornerLaw(),
+        suspension_law=CornerLaw(exact_geometry=True),
     ),
 }
 

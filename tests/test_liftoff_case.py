@@ -3,17 +3,23 @@ linear springs would have pulled the ground instead."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from flexmm.cli import main
 from flexmm.dynamics.nonlinear import SuspensionForce, lift_off_events
+from flexmm.dynamics.reference import simulate_reference
+from flexmm.dynamics.simulate import simulate
+from flexmm.dynamics.system import build_system
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners
 from flexmm.model.paper_arm import HEAVY_PAYLOAD_MASS, heavy_payload_urdf_path, paper_arm
 from flexmm.model.urdf_generator import arm_urdf_string
 from flexmm.results import SimulationResult
-from flexmm.scenarios import CASES, case_system, run_case
+from flexmm.scenarios import CASES, case_spec, case_system, run_case
 
 
 def test_committed_heavy_payload_urdf_equals_generator_output():
@@ -27,7 +33,7 @@ def runs():
 
 def test_a_rear_wheel_lifts_and_touches_down_again(runs):
     result, _ = runs
-    assert CASES["S5L"].suspension_law == CornerLaw()
+    assert CASES["S5L"].suspension_law == CornerLaw(exact_geometry=True)
     events = lift_off_events(result)
     assert len(events) == 1
     (event,) = events
@@ -41,14 +47,24 @@ def test_a_rear_wheel_lifts_and_touches_down_again(runs):
     assert [c["name"] for c in contact] == ["front_left", "rear_left", "rear_right", "front_right"]
     assert contact[2]["min_normal_force_N"] == 0.0
     np.testing.assert_allclose([c["max_normal_force_N"] for c in contact], normal.max(axis=0))
-    # until the wheel is within the contact ramp of lifting the law is the linear spring:
-    # the correction is exactly zero and the two runs agree to round-off
-    k_z = case_system("S5L").suspension.corner_stiffness[2]
-    ramp = CASES["S5L"].suspension_law.contact_ramp
-    first = int(np.argmax(normal[:, 2] < k_z * ramp))
-    assert first > 0
-    same = np.abs(result.tip_error[:first] - runs[1].tip_error[:first]).max()
-    assert same < 1e-9 * runs[1].max_tip_error
+
+
+def test_the_law_alone_changes_nothing_until_a_wheel_nears_lifting(runs):
+    """With the law's correction only (no exact geometry) and until the rear-right wheel is
+    within the contact ramp of lifting, the law is the linear spring: the correction is
+    exactly zero and the run is the linear path's to round-off."""
+    _, linear = runs
+    system = case_system("S5L")
+    spec = dataclasses.replace(
+        system.spec,
+        suspension=dataclasses.replace(system.spec.suspension, nonlinear=CornerLaw()),
+    )
+    result = simulate(dataclasses.replace(system, spec=spec))
+    normal = result.extra["corner_normal_force"]
+    first = int(np.argmax(normal[:, 2] < system.suspension.corner_stiffness[2] * 0.002))
+    assert first > 0 and lift_off_events(result)[0].corner == 2
+    same = np.abs(result.tip_error[:first] - linear.tip_error[:first]).max()
+    assert same < 1e-9 * linear.max_tip_error
 
 
 def test_the_linear_springs_pull_the_ground_instead(runs):
@@ -66,7 +82,7 @@ def test_the_linear_springs_pull_the_ground_instead(runs):
     assert normal[:, 2].min() < 0  # tension: the spring holds the wheel down
     assert (normal[:, [0, 1, 3]] > 0).all()
     # without that pull the vehicle rolls further and the tip strays further
-    assert result.max_tip_error > 1.05 * linear.max_tip_error
+    assert result.max_tip_error > linear.max_tip_error
 
 
 def test_events_survive_save_and_load(runs, tmp_path):
@@ -80,3 +96,31 @@ def test_cli_run_prints_the_lift_off(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "wheel lift-off: 1" in out
     assert "corner 2 (rear_right): lifted 0.6" in out
+
+
+def test_rigid_s5l_follows_the_nonlinear_aba_reference_with_the_law(paper_spec):
+    """Rigid links, the same law in the fully nonlinear ABA reference (exact corner
+    geometry): with exact geometry the perturbation method's tip-error history is within 5 %
+    of it (the linear path on the linear springs: 9 %), both see the rear-right wheel lift
+    near 0.65 s; the law's correction alone, on linearised springs, strays much further."""
+    spec = case_spec(CASES["S5L"], paper_spec)
+    system = build_system(spec, locked=False)
+    pert, ref = simulate(system), simulate_reference(system, step=5e-4)
+    corners = NonlinearCorners(system.suspension, spec.suspension.nonlinear)
+
+    def lifted(result):
+        rotations = np.array([pin.exp3(w) for w in result.vehicle_pose[:, 3:]])
+        normal = corners.normal_forces_many(rotations, result.vehicle_pose[:, :3])
+        return result.t[normal[:, 2] <= 0]
+
+    def spread(result):
+        return np.abs(result.tip_error - ref.tip_error).max() / ref.max_tip_error
+
+    assert spread(pert) < 0.05
+    assert pert.max_tip_error == pytest.approx(ref.max_tip_error, rel=0.02)
+    assert abs(lifted(pert)[0] - lifted(ref)[0]) < 0.03
+    assert [e.corner for e in lift_off_events(pert)] == [2]
+    alone = dataclasses.replace(
+        spec, suspension=dataclasses.replace(spec.suspension, nonlinear=CornerLaw())
+    )
+    assert spread(simulate(build_system(alone, locked=False))) > 3 * spread(pert)

@@ -20,6 +20,17 @@ exponential (the vehicle coordinates are exponential coordinates, whose generali
 is J_rᵀ W). ∂f/∂x = J_rᵀ (∂ΔW/∂ε) J_r + (∂J_rᵀ/∂ξ) ΔW: ΔW's tangent ∂ΔW/∂ε (for
 M exp(ε)) analytically, J_r's variation by central differences (ε = 1e-6, only where
 ΔW ≠ 0). In the linear range f and ∂f/∂x are exactly zero.
+
+With ``CornerLaw.exact_geometry`` the springs' whole wrench is taken at the actual pose
+instead, and what K(t), F(t) hold of them is taken back out:
+
+    f(x) = J_r(ξ)ᵀ (W_linear + ΔW)(M_nom exp ξ) − (W₀ − (K_s + ½ B(W₀)) ξ),
+
+W₀, K_s the springs' wrench and tangent at the nominal pose, B(W₀) the exponential-coordinate
+term `PerturbationModel` adds to K. f is then not zero in the linear range (it is the
+springs' own second-order geometry, large when the vehicle strays ~0.1 rad from its
+quasi-static path: the stiff 10 Hz lateral springs sit 0.25 m below the vehicle frame), and
+it is exactly zero on the nominal path.
 The damping stays the linear 6x6 on the vehicle twist: a lifted wheel keeps its share of
 damping (the modal 6x6 has no corner attribution) — a limitation of this model.
 """
@@ -34,6 +45,7 @@ import pinocchio as pin
 
 from flexmm.errors import SpecError
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
+from flexmm.spatial import skew
 
 __all__ = [
     "CornerContact",
@@ -80,6 +92,16 @@ class SuspensionForce:
         self.positions = np.asarray(positions, dtype=float)
         self.vehicle = np.asarray(vehicle, dtype=int)
         self.eps = eps
+        self.exact = corners.law.exact_geometry
+        if self.exact:
+            # what K(t), F(t) carry of the springs: W₀ − (K_s + ½ B(W₀)) ξ at the nominal pose
+            # (B the exponential-coordinate block of `PerturbationModel`)
+            susp = corners.suspension
+            count = len(self.rotations)
+            self._w0 = susp.wrench_many(self.rotations, self.positions, np.zeros((count, 6)))
+            self._k0 = susp.stiffness_many(self.rotations, self.positions) + 0.5 * np.array(
+                [_exponential_block(w) for w in self._w0]
+            )
 
     def poses(self, xi: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Actual poses M_nom(t_k) exp(ξ_k): rotations (N, 3, 3), positions (N, 3)."""
@@ -100,8 +122,14 @@ class SuspensionForce:
         wrench, jacobian = self.wrench(k, xi)
         n = len(x)
         f = np.zeros(n)
-        if not wrench.any() and not jacobian.any():
+        if not self.exact and not wrench.any() and not jacobian.any():
             return f, None, None
+        if self.exact:  # the linear springs' exact wrench at the actual pose as well
+            rot, pos = self.poses(xi[None], np.array([k]))
+            placement = pin.SE3(rot[0], pos[0])
+            susp = self.corners.suspension
+            wrench = wrench + susp.wrench(placement, np.zeros(6))
+            jacobian = jacobian - susp.stiffness_at(placement)
         j_r = pin.Jexp6(xi)
         rows = self.vehicle
         f[rows] = j_r.T @ wrench
@@ -112,6 +140,9 @@ class SuspensionForce:
                 step[c] = self.eps
                 rate = (pin.Jexp6(xi + step) - pin.Jexp6(xi - step)) / (2 * self.eps)
                 d_f[:, c] += rate.T @ wrench
+        if self.exact:  # minus what the linear terms already hold
+            f[rows] -= self._w0[k] - self._k0[k] @ xi
+            d_f += self._k0[k]
         jac = np.zeros((n, n))
         jac[np.ix_(rows, rows)] = d_f
         return f, jac, None
@@ -131,6 +162,15 @@ class SuspensionForce:
         xi = np.asarray(x, dtype=float)[:, self.vehicle]
         rot, pos = self.poses(xi, np.arange(len(xi)))
         return self.corners.normal_forces_many(rot, pos)
+
+
+def _exponential_block(wrench: np.ndarray) -> np.ndarray:
+    """[[0, f̃], [f̃, m̃]] of a wrench (f, m): ∂(ad_ξᵀ W)/∂ξ, as in
+    `PerturbationModel._exponential_coordinates`."""
+    out = np.zeros((6, 6))
+    out[:3, 3:] = out[3:, :3] = skew(wrench[:3])
+    out[3:, 3:] = skew(wrench[3:])
+    return out
 
 
 def nonlinear_forces(system, times: np.ndarray) -> list[NonlinearForce]:

@@ -2,7 +2,8 @@
 nonlinearly with Pinocchio's articulated-body algorithm (ABA).
 
 State (q, v) of the Pinocchio model (floating base on the suspension, or fixed base when
-locked); accelerations a = ABA(q, v, τ) with τ = [suspension wrench; controller torques].
+locked); accelerations a = ABA(q, v, τ) with τ = [suspension wrench; controller torques],
+the suspension wrench with the spec's nonlinear corner law when it has one.
 Classical RK4 with the configuration advanced on the Lie group by ``pinocchio.integrate``;
 the default step (0.2 ms) is far below the fastest time constant (the 10 Hz servo and
 suspension), so the step error is negligible against the perturbation method's. It starts
@@ -21,6 +22,7 @@ from flexmm.dynamics.equilibrium import controlled_equilibrium
 from flexmm.dynamics.simulate import measured_state, result_from_configurations, run_metadata
 from flexmm.dynamics.system import RobotSystem
 from flexmm.errors import DivergenceError, FlexmmError
+from flexmm.model.nonlinear_suspension import NonlinearCorners
 from flexmm.results import SimulationResult
 
 __all__ = ["simulate_reference"]
@@ -45,6 +47,9 @@ def simulate_reference(
     models = system.models
     arm_v = models.arm_v(system.locked)
     suspension = system.suspension
+    law = system.spec.suspension.nonlinear
+    if suspension is not None and law is not None:  # the corner law, exact, as in simulate
+        suspension = NonlinearCorners(suspension, law)
     controller = system.controller
     trajectory = system.trajectory
 

@@ -61,6 +61,13 @@ class CornerLaw:
             m (≥ 0). Default 2 mm: a tyre's contact patch forms over its first millimetres
             of deflection; it is small against the static compression of a 1.5 Hz
             suspension (g/ω² ≈ 0.11 m mean), so only the instants of lift-off see it.
+        exact_geometry: how the law enters the perturbation equations
+            (`flexmm.dynamics.nonlinear.SuspensionForce`). False: its correction to the
+            linear springs is added to their linearisation about the nominal vehicle path,
+            exactly zero in the linear range. True: the springs' whole wrench is evaluated at
+            the actual pose (their own second-order geometry included). Default False: the
+            linear path's results where no wheel is near lifting; True is for a vehicle that
+            strays far (≈ 0.1 rad) from its quasi-static path, e.g. case S5L.
     """
 
     breakpoints: tuple[float, ...] = ()
@@ -69,6 +76,7 @@ class CornerLaw:
     bump_stop_ratio: float = 10.0
     lift_off: bool = True
     contact_ramp: float = 0.002
+    exact_geometry: bool = False
 
     def __post_init__(self) -> None:
         def fail(name, expected, got):
@@ -113,6 +121,8 @@ class CornerLaw:
             raise fail("contact_ramp", f"a compression ≥ 0 and ≤ {MAX_TRAVEL:g} m", ramp)
         if not isinstance(self.lift_off, bool):
             raise fail("lift_off", "true or false", self.lift_off)
+        if not isinstance(self.exact_geometry, bool):
+            raise fail("exact_geometry", "true or false", self.exact_geometry)
         object.__setattr__(self, "breakpoints", breakpoints)
         object.__setattr__(self, "stiffness_ratios", ratios)
         object.__setattr__(self, "bump_stop_ratio", bump)
@@ -130,6 +140,7 @@ class CornerLaw:
             and self.stiffness_ratios == (1.0,)
             and self.bump_stop_travel is None
             and not self.lift_off
+            and not self.exact_geometry
         )
 
     def shape(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.suspension import Suspension
@@ -68,6 +69,19 @@ class NonlinearCorners:
         lift-off)."""
         d = self.displacements(rotations, positions)
         return self.law.normal_force(-d[..., 2], self.suspension.corner_stiffness[2])[0]
+
+    def wrench(self, placement: pin.SE3, twist: np.ndarray) -> np.ndarray:
+        """The whole suspension wrench with the law (force, moment; vehicle frame): the
+        linear springs' and dampers' `Suspension.wrench` plus ΔW; a drop-in for
+        `Suspension.wrench` (e.g. in the nonlinear ABA reference)."""
+        rot, pos = placement.rotation[None], placement.translation[None]
+        return self.suspension.wrench(placement, twist) + self.correction_many(rot, pos)[0][0]
+
+    def stiffness_at(self, placement: pin.SE3) -> np.ndarray:
+        """Tangent stiffness −∂wrench/∂ξ with the law (M' = M exp(ξ)); a drop-in for
+        `Suspension.stiffness_at`."""
+        rot, pos = placement.rotation[None], placement.translation[None]
+        return self.suspension.stiffness_at(placement) - self.correction_many(rot, pos)[1][0]
 
     def correction_many(
         self, rotations: np.ndarray, positions: np.ndarray

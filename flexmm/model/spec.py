@@ -454,6 +454,7 @@ def _corner_law(t: _Table, locked: bool) -> CornerLaw:
             bump_stop_ratio=t.number("bump_stop_ratio", default.bump_stop_ratio),
             lift_off=t.boolean("lift_off", default.lift_off),
             contact_ramp=t.number("contact_ramp", default.contact_ramp),
+            exact_geometry=t.boolean("exact_geometry", default.exact_geometry),
         )
     except SpecError as exc:  # the law names its key; the file is the spec's
         raise SpecError(t.file, exc.key, exc.expected, exc.got) from None

@@ -181,14 +181,23 @@ def s5l():
     return case_system("S5L")
 
 
-def test_suspension_force_tangent_equals_finite_differences_and_pads(s5l):
+@pytest.fixture(scope="module")
+def s5l_correction(s5l):
+    """S5L with the law's correction only (``exact_geometry`` off)."""
+    spec = dataclasses.replace(
+        s5l.spec, suspension=dataclasses.replace(s5l.spec.suspension, nonlinear=CornerLaw())
+    )
+    return dataclasses.replace(s5l, spec=spec)
+
+
+def test_suspension_force_tangent_equals_finite_differences_and_pads(s5l_correction):
     """f = J_r(ξ)ᵀ ΔW(M_nom exp ξ) on the vehicle rows of a history with 2 more coordinates
     than the layout (a controller's internal states), tangent against central differences,
     at a pose that lifts a corner."""
     times = np.linspace(0.0, 1.0, 11)
-    (term,) = nonlinear_forces(s5l, times)
+    (term,) = nonlinear_forces(s5l_correction, times)
     assert isinstance(term, SuspensionForce) and isinstance(term, NonlinearForce)
-    n = s5l.perturbation.layout.size + 2
+    n = s5l_correction.perturbation.layout.size + 2
     x = np.zeros(n)
     x[:6] = [0.004, -0.003, 0.02, -0.06, 0.05, 0.01]
     f, jac, jac_v = term.force(6, x, np.zeros(n))
@@ -207,9 +216,9 @@ def test_suspension_force_tangent_equals_finite_differences_and_pads(s5l):
     np.testing.assert_allclose(jac[:6, :6], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
 
 
-def test_suspension_force_is_zero_in_the_linear_range(s5l):
-    (term,) = nonlinear_forces(s5l, np.array([0.0, 0.5]))
-    n = s5l.perturbation.layout.size
+def test_suspension_force_is_zero_in_the_linear_range(s5l_correction):
+    (term,) = nonlinear_forces(s5l_correction, np.array([0.0, 0.5]))
+    n = s5l_correction.perturbation.layout.size
     f, jac, _ = term.force(1, np.full(n, 1e-4), np.zeros(n))
     assert not f.any() and jac is None
 
@@ -295,3 +304,28 @@ def test_linear_limit_of_s5_equals_the_linear_path_through_newton(monkeypatch):
     ):
         assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), name
     assert (result.extra["corner_normal_force"] > 0).all()
+
+
+def test_exact_geometry_force_vanishes_on_the_nominal_path_and_its_tangent(s5l):
+    """Exact geometry: f = J_rᵀ W_springs(M_nom exp ξ) − (W₀ − (K_s + ½B(W₀)) ξ) is zero at
+    ξ = 0 (to round-off of the preload wrench) and its tangent is its finite difference."""
+    assert s5l.spec.suspension.nonlinear.exact_geometry
+    times = np.linspace(0.0, 1.0, 11)
+    (term,) = nonlinear_forces(s5l, times)
+    n = s5l.perturbation.layout.size
+    f0, _, _ = term.force(4, np.zeros(n), np.zeros(n))
+    assert np.abs(f0).max() < 1e-9 * np.abs(term._w0[4]).max()
+    x = np.zeros(n)
+    x[:6] = [0.01, -0.004, 0.015, -0.05, 0.08, 0.01]
+    f, jac, _ = term.force(4, x, np.zeros(n))
+    eps = 1e-7
+    fd = np.zeros((6, 6))
+    for j in range(6):
+        e = np.zeros(n)
+        e[j] = eps
+        plus, minus = term.force(4, x + e, x * 0)[0], term.force(4, x - e, x * 0)[0]
+        fd[:, j] = (plus[:6] - minus[:6]) / (2 * eps)
+    np.testing.assert_allclose(jac[:6, :6], fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    # the second-order geometry of the springs: small against their tangent times ξ
+    k_xi = np.abs(term._k0[4] @ x[:6]).max()
+    assert 1e-3 * k_xi < np.abs(f[:6]).max() < 0.5 * k_xi

@@ -47,9 +47,10 @@ def test_every_key_is_read(raw):
         "bump_stop_ratio": 8.0,
         "lift_off": False,
         "contact_ramp": 0.001,
+        "exact_geometry": True,
     }
     law = _with_law(raw, table).suspension.nonlinear
-    assert law == CornerLaw((0.05, 0.12), (1.0, 1.5, 3.0), 0.15, 8.0, False, 0.001)
+    assert law == CornerLaw((0.05, 0.12), (1.0, 1.5, 3.0), 0.15, 8.0, False, 0.001, True)
 
 
 def test_linear_limit_from_the_spec(raw):
@@ -66,6 +67,7 @@ BAD = [
     ({"bump_stop_ratio": "hard"}, "bump_stop_ratio", "a number"),
     ({"lift_off": 1}, "lift_off", "true or false"),
     ({"contact_ramp": -0.001}, "contact_ramp", "≥ 0"),
+    ({"exact_geometry": "yes"}, "exact_geometry", "true or false"),
     ({"lift_of": True}, "lift_of", "no such key"),
 ]
 
