@@ -279,7 +279,17 @@ def _march_newton(matrices, free, state, nonlinear, times, options, report):
                     jacobian -= bh2 * d_x[block]
                 if d_v is not None:
                     jacobian -= gh * d_v[block]
-                delta = np.linalg.solve(jacobian, residual)
+                try:
+                    delta = np.linalg.solve(jacobian, residual)
+                except np.linalg.LinAlgError:
+                    raise DivergenceError(
+                        float(times[step]),
+                        step,
+                        _worst(residual, free, names),
+                        error,
+                        "the Newton Jacobian M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) is singular",
+                        what="Newton-Newmark",
+                    ) from None
             a = a - delta
         iterations[step] = it
         x[step, free], v[step, free], acc[step, free] = xf, vf, a

@@ -356,7 +356,10 @@ def _static_equilibrium(
         if float(np.abs(residual).max()) <= tol * scale:
             return x0
         if iteration < max_iter:
-            x0[free] -= scipy.linalg.solve(tangent, residual)
+            try:
+                x0[free] -= scipy.linalg.solve(tangent, residual)
+            except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+                break  # a singular tangent: nothing holds the vehicle in some direction
     raise DivergenceError(
         0.0,
         max_iter,

@@ -263,6 +263,17 @@ def test_static_equilibrium_on_three_wheels_against_the_closed_form():
     )
 
 
+def test_static_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error():
+    """The load beyond the support (xp > a): no rest on the springs, however many wheels."""
+    history, system, term, (a, _, p, xp, yp) = _three_wheel_system()
+    xp = 1.5 * a
+    load = np.array([0.0, 0.0, -p, -p * yp, p * xp, 0.0])
+    tipping = dataclasses.replace(history, F=load[None])
+    with pytest.raises(DivergenceError) as info:
+        _static_equilibrium(tipping, system, [term])
+    assert info.value.what == "static equilibrium (Newton)"
+
+
 # -- S5: the linear limit takes the Newton path and gives the linear results ---------------
 
 
