@@ -30,7 +30,8 @@ W₀, K_s the springs' wrench and tangent at the nominal pose, B(W₀) the expon
 term `PerturbationModel` adds to K. f is then not zero in the linear range (it is the
 springs' own second-order geometry, large when the vehicle strays ~0.1 rad from its
 quasi-static path: the stiff 10 Hz lateral springs sit 0.25 m below the vehicle frame), and
-it is exactly zero on the nominal path.
+it is zero (to round-off) on the nominal path.
+
 The damping stays the linear 6x6 on the vehicle twist: a lifted wheel keeps its share of
 damping (the modal 6x6 has no corner attribution) — a limitation of this model.
 """
