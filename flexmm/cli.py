@@ -103,19 +103,28 @@ def _cmd_paper(args) -> int:
 
             print(f"\nBeyond the paper: S5 [{control[0].calibration}] with each controller\n")
             print("\n".join(control_table(control[0])))
+            if control[0].lift_off is not None:
+                from flexmm.control_study import lift_off_lines
+
+                print("\n" + "\n".join(lift_off_lines(control[0].lift_off)))
         print(f"\nresults and figures in {out}/: " + ", ".join(p.name for p in figures))
     return 0
 
 
 def _control_study(spec, args, out: Path):
     """The controllers on S5 (`flexmm.control_study`): runs saved under out/control/."""
-    from flexmm.control_study import control_figure, run_control_study
+    from flexmm.control_study import control_figure, lift_off_figure, run_control_study
     from flexmm.paper_study import file_name
 
     study = run_control_study(spec, progress=_progress(args.quiet))
     for name, result in study.results.items():
         result.save(out / "control" / file_name(name.replace(" ", "_").replace(",", "")))
-    return study, control_figure(study, out)
+    figure = control_figure(study, out)
+    if study.lift_off is not None:
+        study.lift_off.nonlinear.save(out / "control" / "S5L")
+        study.lift_off.linear.save(out / "control" / "S5L_linear_springs")
+        lift_off_figure(study.lift_off, out)
+    return study, figure
 
 
 def _cmd_report(args) -> int:

@@ -11,9 +11,9 @@ The sensors' parameters are chosen, not the paper's (it has no such controllers)
 * IMU + height sensor (vehicle pose): 20 Hz bandwidth, 10 ms delay — a MEMS IMU's digital
   low-pass and a 100 Hz pose estimate's latency; noise 0.1 mm and 0.1 mrad (1 σ), a
   fused attitude estimate's and a laser height sensor's resolution.
-* End-point sensor (a camera or position-sensitive detector on the payload's target):
-  100 Hz bandwidth, 2 ms delay, 0.1 mm noise (1 σ), 50 mm range — a target the size of a
-  hand; the uncorrected S5 error (≈ 100 mm) leaves it.
+* End-point sensor (a position-sensitive detector or camera watching a target on the
+  payload): 100 Hz bandwidth, 2 ms delay, 0.1 mm noise (1 σ), 20 mm range — the half-width
+  of a 40 mm detector; S5's error (≈ 50 mm even with the loop closed) leaves it.
 """
 
 from __future__ import annotations
@@ -46,14 +46,17 @@ __all__ = [
     "ControlStudy",
     "ControllerRow",
     "ControllerVariant",
+    "LiftOffComparison",
     "StabilityLimit",
     "control_figure",
     "control_table",
+    "lift_off_figure",
+    "lift_off_lines",
     "run_control_study",
 ]
 
 IMU_SENSOR = SensorModel(bandwidth=20.0, delay=0.01, noise=(1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4))
-END_POINT_SENSOR = SensorModel(bandwidth=100.0, delay=0.002, noise=1e-4, range=0.05, seed=1)
+END_POINT_SENSOR = SensorModel(bandwidth=100.0, delay=0.002, noise=1e-4, range=0.02, seed=1)
 #: Tip spring of the end-point loop, N/m, and its damping time constant, s: a quarter of
 #: the critical stiffness without delay (8.3e5 N/m), so that the loop tolerates 7 ms of delay.
 TIP_STIFFNESS = 2e5
@@ -147,7 +150,7 @@ CONTROLLERS: tuple[ControllerVariant, ...] = (
     ),
     ControllerVariant(
         "end-point, sensor",
-        "the same through the end-point sensor (100 Hz, 2 ms, noise, 50 mm range)",
+        "the same through the end-point sensor (100 Hz, 2 ms, noise, 20 mm range)",
         controller=_end_point(END_POINT_SENSOR),
         step=2.5e-4,
     ),
@@ -180,6 +183,8 @@ class ControllerRow:
         rest_max_real: the same at rest at the end pose (exact there), s⁻¹.
         growth_bound: exp(∫ max(0, Re λ_max) dt), how much the frozen-time analysis lets a
             disturbance grow over the run (1: never).
+        out_of_range: time the end-point sensor's target spent beyond its range, s (None:
+            no range-limited sensor).
         seconds: wall time of the run (simulation and analysis), s.
     """
 
@@ -192,6 +197,7 @@ class ControllerRow:
     rest_max_real: float
     growth_bound: float
     seconds: float
+    out_of_range: float | None = None
 
 
 @dataclass(frozen=True)
@@ -216,13 +222,38 @@ class StabilityLimit:
 
 
 @dataclass(frozen=True)
+class LiftOffComparison:
+    """Case S5L (a wheel lifts) on the nonlinear suspension and on the linear springs.
+
+    Attributes:
+        events: the lift-off events of the nonlinear run.
+        nonlinear, linear: the two runs.
+        linear_normal_force: (steps, corners) the linear springs' vertical ground force, N.
+        linear_min_normal_force: (corners,) the linear springs' smallest vertical ground
+            force, N (negative: the spring pulls the ground).
+        linear_tension_s: (corners,) how long each linear spring pulls the ground, s.
+        corner_names: the corners' names.
+    """
+
+    events: tuple
+    nonlinear: SimulationResult
+    linear: SimulationResult
+    linear_normal_force: np.ndarray
+    linear_min_normal_force: np.ndarray
+    linear_tension_s: np.ndarray
+    corner_names: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class ControlStudy:
-    """The study's rows, runs (labelled by the rows' names) and stability limits."""
+    """The study's rows, runs (labelled by the rows' names), stability limits and the
+    lift-off case."""
 
     calibration: str
     rows: tuple[ControllerRow, ...]
     results: dict[str, SimulationResult]
     limits: tuple[StabilityLimit, ...]
+    lift_off: LiftOffComparison | None = None
 
     def row(self, name: str) -> ControllerRow:
         for row in self.rows:
@@ -247,6 +278,7 @@ class ControlStudy:
                 "path_max_real_per_s": r.path_max_real,
                 "rest_max_real_per_s": r.rest_max_real,
                 "growth_bound": r.growth_bound,
+                "out_of_range_s": r.out_of_range,
             }
             for r in self.rows
         ]
@@ -279,10 +311,13 @@ def run_control_study(
     *,
     variants: tuple[ControllerVariant, ...] = CONTROLLERS,
     limits: bool = True,
+    lift_off: bool = True,
     progress: Callable[[str], Callable[[float], None] | None] = lambda name: None,
 ) -> ControlStudy:
-    """S5 of ``calibration`` with each controller of ``variants`` and, with ``limits``, the
-    end-point loop's stability limits in delay and tip stiffness."""
+    """S5 of ``calibration`` with each controller of ``variants``; with ``limits``, the
+    end-point loop's stability limits in delay and tip stiffness; with ``lift_off``, case
+    S5L on the nonlinear and on the linear suspension."""
+    paper_spec = spec
     spec = calibrated_spec(spec, calibration)
     m = spec.motion
     reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
@@ -311,11 +346,47 @@ def run_control_study(
                 float(rest.max_real.max()),
                 _growth_bound(spectrum),
                 time.perf_counter() - start,
+                result.metadata.get("sensor_range", {}).get("time_out_of_range_s"),
             )
         )
         results[variant.name] = result
     found = _stability_limits(spec, reference) if limits else ()
-    return ControlStudy(calibration, tuple(rows), results, found)
+    lifted = _lift_off(paper_spec, calibration, progress) if lift_off else None
+    return ControlStudy(calibration, tuple(rows), results, found, lifted)
+
+
+def _lift_off(spec: RobotSpec, calibration: str, progress) -> LiftOffComparison:
+    """S5L both ways; the linear springs' ground forces from the run's vehicle poses:
+    N_c = −k_z d_c,z with d_c = p + R r_c − r_c (the corner's displacement from the unloaded
+    pose, `flexmm.model.suspension`)."""
+    import pinocchio as pin
+
+    from flexmm.dynamics.nonlinear import lift_off_events
+    from flexmm.model.nonlinear_suspension import corner_names
+    from flexmm.scenarios import case_system
+
+    runs = {}
+    for linear in (False, True):
+        system = case_system("S5L", spec, calibration, linear_suspension=linear)
+        label = "S5L, linear springs" if linear else "S5L"
+        runs[linear] = simulate(system, progress=progress(label), name=label)
+    suspension = system.suspension
+    corners = np.asarray(suspension.corners)
+    poses = runs[True].vehicle_pose
+    normal = np.zeros((len(poses), len(corners)))
+    for k, pose in enumerate(poses):
+        moved = pose[:3] + corners @ pin.exp3(pose[3:]).T - corners
+        normal[k] = -suspension.corner_stiffness[2] * moved[:, 2]
+    step = float(runs[True].t[1] - runs[True].t[0])
+    return LiftOffComparison(
+        lift_off_events(runs[False]),
+        runs[False],
+        runs[True],
+        normal,
+        normal.min(axis=0),
+        (normal < 0).sum(axis=0) * step,
+        corner_names(corners),
+    )
 
 
 def _stability_limits(spec: RobotSpec, reference) -> tuple[StabilityLimit, ...]:
@@ -361,8 +432,8 @@ def control_table(study: ControlStudy) -> list[str]:
     names = study.rows[0].actuators.joints
     lines = [
         "| controller | max tip error [mm] | peak torques [N·m] | over limit | "
-        "Re λ max, path / at rest [1/s] | growth bound |",
-        "|---|---|---|---|---|---|",
+        "Re λ max, path / at rest [1/s] | growth bound | out of range [s] |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in study.rows:
         over = ", ".join(r.actuators.exceeded) or "none"
@@ -370,7 +441,9 @@ def control_table(study: ControlStudy) -> list[str]:
             f"| {r.name} | {1e3 * r.max_tip_error:.2f} | "
             + " / ".join(f"{p:.0f}" for p in r.actuators.peak)
             + f" | {over} | {r.path_max_real:+.2f} / {r.rest_max_real:+.2f} | "
-            f"{r.growth_bound:.2f} |"
+            f"{r.growth_bound:.3g} | "
+            + ("—" if r.out_of_range is None else f"{r.out_of_range:.2f}")
+            + " |"
         )
     limits = study.rows[0].actuators
     lines += [
@@ -402,8 +475,38 @@ def control_figure(study: ControlStudy, out: Path) -> Path:
 
     shown = [n for n in study.names if n in _FIGURE_ROWS] or list(study.names)
     fig = plot_tip_error({n: study.results[n] for n in shown}, log=True)
-    fig.axes[0].set_title(f"S5 [{study.calibration}]: uncompensated vs compensated")
+    ax = fig.axes[0]
+    ax.set_title(f"S5 [{study.calibration}]: uncompensated vs compensated")
+    fig.set_size_inches(10.0, 4.0)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
     return save_figure(fig, Path(out) / f"control_S5_{study.calibration}.png")
+
+
+def lift_off_figure(lift: LiftOffComparison, out: Path) -> Path:
+    """S5L: tip error, and each corner's vertical ground force, nonlinear (solid) vs linear
+    springs (dashed)."""
+    from matplotlib.figure import Figure
+
+    from flexmm.plots import save_figure
+
+    fig = Figure(figsize=(11, 3.8), layout="constrained")
+    tip_ax, force_ax = fig.subplots(1, 2)
+    for run, style, label in ((lift.nonlinear, "-", "lift-off"), (lift.linear, "--", "linear")):
+        tip_ax.plot(run.t, 1e3 * run.tip_error, style, label=label)
+    tip_ax.set_ylabel("Tip error [mm]")
+    normal = lift.nonlinear.extra["corner_normal_force"]
+    linear = lift.linear_normal_force
+    for c, name in enumerate(lift.corner_names):
+        (line,) = force_ax.plot(lift.nonlinear.t, normal[:, c], "-", label=name)
+        force_ax.plot(lift.linear.t, linear[:, c], "--", color=line.get_color())
+    force_ax.axhline(0.0, color="k", linewidth=0.8)
+    force_ax.set_ylabel("Ground force [N] (dashed: linear springs)")
+    for ax in (tip_ax, force_ax):
+        ax.set_xlabel("Time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.suptitle("S5L: a wheel lifts")
+    return save_figure(fig, Path(out) / "lift_off_S5L.png")
 
 
 _FIGURE_ROWS = (
@@ -477,11 +580,57 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
             "simulation on both sides (the simulated growth rate of the least stable mode "
             "equals Re λ to 0.1 %)."
         )
-    if "end-point, sensor" in rows:
+    if "end-point, sensor" in rows and "end-point" in rows:
+        limited = rows["end-point, sensor"]
         lines.append(
-            f"* **The end-point sensor's range**: the uncorrected error (≈ {mm('PD')}) leaves "
-            f"its 50 mm field ({mm('end-point, sensor')}); on the corrected command the target "
-            f"stays in view ({mm('corrected + end-point, sensor')})."
+            f"* **The end-point sensor's range** ({1e3 * END_POINT_SENSOR.range:g} mm): with "
+            f"an ideal sensor the loop leaves {mm('end-point')}, beyond the range, so the real "
+            f"sensor reports its edge for {limited.out_of_range:.2f} s and corrects less "
+            f"({mm('end-point, sensor')}); on the corrected command the target leaves the "
+            f"range only briefly ({mm('corrected + end-point, sensor')})."
+        )
+    if "corrected + vehicle + end-point, sensor" in rows:
+        row = rows["corrected + vehicle + end-point, sensor"]
+        lines.append(
+            "* **Loops that are stable alone can be unstable together**: the tip spring on "
+            "top of the vehicle feedback destabilises the arm's lowest mode (the compliant "
+            f"joints, ≈ 5 Hz; Re λ = {row.rest_max_real:+.2f}/s at rest): "
+            f"{mm('corrected + vehicle + end-point, sensor')}, and the actuators saturate ("
+            + ", ".join(row.actuators.exceeded)
+            + "). What is left after the vehicle feedback is the links' dynamic flexing "
+            "(S3's), which a non-collocated tip loop cannot take out without exciting it."
         )
     lines += ["", f"![{figure.stem}]({figure.name})", ""]
+    if study.lift_off is not None:
+        picture = lift_off_figure(study.lift_off, figure.parent)
+        lines += [*lift_off_lines(study.lift_off), "", f"![{picture.stem}]({picture.name})", ""]
     return lines
+
+
+def lift_off_lines(lift: LiftOffComparison) -> list[str]:
+    """The lift-off case in Markdown lines."""
+    events = "; ".join(
+        f"{e.name} (corner {e.corner}) lifts at {e.lift_off_s:.3f} s, "
+        + ("stays lifted" if e.touch_down_s is None else f"touches down at {e.touch_down_s:.3f} s")
+        for e in lift.events
+    )
+    worst = int(np.argmin(lift.linear_min_normal_force))
+    nl, lin = lift.nonlinear, lift.linear
+    return [
+        "### A wheel lifts (case S5L)",
+        "",
+        "S5 with a 100 kg payload and a 1.0 s manoeuvre on the nonlinear suspension (tyre "
+        "lift-off: no tension, no lateral force off the ground), solved by Newton's method "
+        "inside the Newmark step (`flexmm.model.corner_law`; `flexmm run S5L`).",
+        "",
+        f"* {events or 'no wheel lifts'}.",
+        f"* Max tip error {1e3 * nl.max_tip_error:.1f} mm against "
+        f"{1e3 * lin.max_tip_error:.1f} mm on the linear springs, which let the "
+        f"{lift.corner_names[worst]} spring pull the ground (down to "
+        f"{lift.linear_min_normal_force[worst]:.0f} N, for {lift.linear_tension_s[worst]:.3f} s).",
+        "* Peak torques "
+        + " / ".join(f"{p:.0f}" for p in nl.peak_joint_torque)
+        + " N·m (linear springs "
+        + " / ".join(f"{p:.0f}" for p in lin.peak_joint_torque)
+        + " N·m): the heavier payload takes the arm far beyond the paper's actuators.",
+    ]

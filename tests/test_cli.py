@@ -15,24 +15,23 @@ from flexmm.results import load_result
 @pytest.fixture(scope="module")
 def paper_json(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
+    command = ["paper", "--json", "--extended", "--quiet", "--out", str(out)]
     proc = subprocess.run(
-        [sys.executable, "-m", "flexmm.cli", "paper", "--json", "--quiet", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        check=True,
+        [sys.executable, "-m", "flexmm.cli", *command], capture_output=True, text=True, check=True
     )
-    return json.loads(proc.stdout), out
+    tables = json.loads(proc.stdout)
+    return tables["paper"], out, tables["control"]
 
 
 def test_paper_json_rows_have_the_documented_keys(paper_json):
-    rows, _ = paper_json
+    rows, _, _ = paper_json
     assert rows
     for row in rows:
         assert set(row) == {"case", "quantity", "unit", "paper", "flexmm"}
 
 
 def test_paper_prints_s1_and_s2_next_to_the_papers_values(paper_json):
-    rows, _ = paper_json
+    rows, _, _ = paper_json
     index = {(r["case"], r["quantity"]): r for r in rows}
     assert index[("S1", "max_tip_error")]["paper"] == 0.25
     assert index[("S2", "max_tip_error")]["paper"] == 3.5
@@ -43,7 +42,7 @@ def test_paper_prints_s1_and_s2_next_to_the_papers_values(paper_json):
 
 
 def test_paper_prints_both_calibrations_with_ratios_and_frequencies(paper_json):
-    rows, _ = paper_json
+    rows, _, _ = paper_json
     index = {(r["case"], r["quantity"]): r for r in rows}
     for cal in ("design_rule", "reported_errors"):
         assert index[(f"S4/S1 [{cal}]", "tip_error_ratio")]["paper"] == 48.0
@@ -56,7 +55,7 @@ def test_paper_prints_both_calibrations_with_ratios_and_frequencies(paper_json):
 
 
 def test_paper_writes_results_and_figures(paper_json):
-    _, out = paper_json
+    _, out, _ = paper_json
     for case in ("S1", "S2", "S5R", "S4_reported_errors"):
         result = load_result(out / case)
         assert result.metadata["case"].split(" [")[0] == case.split("_")[0]
@@ -67,6 +66,21 @@ def test_paper_writes_results_and_figures(paper_json):
         "tip_error_suspension_reported_errors.png",
     ):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paper_extended_adds_the_controllers_and_the_lift_off_case(paper_json):
+    _, out, control = paper_json
+    rows = {r["controller"]: r for r in control}
+    pd, best = rows["PD"], rows["corrected + vehicle feedback"]
+    assert best["max_tip_error_m"] < pd["max_tip_error_m"] / 10
+    assert best["rest_max_real_per_s"] < 0 and best["over_limit"] == []
+    assert rows["corrected + vehicle + end-point, sensor"]["over_limit"]
+    for name in ("control_S5_reported_errors.png", "lift_off_S5L.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert load_result(out / "control" / "S5L").metadata["corner_contact"]
+    assert load_result(out / "control" / "corrected_+_vehicle_feedback").max_tip_error == (
+        pytest.approx(best["max_tip_error_m"], rel=1e-12)
+    )
 
 
 def test_run_writes_results_and_reference(tmp_path, capsys):

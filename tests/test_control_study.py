@@ -10,9 +10,11 @@ import pytest
 
 from flexmm.control_study import (
     CONTROLLERS,
+    END_POINT_SENSOR,
     control_figure,
     control_report,
     control_table,
+    lift_off_lines,
     run_control_study,
 )
 from flexmm.model.joint_limits import actuator_check, effort_limits
@@ -49,16 +51,19 @@ def test_every_row_is_a_full_run_with_torques_and_stability(study):
         assert (row.growth_bound > 1.0) == (row.path_max_real > 0)
 
 
-def test_the_end_point_range_limit_bites_only_where_the_error_leaves_it(study):
-    """The uncorrected S5 error (≈ 100 mm) leaves the sensor's 50 mm field, which then
-    reports its edge: less correction than the ideal sensor; on the corrected command the
-    target stays in view."""
+def test_the_end_point_range_limit_bites_where_the_error_leaves_it(study):
+    """The ideal end-point loop leaves ≈ 48 mm, beyond the sensor's 20 mm: the real sensor
+    reports its edge, the loop corrects less; the saturated instants are those where the
+    reported tip error is beyond the range (up to noise, filter and linearisation)."""
     ideal = study.row("end-point")
     limited = study.row("end-point, sensor")
-    assert study.results["PD"].tip_error.max() > 0.05
-    assert limited.max_tip_error > ideal.max_tip_error
-    corrected = study.results["corrected + end-point, sensor"]
-    assert corrected.tip_error.max() < 0.05
+    assert ideal.max_tip_error > END_POINT_SENSOR.range
+    assert limited.out_of_range > 0.5 and limited.max_tip_error > ideal.max_tip_error
+    result = study.results["end-point, sensor"]
+    beyond = result.tip_error > END_POINT_SENSOR.range
+    assert np.mean(beyond != result.extra["sensor_out_of_range"]) < 0.02
+    assert result.metadata["sensor_range"]["time_out_of_range_s"] == limited.out_of_range
+    assert ideal.out_of_range is None
 
 
 def test_the_stability_limits_are_confirmed_on_both_sides(study):
@@ -103,3 +108,18 @@ def test_peak_torques_are_checked_against_the_spec_or_urdf_limits(paper_spec, s1
     )
     limits, source = effort_limits(urdf, s1_system.models)
     assert np.all(limits == 5000.0) and "URDF" in source
+
+
+def test_the_lift_off_case_reports_the_wheel_and_the_linear_springs_tension(study):
+    """S5L: one wheel lifts and lands again within the run; the linear springs instead
+    pull the ground at that corner over about the same time."""
+    lift = study.lift_off
+    assert len(lift.events) >= 1
+    event = lift.events[0]
+    assert 0 < event.lift_off_s < event.touch_down_s < lift.nonlinear.t[-1]
+    normal = lift.nonlinear.extra["corner_normal_force"]
+    assert normal.min() >= 0.0
+    assert lift.linear_min_normal_force[event.corner] < 0
+    assert lift.linear_tension_s[event.corner] >= event.touch_down_s - event.lift_off_s
+    lines = "\n".join(lift_off_lines(lift))
+    assert event.name in lines and f"{event.lift_off_s:.3f}" in lines

@@ -279,3 +279,16 @@ class SaturationForce:
         n = self.measurement.shape[2]
         y = np.einsum("nmk,nk->nm", self.measurement, x[:, :n]) + self.signal
         return np.linalg.norm(y, axis=1) > self.radius
+
+    def report(self, times: np.ndarray, x: np.ndarray) -> tuple[dict, dict]:
+        """What a run records of the range: ``sensor_out_of_range`` (N,) and, in the
+        metadata, the range, the time spent beyond it and its first and last instants."""
+        out = self.saturated(x)
+        step = float(times[1] - times[0]) if len(times) > 1 else 0.0
+        info = {
+            "range_m": self.radius,
+            "time_out_of_range_s": float(out.sum() * step),
+            "first_out_s": float(times[out][0]) if out.any() else None,
+            "last_out_s": float(times[out][-1]) if out.any() else None,
+        }
+        return {"sensor_out_of_range": out}, {"sensor_range": info}

@@ -169,3 +169,24 @@ def test_the_rigid_reference_refuses_a_controller_it_cannot_measure_for(held_at_
 
     with pytest.raises(FlexmmError, match="perturbation method"):
         simulate_reference(end_point(held_at_a, law="dls", gain=1.0))
+
+
+def test_a_range_beyond_the_signal_equals_no_range(s5_long):
+    """The range limit through the integrator's Newton iteration, never reached: the run
+    equals the batched linear one to 1e-9."""
+    unlimited = SensorModel(bandwidth=30.0, noise=1e-4)
+    runs = []
+    for sensor in (unlimited, dataclasses.replace(unlimited, range=10.0)):
+        system = end_point(
+            s5_long, law="transpose", tip_stiffness=1e5, tip_damping=1e3, sensor=sensor
+        )
+        runs.append(simulate(system, step=1e-3))
+    linear, newton = runs
+    assert "newton" in newton.metadata and "newton" not in linear.metadata
+    assert not newton.extra["sensor_out_of_range"].any()
+    scale = np.abs(linear.tip_error).max()
+    assert np.abs(newton.tip_error - linear.tip_error).max() < 1e-9 * scale
+    assert (
+        np.abs(newton.joint_torque - linear.joint_torque).max()
+        < 1e-9 * np.abs(linear.joint_torque).max()
+    )
