@@ -185,6 +185,7 @@ class ControllerRow:
             disturbance grow over the run (1: never).
         out_of_range: time the end-point sensor's target spent beyond its range, s (None:
             no range-limited sensor).
+        rest_frequency: frequency of the least stable mode at rest at the end pose, Hz.
         seconds: wall time of the run (simulation and analysis), s.
     """
 
@@ -198,6 +199,7 @@ class ControllerRow:
     growth_bound: float
     seconds: float
     out_of_range: float | None = None
+    rest_frequency: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -347,6 +349,7 @@ def run_control_study(
                 _growth_bound(spectrum),
                 time.perf_counter() - start,
                 result.metadata.get("sensor_range", {}).get("time_out_of_range_s"),
+                rest.worst_frequency,
             )
         )
         results[variant.name] = result
@@ -578,7 +581,7 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
             f"{TIP_STIFFNESS:.0e} N/m a delay beyond {1e3 * delay.critical:.3g} ms destabilises "
             "it. Both limits are predicted by the linearised closed loop and confirmed by "
             "simulation on both sides (the simulated growth rate of the least stable mode "
-            "equals Re λ to 0.1 %)."
+            f"equals Re λ to {100 * _worst_agreement(study.limits):.2g} %)."
         )
     if "end-point, sensor" in rows and "end-point" in rows:
         limited = rows["end-point, sensor"]
@@ -593,8 +596,9 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         row = rows["corrected + vehicle + end-point, sensor"]
         lines.append(
             "* **Loops that are stable alone can be unstable together**: the tip spring on "
-            "top of the vehicle feedback destabilises the arm's lowest mode (the compliant "
-            f"joints, ≈ 5 Hz; Re λ = {row.rest_max_real:+.2f}/s at rest): "
+            "top of the vehicle feedback destabilises the arm's lowest flexible mode "
+            f"({row.rest_frequency:.1f} Hz in the closed loop; Re λ = "
+            f"{row.rest_max_real:+.2f}/s at rest): "
             f"{mm('corrected + vehicle + end-point, sensor')}, and the actuators saturate ("
             + ", ".join(row.actuators.exceeded)
             + "). What is left after the vehicle feedback is the links' dynamic flexing "
@@ -605,6 +609,15 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         picture = lift_off_figure(study.lift_off, figure.parent)
         lines += [*lift_off_lines(study.lift_off), "", f"![{picture.stem}]({picture.name})", ""]
     return lines
+
+
+def _worst_agreement(limits: tuple[StabilityLimit, ...]) -> float:
+    """Largest |simulated − predicted| / |predicted| of the stability limits' runs."""
+    return max(
+        abs(s - p) / abs(p)
+        for lim in limits
+        for p, s in zip(lim.predicted, lim.simulated, strict=True)
+    )
 
 
 def lift_off_lines(lift: LiftOffComparison) -> list[str]:

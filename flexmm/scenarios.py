@@ -15,7 +15,8 @@ payload is 100 kg instead of 25 (`flexmm.model.paper_arm.HEAVY_PAYLOAD_MASS`; th
 suspension is designed again for it from the same frequency targets) and the manoeuvre
 takes 1.0 s instead of 2.5 (the fastest quintic A → B within joint 1's 3 rad/s limit:
 peak rate 1.875 · 90° / 1.0 s = 2.95 rad/s), it settles for 1.0 s instead of 0.5 (the
-lifted wheel is back on the ground only after ≈ 1.6 s), and the corners carry the nonlinear law with
+rear-right wheel is off the ground from ≈ 0.66 to 0.73 s and the vehicle's rocking after
+the landing takes ≈ 0.5 s to die out), and the corners carry the nonlinear law with
 tyre lift-off (`flexmm.model.corner_law.CornerLaw` defaults: designed spring, no bump
 stop, no tension, 2 mm contact ramp) with ``exact_geometry``: the fast manoeuvre rocks the
 vehicle ≈ 0.1 rad off its quasi-static path, where the linearised springs' second-order

@@ -19,7 +19,11 @@ TIMEOUT = 300  # s per cell
 
 def test_the_documented_notebooks_exist():
     names = {path.name for path in NOTEBOOKS}
-    assert {"01_paper_reproduction.ipynb", "03_design_study.ipynb"} <= names
+    assert {
+        "01_paper_reproduction.ipynb",
+        "03_design_study.ipynb",
+        "04_beyond_the_paper.ipynb",
+    } <= names
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
@@ -49,4 +53,5 @@ def test_notebook_runs_and_its_claims_hold(path, tmp_path):
     assert "all claims hold" in printed or path.name not in {
         "01_paper_reproduction.ipynb",
         "03_design_study.ipynb",
+        "04_beyond_the_paper.ipynb",
     }
