@@ -9,6 +9,9 @@ these machines are noisy). Not a timed test: it prints.
 3. Scaling: wall time vs total coordinates (23, 50, 100, 200 by adding modes and elements),
    with the fitted exponent.
 4. A sweep of S5 variants (suspension stiffness) on the default process pool.
+5. Nonlinear terms: S5 with the nonlinear suspension at its linear limit (the Newton-
+   iterated march) against the batched linear march; case S5L (a wheel lifts); S5 with the
+   vehicle feedback through the IMU model (12 sensor states) against the ideal feedback.
 (Craig-Bampton reduction time vs FE size: benchmarks/bench_craig_bampton.py.)
 """
 
@@ -125,6 +128,41 @@ def main() -> None:
             f"4. sweep of {args.sweep} S5 variants (frequency_z 1.3-1.7 Hz), default "
             f"process pool: {wall:.1f} s, {failed} failed"
         )
+
+    _nonlinear_and_sensors(spec, args.repeats)
+
+
+def _nonlinear_and_sensors(spec, repeats: int) -> None:
+    from flexmm.control.compensation import VehicleFeedbackPD
+    from flexmm.control_study import IMU_SENSOR
+    from flexmm.dynamics.system import with_controller
+    from flexmm.model.corner_law import CornerLaw
+
+    base = calibrated_spec(spec, "reported_errors")
+    linear = build_system(base, locked=False, flexible=True)
+    limit = dataclasses.replace(
+        base,
+        suspension=dataclasses.replace(base.suspension, nonlinear=CornerLaw(lift_off=False)),
+    )
+    newton = build_system(limit, locked=False, flexible=True)
+    t_linear = _median(lambda: simulate(linear), repeats)
+    t_newton = _median(lambda: simulate(newton), repeats)
+    t_s5l = _median(lambda: simulate(case_system("S5L")), max(1, repeats // 2))
+    print("5. nonlinear terms and sensor states (S5, reported_errors)")
+    print(f"   batched linear march                                 {t_linear:7.3f} s")
+    print(f"   Newton-iterated march, nonlinear law at linear limit {t_newton:7.3f} s")
+    print(f"   ratio Newton / batched                               {t_newton / t_linear:7.1f}")
+    print(f"   S5L (a wheel lifts, exact geometry)                  {t_s5l:7.3f} s")
+    ideal = with_controller(linear, VehicleFeedbackPD.from_pd(linear.controller, linear.nominal))
+    imu = with_controller(
+        linear,
+        VehicleFeedbackPD.from_pd(linear.controller, linear.nominal, sensor=IMU_SENSOR),
+    )
+    t_ideal = _median(lambda: simulate(ideal), repeats)
+    t_imu = _median(lambda: simulate(imu, step=5e-4), repeats)
+    print(f"   vehicle feedback, ideal sensor (2 ms step)           {t_ideal:7.3f} s")
+    print(f"   vehicle feedback, IMU model (+12 states, 0.5 ms)     {t_imu:7.3f} s")
+    print(f"   ratio IMU / ideal                                    {t_imu / t_ideal:7.1f}")
 
 
 if __name__ == "__main__":
