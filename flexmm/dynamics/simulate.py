@@ -15,7 +15,7 @@ import itertools
 import sys
 import warnings
 from collections.abc import Callable
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, fields, is_dataclass
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -108,7 +108,10 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
             "kp_Nm_per_rad": _jsonable(system.controller.kp),
             "kd_Nms_per_rad": _jsonable(system.controller.kd),
             "feedforward": system.controller.feedforward_kind,
+            **_controller_settings(system.controller),
         }
+    if system.reference is not None:
+        meta["corrected_command"] = True  # the tip target is the reference command's
     design = system.suspension_design
     if design is not None:
         susp = design.suspension
@@ -122,6 +125,23 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
         }
     meta.update(_jsonable(extra))
     return meta
+
+
+def _controller_settings(controller) -> dict:
+    """A dataclass controller's own settings beyond the PD's (feedback gains, λ², the
+    sensor's bandwidth, delay, noise, range and seed), the ones that define it."""
+    if not is_dataclass(controller):
+        return {}
+    skip = {"kp", "kd", "feedforward_kind"}
+    out = {
+        f.name: _jsonable(getattr(controller, f.name))
+        for f in fields(controller)
+        if f.compare and f.init and f.name not in skip
+    }
+    inner = getattr(controller, "inner", None)
+    if inner is not None:
+        out["inner"] = {"type": type(inner).__name__, **_controller_settings(inner)}
+    return out
 
 
 def _rotations(quaternions: np.ndarray) -> np.ndarray:

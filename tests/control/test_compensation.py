@@ -128,3 +128,21 @@ def test_a_slower_imu_leaves_more_error(s5):
         assert closed_loop_spectrum(run, times=np.array([3.0])).stable
     print("IMU 50 Hz, 10 Hz, 10 Hz + 10 ms:", [f"{1e3 * e:.2f} mm" for e in errors])
     assert both.max_tip_error < errors[0] < errors[1] < errors[2] < 5 * both.max_tip_error
+
+
+def test_a_noisy_imu_run_is_reproducible_bit_for_bit_and_carries_its_sensor(s5):
+    """Seeded noise: the same seed gives the same run bit for bit, another seed another;
+    the run's metadata carries the sensor's settings."""
+    *_, system = s5
+    runs = []
+    for seed in (0, 0, 1):
+        sensor = SensorModel(bandwidth=20.0, noise=1e-4, seed=seed)
+        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
+        runs.append(simulate(with_controller(system, ctrl), step=1e-3))
+    assert np.array_equal(runs[0].tip_error, runs[1].tip_error)
+    assert np.array_equal(runs[0].joint_torque, runs[1].joint_torque)
+    assert not np.array_equal(runs[0].joint_torque, runs[2].joint_torque)
+    settings = runs[0].metadata["controller"]
+    assert settings["type"] == "VehicleFeedbackPD"
+    assert settings["sensor"]["noise"] == 1e-4 and settings["sensor"]["seed"] == 0
+    assert runs[0].metadata["corrected_command"] is True
