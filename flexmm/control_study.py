@@ -75,8 +75,9 @@ class ControllerVariant:
         name: short label.
         description: what it does.
         corrected: the command is corrected for the predicted static response.
-        controller: ``controller(system, reference) -> Controller`` on the system's PD (None:
-            the PD itself).
+        controller: ``controller(system, reference, scale=1.0) -> Controller`` on the
+            system's PD (None: the PD itself); ``scale`` multiplies its outer loop's gain
+            (for the gain margin).
         step: time step, s (None: the spec's); sensors' fast states need a finer one.
     """
 
@@ -88,20 +89,22 @@ class ControllerVariant:
 
 
 def _vehicle(damping=5e-3, sensor=None):
-    def make(system, reference):
+    def make(system, reference, scale=1.0):
+        """``scale`` multiplies the feedback's gain (1: the full correction)."""
         return VehicleFeedbackPD.from_pd(
-            system.controller, system.nominal, damping=damping, sensor=sensor
+            system.controller, system.nominal, gain=scale, damping=damping, sensor=sensor
         )
 
     return make
 
 
 def _end_point(sensor=None, vehicle=False):
-    def make(system, reference):
+    def make(system, reference, scale=1.0):
+        """``scale`` multiplies the tip spring and damper (the end-point loop's gain)."""
         options = {
             "law": "transpose",
-            "tip_stiffness": TIP_STIFFNESS,
-            "tip_damping": TIP_DAMPING_TIME * TIP_STIFFNESS,
+            "tip_stiffness": scale * TIP_STIFFNESS,
+            "tip_damping": scale * TIP_DAMPING_TIME * TIP_STIFFNESS,
         }
         if sensor is not None:
             options["sensor"] = sensor
@@ -186,6 +189,9 @@ class ControllerRow:
         out_of_range: time the end-point sensor's target spent beyond its range, s (None:
             no range-limited sensor).
         rest_frequency: frequency of the least stable mode at rest at the end pose, Hz.
+        gain_margin: factor on the outer loop's gain (vehicle or end-point feedback) at
+            which the loop at rest at the end pose turns unstable (below 1: unstable as
+            designed; inf: stable up to 64×; None: no outer loop).
         seconds: wall time of the run (simulation and analysis), s.
     """
 
@@ -200,6 +206,7 @@ class ControllerRow:
     seconds: float
     out_of_range: float | None = None
     rest_frequency: float = math.nan
+    gain_margin: float | None = None
 
 
 @dataclass(frozen=True)
@@ -279,6 +286,7 @@ class ControlStudy:
                 "over_limit": list(r.actuators.exceeded),
                 "path_max_real_per_s": r.path_max_real,
                 "rest_max_real_per_s": r.rest_max_real,
+                "gain_margin": None if r.gain_margin is None else float(r.gain_margin),
                 "growth_bound": r.growth_bound,
                 "out_of_range_s": r.out_of_range,
             }
@@ -331,7 +339,7 @@ def run_control_study(
         start = time.perf_counter()
         if variant.corrected and corrected is None:
             corrected = build(compensated_command(build, reference)[0])
-        system = corrected if variant.corrected else plain
+        system = base = corrected if variant.corrected else plain
         if variant.controller is not None:
             system = with_controller(system, variant.controller(system, reference))
         result = simulate(system, step=variant.step, progress=progress(variant.name), name="S5")
@@ -350,6 +358,7 @@ def run_control_study(
                 time.perf_counter() - start,
                 result.metadata.get("sensor_range", {}).get("time_out_of_range_s"),
                 rest.worst_frequency,
+                _gain_margin(variant, base, reference),
             )
         )
         results[variant.name] = result
@@ -390,6 +399,24 @@ def _lift_off(spec: RobotSpec, calibration: str, progress) -> LiftOffComparison:
         (normal < 0).sum(axis=0) * step,
         corner_names(corners),
     )
+
+
+def _gain_margin(variant: ControllerVariant, system: RobotSystem, reference) -> float | None:
+    """`ControllerRow.gain_margin`: bisection on the outer loop's gain factor between 0
+    (the PD alone, stable) and the first of 2, 4, …, 64 that is unstable."""
+    if variant.controller is None:
+        return None
+    end = np.array([system.t_end])
+
+    def scaled(factor: float) -> RobotSystem:
+        return with_controller(system, variant.controller(system, reference, scale=factor))
+
+    high = 1.0
+    while closed_loop_spectrum(scaled(high), times=end).stable:
+        high *= 2.0
+        if high > 64.0:
+            return math.inf
+    return critical_value(scaled, 0.0, high, times=end, tolerance=0.01)
 
 
 def _stability_limits(spec: RobotSpec, reference) -> tuple[StabilityLimit, ...]:
@@ -435,8 +462,8 @@ def control_table(study: ControlStudy) -> list[str]:
     names = study.rows[0].actuators.joints
     lines = [
         "| controller | max tip error [mm] | peak torques [N·m] | over limit | "
-        "Re λ max, path / at rest [1/s] | growth bound | out of range [s] |",
-        "|---|---|---|---|---|---|---|",
+        "Re λ max, path / at rest [1/s] | gain margin | growth bound | out of range [s] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in study.rows:
         over = ", ".join(r.actuators.exceeded) or "none"
@@ -444,7 +471,8 @@ def control_table(study: ControlStudy) -> list[str]:
             f"| {r.name} | {1e3 * r.max_tip_error:.2f} | "
             + " / ".join(f"{p:.0f}" for p in r.actuators.peak)
             + f" | {over} | {r.path_max_real:+.2f} / {r.rest_max_real:+.2f} | "
-            f"{r.growth_bound:.3g} | "
+            + _margin_text(r.gain_margin)
+            + f" | {r.growth_bound:.3g} | "
             + ("—" if r.out_of_range is None else f"{r.out_of_range:.2f}")
             + " |"
         )
@@ -470,6 +498,12 @@ def control_table(study: ControlStudy) -> list[str]:
             f"(linearised, at rest at pose B); {runs}."
         )
     return lines
+
+
+def _margin_text(margin: float | None) -> str:
+    if margin is None:
+        return "—"
+    return "> 64" if math.isinf(margin) else f"{margin:.3g}"
 
 
 def control_figure(study: ControlStudy, out: Path) -> Path:
@@ -556,6 +590,15 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
             f" — over the limit on {', '.join(best.actuators.exceeded)}."
             if best.actuators.exceeded
             else ", within the actuators' limits."
+        )
+        + (
+            f" Its gain margin is {_margin_text(best.gain_margin)}: the feedback cancels "
+            "the rocking, so its gain must be ≈ 1, and over-cancelling feeds the arm's "
+            "reaction back into the rocking; the IMU's low-pass raises the margin to "
+            f"{_margin_text(rows['corrected + vehicle feedback, IMU'].gain_margin)} for "
+            f"{mm('corrected + vehicle feedback, IMU')}, the design to build."
+            if "corrected + vehicle feedback, IMU" in rows and best.gain_margin is not None
+            else ""
         ),
         f"* **Corrected command** ({mm('corrected command')}): most of S5's error is the "
         "quasi-static tilt of the vehicle as the arm's centre of mass moves and the links' "

@@ -123,3 +123,13 @@ def test_the_lift_off_case_reports_the_wheel_and_the_linear_springs_tension(stud
     assert lift.linear_tension_s[event.corner] >= event.touch_down_s - event.lift_off_s
     lines = "\n".join(lift_off_lines(lift))
     assert event.name in lines and f"{event.lift_off_s:.3f}" in lines
+
+
+def test_the_gain_margin_agrees_with_the_stability_at_rest(study):
+    """A loop stable at rest as designed has a gain margin above 1, an unstable one below;
+    the loops without an outer loop have none."""
+    for row in study.rows:
+        if row.gain_margin is None:
+            assert row.name in ("PD", "corrected command")
+        else:
+            assert (row.gain_margin > 1.0) == (row.rest_max_real < 0), row.name

@@ -11,6 +11,8 @@ growth rate of the least stable mode. Frozen-time eigenvalues are exact for the 
 after the motion (the equations are then constant) and a close guide while the motion's
 coefficients vary slowly against the modes (here over seconds, the modes ≥ 1 Hz).
 `critical_value` finds, by bisection, the gain or delay at which the loop turns unstable.
+Nonlinear terms are left out: the spectrum is that of the loop with its sensors within
+range and its wheels on the ground (the linear springs).
 """
 
 from __future__ import annotations
