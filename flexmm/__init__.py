@@ -18,7 +18,7 @@ from flexmm.control.free import FreeJoints
 from flexmm.control.pd import PDController, design_pd
 from flexmm.control.sensor import SensorModel
 from flexmm.control.stability import ClosedLoopSpectrum, closed_loop_spectrum, critical_value
-from flexmm.control_study import ControlStudy, run_control_study
+from flexmm.control_study import ControlStudy, controlled_system, run_control_study
 from flexmm.dynamics.modes import NaturalFrequencies, natural_frequencies
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
@@ -75,6 +75,7 @@ __all__ = [
     "closed_loop_spectrum",
     "compare_with_paper",
     "compensated_command",
+    "controlled_system",
     "critical_value",
     "design_pd",
     "design_suspension",

@@ -197,9 +197,20 @@ def _cmd_run(args) -> int:
         if Path(spec.file).resolve() == paper_spec_path().resolve()
         else "as_specified"
     )
-    system = case_system(case.name, spec, calibration)
+    step = args.step
+    if args.controller is None:
+        system = case_system(case.name, spec, calibration)
+    else:
+        from flexmm.control_study import controlled_system
+
+        if case.name != "S5":
+            raise FlexmmError(
+                f"--controller runs case S5 (the controllers are S5's), not {case.name}"
+            )
+        system, variant = controlled_system(args.controller, spec, calibration)
+        step = variant.step if step is None else step
     progress = None if args.quiet else Progress(f"{case.name} perturbation")
-    results = {case.name: simulate(system, step=args.step, progress=progress, name=case.name)}
+    results = {case.name: simulate(system, step=step, progress=progress, name=case.name)}
     if args.reference:
         # the reference is rigid: for a flexible case it is the same case with rigid links
         rigid = (
@@ -230,6 +241,18 @@ def _cmd_run(args) -> int:
         )
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
     _print_lift_off(results[case.name])
+    if args.controller is not None:
+        from flexmm.model.joint_limits import actuator_check
+
+        check = actuator_check(system, results[case.name])
+        print(
+            f"\ncontroller '{args.controller}': peak torques "
+            + ", ".join(
+                f"{j} {p:.4g} / {lim:g} N·m"
+                for j, p, lim in zip(check.joints, check.peak, check.limit, strict=True)
+            )
+            + (f"; over the limit: {', '.join(check.exceeded)}" if check.exceeded else "")
+        )
     if args.reference:
         ref = results[f"{case.name} ABA"]
         print(
@@ -260,10 +283,14 @@ def _print_lift_off(result) -> None:
 
 
 def _cmd_cases(args) -> int:
+    from flexmm.control_study import CONTROLLERS
     from flexmm.scenarios import CASES
 
     for case in CASES.values():
         print(f"{case.name:<5} {case.title}")
+    print("\ncontrollers for S5 (flexmm run S5 --controller NAME):")
+    for variant in CONTROLLERS:
+        print(f"  {variant.name!r}: {variant.description}")
     return 0
 
 
@@ -306,6 +333,12 @@ def _parser() -> argparse.ArgumentParser:
         "as_specified for another spec)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--controller",
+        default=None,
+        help="run S5 with a controller beyond the paper, e.g. 'corrected + vehicle feedback' "
+        "(see 'flexmm cases')",
+    )
     run.add_argument(
         "--html", action="store_true", help="also write the 3D playback as one HTML file (meshcat)"
     )

@@ -34,6 +34,7 @@ from flexmm.control.stability import closed_loop_spectrum, critical_value, modal
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import RobotSystem, build_system, with_controller
 from flexmm.dynamics.trajectory import PointToPoint
+from flexmm.errors import SpecError
 from flexmm.model.joint_limits import ActuatorCheck, actuator_check
 from flexmm.model.spec import RobotSpec
 from flexmm.results import SimulationResult
@@ -50,6 +51,7 @@ __all__ = [
     "StabilityLimit",
     "control_figure",
     "control_table",
+    "controlled_system",
     "lift_off_figure",
     "lift_off_lines",
     "run_control_study",
@@ -310,6 +312,38 @@ def _builder(spec: RobotSpec, reference):
     return build
 
 
+def _s5(spec: RobotSpec, calibration: str):
+    """S5's spec under ``calibration``, its A → B command (the tip's target) and
+    ``build(trajectory) -> RobotSystem``."""
+    spec = calibrated_spec(spec, calibration)
+    m = spec.motion
+    reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+    return spec, reference, _builder(spec, reference)
+
+
+def controlled_system(
+    name: str, spec: RobotSpec, calibration: str = "reported_errors"
+) -> tuple[RobotSystem, ControllerVariant]:
+    """S5 with the controller ``name`` of `CONTROLLERS` (its command corrected first when
+    the variant says so), and the variant (its ``step`` is the one to simulate with).
+
+    Raises:
+        SpecError: ``name`` is not a controller of `CONTROLLERS`.
+    """
+    variants = {v.name: v for v in CONTROLLERS}
+    if name not in variants:
+        raise SpecError(
+            "<controllers>", "controller", "one of " + ", ".join(repr(v) for v in variants), name
+        )
+    variant = variants[name]
+    spec, reference, build = _s5(spec, calibration)
+    command = compensated_command(build, reference)[0] if variant.corrected else reference
+    system = build(command)
+    if variant.controller is not None:
+        system = with_controller(system, variant.controller(system, reference))
+    return system, variant
+
+
 def _growth_bound(spectrum) -> float:
     positive = np.maximum(spectrum.max_real, 0.0)
     return float(math.exp(np.trapezoid(positive, spectrum.times)))
@@ -328,10 +362,7 @@ def run_control_study(
     end-point loop's stability limits in delay and tip stiffness; with ``lift_off``, case
     S5L on the nonlinear and on the linear suspension."""
     paper_spec = spec
-    spec = calibrated_spec(spec, calibration)
-    m = spec.motion
-    reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
-    build = _builder(spec, reference)
+    spec, reference, build = _s5(spec, calibration)
     plain = build(reference)
     corrected = None
     rows, results = [], {}

@@ -122,3 +122,20 @@ def test_modes_lists_the_lowest_frequency_first(capsys):
     freqs = [float(line.split()[1]) for line in lines]
     assert len(freqs) == 3 and freqs == sorted(freqs)
     assert freqs[0] == pytest.approx(4.75, rel=0.01)  # reported_errors calibration, pose B
+
+
+def test_run_s5_with_a_controller_reports_its_torques_against_the_limits(tmp_path, capsys):
+    name = "corrected + vehicle feedback"
+    assert main(["run", "S5", "--controller", name, "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert f"controller '{name}'" in out and "joint2" in out and "/ 1200 N·m" in out
+    result = load_result(tmp_path / "S5")
+    assert result.metadata["controller"]["type"] == "VehicleFeedbackPD"
+    assert result.max_tip_error < 5e-3
+
+
+def test_a_controller_for_another_case_or_an_unknown_one_exits_2(tmp_path, capsys):
+    assert main(["run", "S1", "--controller", "end-point", "--out", str(tmp_path)]) == 2
+    assert main(["run", "S5", "--controller", "psychic", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "S5" in err and "'psychic'" in err and "corrected + vehicle feedback" in err
