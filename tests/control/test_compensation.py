@@ -146,3 +146,32 @@ def test_a_noisy_imu_run_is_reproducible_bit_for_bit_and_carries_its_sensor(s5):
     assert settings["type"] == "VehicleFeedbackPD"
     assert settings["sensor"]["noise"] == 1e-4 and settings["sensor"]["seed"] == 0
     assert runs[0].metadata["corrected_command"] is True
+
+
+def test_a_slow_sensor_acts_as_its_lag_on_the_feedback(s5):
+    """At the rocking's low frequencies a Butterworth low-pass is a delay of √2/ω_c and the
+    Padé delay a delay τ: the tip error's departure from the ideal sensor's run is
+    proportional to the lag — halved when the bandwidth doubles, doubled with the delay,
+    and equal between 100 Hz (2.25 ms) and 2 ms up to their ratio."""
+    *_, system = s5
+    step = 2.5e-4  # resolves the 100 Hz filter and the 2 ms Padé states (ωh ≤ 0.43)
+
+    def departure(sensor):
+        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
+        return simulate(with_controller(system, ctrl), step=step).tip_error
+
+    ideal = departure(None)
+    d = {
+        key: np.abs(departure(sensor) - ideal).max()
+        for key, sensor in {
+            "50 Hz": SensorModel(bandwidth=50.0),
+            "100 Hz": SensorModel(bandwidth=100.0),
+            "2 ms": SensorModel(delay=0.002),
+            "4 ms": SensorModel(delay=0.004),
+        }.items()
+    }
+    print({k: f"{1e3 * v:.4f} mm" for k, v in d.items()})
+    assert d["50 Hz"] / d["100 Hz"] == pytest.approx(2.0, rel=0.02)
+    assert d["4 ms"] / d["2 ms"] == pytest.approx(2.0, rel=0.02)
+    lag_100hz = np.sqrt(2) / (2 * np.pi * 100.0)
+    assert d["100 Hz"] / d["2 ms"] == pytest.approx(lag_100hz / 0.002, rel=0.02)
