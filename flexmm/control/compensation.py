@@ -255,14 +255,14 @@ class VehicleFeedbackPD(PDController):
         noise = self.sensor.noise_samples(times, 6)
         if not noise.any():
             return None
-        return noise @ np.kron(np.eye(6), self.sensor.channel().b[:, None]).T
+        return noise @ self.sensor.input_matrix(6).T
 
     def nonlinear_force(self, system, times):
         if self.sensor is None or self.sensor.range is None or system.locked:
             return None
         pert = system.perturbation
         selection, _, _ = self._sensor_inputs(pert, times)
-        b = np.kron(np.eye(6), self.sensor.channel().b[:, None])
+        b = self.sensor.input_matrix(6)
         n = pert.size
         signal = self.sensor.noise_samples(times, 6)
         return SaturationForce(

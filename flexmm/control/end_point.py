@@ -107,7 +107,7 @@ class EndPointFeedbackPD(PDController):
         noise = self.sensor.noise_samples(times, 3)
         if not noise.any():
             return None
-        return noise @ _input(self.sensor).T
+        return noise @ self.sensor.input_matrix(3).T
 
     def nonlinear_force(self, system, times):
         if self.sensor.range is None:
@@ -115,7 +115,7 @@ class EndPointFeedbackPD(PDController):
         pert = system.perturbation
         s, e0, _, _, _ = self._signals(pert, times)
         signal = e0 + self.sensor.noise_samples(times, 3)
-        b = _input(self.sensor)
+        b = self.sensor.input_matrix(3)
         n = pert.size
         rows = np.arange(n, n + b.shape[0])
         return SaturationForce(rows, b, s, signal, self.sensor.range, n + b.shape[0])
@@ -131,11 +131,6 @@ class EndPointFeedbackPD(PDController):
         """The end-point controller on ``pd``'s gains and feed-forward."""
         fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
         return cls(**fields, nominal=nominal, target=target, **options)
-
-
-def _input(sensor: SensorModel) -> np.ndarray:
-    """B (s, 3): how the three tip-error channels drive the sensor states."""
-    return np.kron(np.eye(3), sensor.channel().b[:, None])
 
 
 def _target_tip(nominal, target, times):

@@ -114,6 +114,11 @@ class SensorModel:
             d1=np.array([1.0, 6.0]),
         )
 
+    def input_matrix(self, channels: int) -> np.ndarray:
+        """B (states, channels): how ``channels`` measured signals drive the states, channel
+        by channel (each channel's states together)."""
+        return np.kron(np.eye(channels), self.channel().b[:, None])
+
     def highest_frequency(self) -> float:
         """The fastest natural frequency of the sensor's states, rad/s (0 when ideal): the
         step must resolve it."""
@@ -164,7 +169,6 @@ class SensorFeedback:
         force: (N, s) the filters' forcing by the nominal signal (B y₀).
         gain_q, gain_v: (N, joints, n + s) torque per unit augmented coordinate and rate.
         feedforward: (N, joints) torque from the nominal signal, N·m.
-        input: (s, m) B, how the measured signal drives the states.
     """
 
     names: tuple[str, ...]
@@ -176,7 +180,6 @@ class SensorFeedback:
     gain_q: np.ndarray
     gain_v: np.ndarray
     feedforward: np.ndarray
-    input: np.ndarray
 
     @property
     def size(self) -> int:
@@ -208,7 +211,7 @@ def sensor_feedback(
     sc = len(ch.b)
     eye = np.eye(m)
     big = {name: np.kron(eye, ch.vector(name)[None, :]) for name in ("c0", "c1", "d0", "d1")}
-    b = np.kron(eye, ch.b[:, None])  # (s, m)
+    b = sensor.input_matrix(m)
     s = m * sc
     joints = gain.shape[1]
     gain_q = np.zeros((count, joints, n + s))
@@ -233,7 +236,6 @@ def sensor_feedback(
         gain_q=gain_q,
         gain_v=gain_v,
         feedforward=feedforward,
-        input=b,
     )
 
 
