@@ -88,7 +88,7 @@ class EndPointFeedbackPD(PDController):
     def _signals(self, perturbation, times):
         """(S, e₀, ė₀, G_u, G_u') at ``times``."""
         tip = nominal_tip(perturbation, times)
-        target, target_rate = _target_tip(self.nominal, self.target, times)
+        target, target_rate = _target_tip(perturbation, self._pd(), self.target, times)
         if self.law == "dls":
             inverse = damped_inverse(tip.arm_jacobian, self.damping)
             gain = self.gain * self.kp[None, :, None] * inverse
@@ -126,6 +126,11 @@ class EndPointFeedbackPD(PDController):
             "reference does not model; simulate it by the perturbation method"
         )
 
+    def _pd(self) -> PDController:
+        """The joint PD alone (its gains and feed-forward)."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(PDController)}
+        return PDController(**{k: v for k, v in fields.items() if k != "_data"})
+
     @classmethod
     def from_pd(cls, pd: PDController, nominal, target, **options) -> EndPointFeedbackPD:
         """The end-point controller on ``pd``'s gains and feed-forward."""
@@ -133,15 +138,35 @@ class EndPointFeedbackPD(PDController):
         return cls(**fields, nominal=nominal, target=target, **options)
 
 
-def _target_tip(nominal, target, times):
+def _target_tip(perturbation, pd: PDController, target, times):
     """The target tip (world, m) and its velocity (m/s): rigid forward kinematics of the
-    target command, elastic joints at rest, vehicle at its initial nominal pose."""
+    target command, elastic joints at rest, the vehicle where it sits at t = 0 under the
+    joint PD (its nominal pose ⊕ the static vehicle deviation of K(0) x₀ = F(0)), which is
+    the reference the reported tip error uses (`result_from_configurations`)."""
+    from flexmm.dynamics.perturbation import PerturbationModel
+
+    nominal = perturbation.nominal
     model = nominal.model
     data = model.createData()
     models, locked = nominal.models, nominal.locked
     tip = models.tip_frame(locked)
     arm_v = models.arm_v(locked)
-    base = None if locked else nominal.configurations(np.array([0.0]))[0][:7]
+    base = None
+    if not locked:
+        held = PerturbationModel(
+            nominal,
+            perturbation.suspension,
+            pd,
+            perturbation.flexible,
+            perturbation.layout,
+            perturbation.kept,
+            perturbation.n_full,
+        ).history(np.array([0.0]))
+        rest = np.linalg.solve(held.K[0], held.F[0])
+        vehicle = np.zeros(model.nv)
+        vehicle[:6] = rest[perturbation.layout.vehicle]
+        q0 = nominal.configurations(np.array([0.0]))[0]
+        base = pin.integrate(model, q0, vehicle)[:7]
     q_cmd, qd_cmd, _ = target.many(np.asarray(times, dtype=float))
     position = np.zeros((len(times), 3))
     velocity = np.zeros((len(times), 3))

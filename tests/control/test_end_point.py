@@ -190,3 +190,17 @@ def test_a_range_beyond_the_signal_equals_no_range(s5_long):
         np.abs(newton.joint_torque - linear.joint_torque).max()
         < 1e-9 * np.abs(linear.joint_torque).max()
     )
+
+
+def test_the_sensor_aims_at_the_reported_target_on_the_suspension(s5_long):
+    """On the suspension the target is the planned tip with the vehicle where it sits at
+    the start under the joint PD; the reported tip error's target is the vehicle's actual
+    start, which the end-point loop itself moves a little (its static joint correction
+    shifts the arm's centre of mass): 0.05 mm here, against 0.4 mm for the vehicle's
+    nominal (rigid-arm) pose, for a 48 mm error."""
+    from flexmm.control.end_point import _target_tip
+
+    system = end_point(s5_long, law="transpose", tip_stiffness=2e5, tip_damping=2e3)
+    result = simulate(system)
+    target, _ = _target_tip(system.perturbation, s5_long.controller, s5_long.trajectory, result.t)
+    assert np.linalg.norm(result.tip_position_cmd - target, axis=1).max() < 1e-4
