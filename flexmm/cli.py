@@ -90,7 +90,7 @@ def _cmd_paper(args) -> int:
     figures = paper_figures(study, out)
     control = _control_study(spec, args, out) if args.extended else None
     if control is not None:
-        figures.append(control[1])
+        figures.extend(control[1])
     if args.json:
         table = [dataclasses.asdict(r) for r in rows]
         if control is not None:
@@ -112,19 +112,20 @@ def _cmd_paper(args) -> int:
 
 
 def _control_study(spec, args, out: Path):
-    """The controllers on S5 (`flexmm.control_study`): runs saved under out/control/."""
+    """The controllers on S5 (`flexmm.control_study`): runs saved under out/control/;
+    returns the study and its figures."""
     from flexmm.control_study import control_figure, lift_off_figure, run_control_study
     from flexmm.paper_study import file_name
 
     study = run_control_study(spec, progress=_progress(args.quiet))
     for name, result in study.results.items():
         result.save(out / "control" / file_name(name.replace(" ", "_").replace(",", "")))
-    figure = control_figure(study, out)
+    figures = [control_figure(study, out)]
     if study.lift_off is not None:
         study.lift_off.nonlinear.save(out / "control" / "S5L")
         study.lift_off.linear.save(out / "control" / "S5L_linear_springs")
-        lift_off_figure(study.lift_off, out)
-    return study, figure
+        figures.append(lift_off_figure(study.lift_off, out))
+    return study, figures
 
 
 def _cmd_report(args) -> int:
