@@ -18,6 +18,7 @@ The sensors' parameters are chosen, not the paper's (it has no such controllers)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -26,19 +27,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from flexmm.control.compensation import VehicleFeedbackPD, compensated_command
 from flexmm.control.end_point import EndPointFeedbackPD
 from flexmm.control.sensor import SensorModel
 from flexmm.control.stability import closed_loop_spectrum, critical_value, modal_growth_rate
+from flexmm.dynamics.nonlinear import lift_off_events
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import RobotSystem, build_system, with_controller
 from flexmm.dynamics.trajectory import PointToPoint
 from flexmm.errors import SpecError
 from flexmm.model.joint_limits import ActuatorCheck, actuator_check
+from flexmm.model.nonlinear_suspension import corner_names
 from flexmm.model.spec import RobotSpec
 from flexmm.results import SimulationResult
-from flexmm.scenarios import calibrated_spec
+from flexmm.scenarios import calibrated_spec, case_system
 
 __all__ = [
     "CONTROLLERS",
@@ -402,12 +406,6 @@ def _lift_off(spec: RobotSpec, calibration: str, progress) -> LiftOffComparison:
     """S5L both ways; the linear springs' ground forces from the run's vehicle poses:
     N_c = −k_z d_c,z with d_c = p + R r_c − r_c (the corner's displacement from the unloaded
     pose, `flexmm.model.suspension`)."""
-    import pinocchio as pin
-
-    from flexmm.dynamics.nonlinear import lift_off_events
-    from flexmm.model.nonlinear_suspension import corner_names
-    from flexmm.scenarios import case_system
-
     runs = {}
     for linear in (False, True):
         system = case_system("S5L", spec, calibration, linear_suspension=linear)
@@ -453,8 +451,6 @@ def _gain_margin(variant: ControllerVariant, system: RobotSystem, reference) -> 
 def _stability_limits(spec: RobotSpec, reference) -> tuple[StabilityLimit, ...]:
     """The end-point loop (tip spring through Jᵀ, ideal but delayed sensor) on S5 with 2 s
     of settling: critical delay and critical stiffness, each simulated at two multiples."""
-    import dataclasses
-
     longer = dataclasses.replace(spec, motion=dataclasses.replace(spec.motion, settle=2.0))
     system = _builder(longer, reference)(reference)
     end = np.array([system.t_end])

@@ -26,7 +26,7 @@ from scipy.interpolate import CubicSpline
 from flexmm.control.base import JointCommand, MeasuredState
 from flexmm.control.pd import PDController
 from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
-from flexmm.control.tip_kinematics import damped_inverse, nominal_tip
+from flexmm.control.tip_kinematics import damped_inverse
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import FlexmmError
@@ -203,41 +203,41 @@ class VehicleFeedbackPD(PDController):
     damping: float = 5e-3
     sensor: SensorModel | None = None
 
-    def _correction(self, t: float) -> np.ndarray:
-        """(joints x 6) ∂Δθ/∂ξ at time t."""
+    def _corrections(self, times) -> np.ndarray:
+        """(N, joints, 6) ∂Δθ/∂ξ = −g J_θ⁺ J_ξ at ``times``, the rigid tip Jacobians at the
+        nominal configuration (damped least squares: pose B, the straight arm, is
+        singular)."""
         nominal = self.nominal
         model = nominal.model
         data = model.createData()
-        q = nominal.configurations(np.array([t]))[0]
         tip = nominal.models.tip_frame(nominal.locked)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        jac = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
-        j_theta = jac[:, nominal.arm_v]
-        j_xi = jac[:, :6]
-        # damped least squares: the paper's pose B (arm straight) is a singular pose
-        inverse = j_theta.T @ np.linalg.inv(j_theta @ j_theta.T + self.damping * np.eye(3))
-        return -self.gain * inverse @ j_xi
+        configurations = nominal.configurations(np.asarray(times, dtype=float))
+        jacobians = np.zeros((len(configurations), 3, model.nv))
+        for k, q in enumerate(configurations):
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            jacobians[k] = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
+        inverse = damped_inverse(jacobians[:, :, nominal.arm_v], self.damping)
+        return -self.gain * inverse @ jacobians[:, :, :6]
 
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
-        g_q, g_v = super().gains(t, layout)
-        if len(layout.vehicle) == 6 and self.sensor is None:
-            correction = self._correction(t)
-            g_q[:, layout.vehicle] -= self.kp[:, None] * correction
-            g_v[:, layout.vehicle] -= self.kd[:, None] * correction
-        return g_q, g_v
+        g_q, g_v = self.gains_many(np.array([t]), layout)
+        return g_q[0], g_v[0]
 
     def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
-        pairs = [self.gains(float(t), layout) for t in times]
-        return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        pd_q, pd_v = PDController.gains(self, 0.0, layout)  # the PD's, constant
+        g_q = np.repeat(pd_q[None], len(times), axis=0)
+        g_v = np.repeat(pd_v[None], len(times), axis=0)
+        if len(layout.vehicle) == 6 and self.sensor is None:
+            correction = self._corrections(times)
+            g_q[:, :, layout.vehicle] -= self.kp[None, :, None] * correction
+            g_v[:, :, layout.vehicle] -= self.kd[None, :, None] * correction
+        return g_q, g_v
 
     def _sensor_inputs(self, perturbation, times):
         """(S, G_u, G_u') of the vehicle deviation ξ = S x read by the sensor."""
         layout = perturbation.layout
-        tip = nominal_tip(perturbation, times)
-        correction = (
-            -self.gain * damped_inverse(tip.arm_jacobian, self.damping) @ (tip.vehicle_jacobian)
-        )
+        correction = self._corrections(times)
         selection = np.zeros((len(times), 6, layout.size))
         selection[:, np.arange(6), layout.vehicle] = 1.0
         return selection, -self.kp[None, :, None] * correction, -self.kd[None, :, None] * correction
@@ -275,7 +275,7 @@ class VehicleFeedbackPD(PDController):
                 "the nonlinear rigid reference has no sensor dynamics; simulate a "
                 "VehicleFeedbackPD with a sensor by the perturbation method"
             )
-        correction = self._correction(t)
+        correction = self._corrections(np.array([t]))[0]
         offset = correction @ state.vehicle_deviation
         rate = correction @ state.vehicle_twist
         return (

@@ -25,14 +25,12 @@ class NominalTip:
         position, velocity: (N, 3) m, m/s.
         jacobian: (N, 3, n) δp per perturbation coordinate.
         arm_jacobian: (N, 3, joints) δp per arm-joint angle (the columns of the arm joints).
-        vehicle_jacobian: (N, 3, 6) δp per vehicle twist coordinate (zeros when locked).
     """
 
     position: np.ndarray
     velocity: np.ndarray
     jacobian: np.ndarray
     arm_jacobian: np.ndarray
-    vehicle_jacobian: np.ndarray
 
 
 def nominal_tip(perturbation, times: np.ndarray) -> NominalTip:
@@ -55,10 +53,7 @@ def nominal_tip(perturbation, times: np.ndarray) -> NominalTip:
         velocity[k] = pin.getFrameVelocity(model, data, tip, pin.LOCAL_WORLD_ALIGNED).linear
         full[:, :nv] = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
         jacobian[k] = full[:, perturbation.kept]
-    vehicle = jacobian[:, :, layout.vehicle]
-    if vehicle.shape[2] == 0:
-        vehicle = np.zeros((count, 3, 6))
-    return NominalTip(position, velocity, jacobian, jacobian[:, :, layout.joints], vehicle)
+    return NominalTip(position, velocity, jacobian, jacobian[:, :, layout.joints])
 
 
 def damped_inverse(jacobian: np.ndarray, damping: float) -> np.ndarray:
