@@ -352,15 +352,16 @@ def _with_sensor_states(sensors, mass, damping, stiffness, force, gain_q, gain_v
     rows by the caller)."""
     count, n = force.shape
     s = sensors.size
-    out = []
-    for matrix, own in ((mass, sensors.mass), (damping, sensors.damping), (stiffness, None)):
-        grown = np.zeros((count, n + s, n + s))
-        grown[:, :n, :n] = matrix
-        if own is not None:
-            grown[:, n:, n:] = own
-        out.append(grown)
-    out[2][:, n:, n:] = sensors.stiffness
-    out[2][:, n:, :n] = sensors.input_stiffness
+
+    def grown(matrix, own):
+        out = np.zeros((count, n + s, n + s))
+        out[:, :n, :n] = matrix
+        out[:, n:, n:] = own
+        return out
+
+    mass, damping = grown(mass, sensors.mass), grown(damping, sensors.damping)
+    stiffness = grown(stiffness, sensors.stiffness)
+    stiffness[:, n:, :n] = sensors.input_stiffness
     grown_force = np.zeros((count, n + s))
     grown_force[:, :n] = force
     grown_force[:, n:] = sensors.force
@@ -369,4 +370,4 @@ def _with_sensor_states(sensors, mass, damping, stiffness, force, gain_q, gain_v
     g_v = np.zeros((count, joints, n + s))
     g_q[:, :, :n] = gain_q
     g_v[:, :, :n] = gain_v
-    return (*out, grown_force, g_q + sensors.gain_q, g_v + sensors.gain_v)
+    return mass, damping, stiffness, grown_force, g_q + sensors.gain_q, g_v + sensors.gain_v
