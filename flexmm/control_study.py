@@ -38,8 +38,9 @@ from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import RobotSystem, build_system, with_controller
 from flexmm.dynamics.trajectory import PointToPoint
 from flexmm.errors import SpecError
+from flexmm.model.corner_law import CornerLaw
 from flexmm.model.joint_limits import ActuatorCheck, actuator_check
-from flexmm.model.nonlinear_suspension import corner_names
+from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
 from flexmm.model.spec import RobotSpec
 from flexmm.results import SimulationResult
 from flexmm.scenarios import calibrated_spec, case_system
@@ -403,21 +404,18 @@ def run_control_study(
 
 
 def _lift_off(spec: RobotSpec, calibration: str, progress) -> LiftOffComparison:
-    """S5L both ways; the linear springs' ground forces from the run's vehicle poses:
-    N_c = −k_z d_c,z with d_c = p + R r_c − r_c (the corner's displacement from the unloaded
-    pose, `flexmm.model.suspension`)."""
+    """S5L both ways; the linear springs' ground forces from the run's vehicle poses (the
+    linear law's N_c = −k_z d_c,z, d_c the corner's displacement from the unloaded pose)."""
     runs = {}
     for linear in (False, True):
         system = case_system("S5L", spec, calibration, linear_suspension=linear)
         label = "S5L, linear springs" if linear else "S5L"
         runs[linear] = simulate(system, progress=progress(label), name=label)
-    suspension = system.suspension
-    corners = np.asarray(suspension.corners)
     poses = runs[True].vehicle_pose
-    normal = np.zeros((len(poses), len(corners)))
-    for k, pose in enumerate(poses):
-        moved = pose[:3] + corners @ pin.exp3(pose[3:]).T - corners
-        normal[k] = -suspension.corner_stiffness[2] * moved[:, 2]
+    rotations = np.array([pin.exp3(pose[3:]) for pose in poses])
+    springs = NonlinearCorners(system.suspension, CornerLaw.linear())
+    normal = springs.normal_forces_many(rotations, poses[:, :3])
+    corners = np.asarray(system.suspension.corners)
     step = float(runs[True].t[1] - runs[True].t[0])
     return LiftOffComparison(
         lift_off_events(runs[False]),

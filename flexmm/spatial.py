@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["force_cross_many", "skew", "skew_many"]
+__all__ = ["exponential_block_many", "force_cross_many", "skew", "skew_many"]
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -29,4 +29,15 @@ def force_cross_many(twist: np.ndarray) -> np.ndarray:
     out[:, :3, :3] = w
     out[:, 3:, :3] = skew_many(twist[:, :3])
     out[:, 3:, 3:] = w
+    return out
+
+
+def exponential_block_many(wrenches: np.ndarray) -> np.ndarray:
+    """[[0, f̃], [f̃, m̃]] of wrenches (N, 6) = (f, m) -> (N, 6, 6): ∂(ad_ξᵀ W)/∂ξ, the term
+    the exponential coordinates of a 6-DOF joint add to its linearisation (times ½)."""
+    out = np.zeros((len(wrenches), 6, 6))
+    fx = skew_many(wrenches[:, :3])
+    out[:, :3, 3:] = fx
+    out[:, 3:, :3] = fx
+    out[:, 3:, 3:] = skew_many(wrenches[:, 3:])
     return out

@@ -46,7 +46,7 @@ import pinocchio as pin
 
 from flexmm.errors import SpecError
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
-from flexmm.spatial import skew
+from flexmm.spatial import exponential_block_many
 
 __all__ = [
     "CornerContact",
@@ -100,9 +100,9 @@ class SuspensionForce:
             susp = corners.suspension
             count = len(self.rotations)
             self._w0 = susp.wrench_many(self.rotations, self.positions, np.zeros((count, 6)))
-            self._k0 = susp.stiffness_many(self.rotations, self.positions) + 0.5 * np.array(
-                [_exponential_block(w) for w in self._w0]
-            )
+            self._k0 = susp.stiffness_many(
+                self.rotations, self.positions
+            ) + 0.5 * exponential_block_many(self._w0)
 
     def poses(self, xi: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Actual poses M_nom(t_k) exp(ξ_k): rotations (N, 3, 3), positions (N, 3)."""
@@ -163,15 +163,6 @@ class SuspensionForce:
         xi = np.asarray(x, dtype=float)[:, self.vehicle]
         rot, pos = self.poses(xi, np.arange(len(xi)))
         return self.corners.normal_forces_many(rot, pos)
-
-
-def _exponential_block(wrench: np.ndarray) -> np.ndarray:
-    """[[0, f̃], [f̃, m̃]] of a wrench (f, m): ∂(ad_ξᵀ W)/∂ξ, as in
-    `PerturbationModel._exponential_coordinates`."""
-    out = np.zeros((6, 6))
-    out[:3, 3:] = out[3:, :3] = skew(wrench[:3])
-    out[3:, 3:] = skew(wrench[3:])
-    return out
 
 
 def nonlinear_forces(system, times: np.ndarray) -> list[NonlinearForce]:

@@ -36,7 +36,7 @@ from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.flexible import FlexibleLink, LinkKinematics, flexible_link_terms
 from flexmm.dynamics.nominal import NominalMotion
 from flexmm.model.suspension import Suspension
-from flexmm.spatial import skew_many
+from flexmm.spatial import exponential_block_many
 
 __all__ = ["FlexibleAttachment", "LinearTerms", "PerturbationModel", "TermHistory"]
 
@@ -294,13 +294,7 @@ class PerturbationModel:
         and the free undamped system conserves ½ q̇ᵀMq̇ + ½ qᵀKq − Fᵀq exactly.
         """
         for rows in self._six_dof:
-            f, m = force[:, rows[:3]], force[:, rows[3:]]
-            block = np.zeros((len(force), 6, 6))
-            fx = skew_many(f)
-            block[:, :3, 3:] = fx
-            block[:, 3:, :3] = fx
-            block[:, 3:, 3:] = skew_many(m)
-            stiffness[:, rows[:, None], rows] += 0.5 * block
+            stiffness[:, rows[:, None], rows] += 0.5 * exponential_block_many(force[:, rows])
 
     def history(self, times: np.ndarray, *, static: bool = False) -> TermHistory:
         """Every term at every time, stacked (the nominal motion does not depend on the
