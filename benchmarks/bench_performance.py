@@ -24,14 +24,15 @@ import time
 
 import numpy as np
 
+from flexmm.control.system import build_system
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import _term_history, simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.spec import load_spec
-from flexmm.scenarios import calibrated_spec, case_system
-from flexmm.sweep import Variant, run_sweep
+from flexmm.studies.cases import calibrated_spec, case_system
+from flexmm.studies.sweep import Variant, run_sweep
 
 
 def _median(function, repeats):
@@ -62,7 +63,7 @@ def main() -> None:
     simulate(s5)  # warm-up
     build = _median(lambda: case_system("S5"), args.repeats)
     t_s5 = _median(lambda: simulate(s5), args.repeats)
-    rigid = build_system(spec, locked=False)
+    rigid = build_system(spec, SystemOptions(locked=False))
     t_aba = _median(lambda: simulate_reference(rigid, step=5e-4), max(1, args.repeats // 2))
     print(
         f"1. S5, {s5.perturbation.size} coordinates, {simulated:.2f} s simulated, step "
@@ -106,7 +107,7 @@ def main() -> None:
     sizes, walls = [], []
     for modes, elements in ((1, 10), (10, 20), (26, 40), (60, 80)):
         trial = _with_modes(calibrated_spec(spec, "reported_errors"), modes, elements)
-        system = build_system(trial, locked=False, flexible=True)
+        system = build_system(trial, SystemOptions(locked=False, flexible=True))
         simulate(system)
         wall = _median(lambda s=system: simulate(s), max(1, args.repeats // 2))
         sizes.append(system.perturbation.size)
@@ -133,18 +134,18 @@ def main() -> None:
 
 
 def _nonlinear_and_sensors(spec, repeats: int) -> None:
-    from flexmm.control.compensation import VehicleFeedbackPD
-    from flexmm.control_study import IMU_SENSOR
-    from flexmm.dynamics.system import with_controller
+    from flexmm.control.vehicle_feedback import VehicleFeedbackPD
+    from flexmm.dynamics.system import close_loop
     from flexmm.model.corner_law import CornerLaw
+    from flexmm.studies.control_variants import IMU_SENSOR
 
     base = calibrated_spec(spec, "reported_errors")
-    linear = build_system(base, locked=False, flexible=True)
+    linear = build_system(base, SystemOptions(locked=False, flexible=True))
     limit = dataclasses.replace(
         base,
         suspension=dataclasses.replace(base.suspension, nonlinear=CornerLaw(lift_off=False)),
     )
-    newton = build_system(limit, locked=False, flexible=True)
+    newton = build_system(limit, SystemOptions(locked=False, flexible=True))
     t_linear = _median(lambda: simulate(linear), repeats)
     t_newton = _median(lambda: simulate(newton), repeats)
     t_s5l = _median(lambda: simulate(case_system("S5L")), max(1, repeats // 2))
@@ -153,11 +154,8 @@ def _nonlinear_and_sensors(spec, repeats: int) -> None:
     print(f"   Newton-iterated march, nonlinear law at linear limit {t_newton:7.3f} s")
     print(f"   ratio Newton / batched                               {t_newton / t_linear:7.1f}")
     print(f"   S5L (a wheel lifts, exact geometry)                  {t_s5l:7.3f} s")
-    ideal = with_controller(linear, VehicleFeedbackPD.from_pd(linear.controller, linear.nominal))
-    imu = with_controller(
-        linear,
-        VehicleFeedbackPD.from_pd(linear.controller, linear.nominal, sensor=IMU_SENSOR),
-    )
+    ideal = close_loop(linear.plant, VehicleFeedbackPD.factory())
+    imu = close_loop(linear.plant, VehicleFeedbackPD.factory(sensor=IMU_SENSOR))
     t_ideal = _median(lambda: simulate(ideal), repeats)
     t_imu = _median(lambda: simulate(imu, step=5e-4), repeats)
     print(f"   vehicle feedback, ideal sensor (2 ms step)           {t_ideal:7.3f} s")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from flexmm.dynamics.simulate import simulate
-from flexmm.scenarios import case_system
+from flexmm.studies.cases import case_system
 
 CASES = (("S1", "reported_errors"), ("S5", "reported_errors"), ("S4", "design_rule"))
 

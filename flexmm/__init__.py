@@ -1,64 +1,59 @@
 """flexmm: dynamics of mobile robotic manipulators with flexible links and suspension.
 
-The public API, in the order a user meets it::
+The building blocks, in the order a user meets them::
 
-    spec = flexmm.load_spec(flexmm.paper_spec_path())      # URDF + sidecar
-    system = flexmm.build_system(spec, locked=True)        # models, command, control
-    result = flexmm.simulate(system)                       # perturbation method
-    reference = flexmm.simulate_reference(system)          # nonlinear ABA cross-check
-    result.save("out/S1"); flexmm.plot_tip_error({"S1": result})
-    s4 = flexmm.run_case("S4", calibration="reported_errors")  # flexible links
-    control = flexmm.run_control_study(spec)               # S5 with each controller
+    spec = flexmm.load_spec(flexmm.paper_spec_path())              # URDF + sidecar
+    options = flexmm.SystemOptions(locked=True, flexible=True)     # what this run models
+    system = flexmm.build_system(spec, options)                    # the sidecar's PD
+    result = flexmm.simulate(system)                               # perturbation method
+    reference = flexmm.simulate_reference(system)                  # nonlinear ABA check
+    result.save("out/S4")
+
+Controllers are given to `build_system` as factories (plant → controller), e.g.
+``controller=flexmm.VehicleFeedbackPD.factory()``. The paper's cases, its report, the
+control study and sweeps are in `flexmm.studies`; figures in `flexmm.plots`; 3D playback in
+`flexmm.viz`; finite elements and Craig-Bampton in `flexmm.fem`. These load on first use:
+``import flexmm`` loads neither matplotlib nor meshcat.
 """
 
-from flexmm.control.base import Controller, JointCommand, MeasuredState
-from flexmm.control.compensation import VehicleFeedbackPD, compensated_command
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from flexmm.control.end_point import EndPointFeedbackPD
-from flexmm.control.free import FreeJoints
-from flexmm.control.pd import PDController, design_pd
+from flexmm.control.pd import PDController, spec_pd
 from flexmm.control.sensor import SensorModel
-from flexmm.control.stability import ClosedLoopSpectrum, closed_loop_spectrum, critical_value
-from flexmm.control_study import ControlStudy, controlled_system, run_control_study
-from flexmm.dynamics.modes import NaturalFrequencies, natural_frequencies
+from flexmm.control.system import build_system
+from flexmm.control.vehicle_feedback import VehicleFeedbackPD
+from flexmm.dynamics.controller import Controller
+from flexmm.dynamics.modes import natural_frequencies
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import RobotSystem, build_system, with_controller
+from flexmm.dynamics.system import Plant, RobotSystem, SystemOptions, build_plant, close_loop
 from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
-from flexmm.errors import DivergenceError, FlexmmError, ModelError, SpecError
-from flexmm.model.joint_limits import ActuatorCheck, actuator_check
-from flexmm.model.paper_arm import paper_arm, paper_spec_path, paper_urdf_path
+from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ModelError, SpecError
+from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import RobotSpec, load_spec
-from flexmm.model.suspension import Suspension
-from flexmm.model.suspension_design import design_suspension
-from flexmm.model.urdf_generator import write_arm_urdf
-from flexmm.paper_study import PaperStudy, run_paper_study, write_report
-from flexmm.plots import plot_joint_angles, plot_joint_torques, plot_tip_error, plot_vehicle_motion
-from flexmm.results import ResultsError, SimulationResult, load_result
-from flexmm.scenarios import CALIBRATIONS, CASES, calibrated_spec, compare_with_paper, run_case
+from flexmm.results import SimulationResult, load_result
+
+if TYPE_CHECKING:
+    from flexmm import fem, plots, studies, viz  # noqa: F401  (lazy, see __getattr__)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "CALIBRATIONS",
-    "CASES",
-    "ActuatorCheck",
     "CallableTrajectory",
-    "ClosedLoopSpectrum",
-    "ControlStudy",
     "Controller",
     "DivergenceError",
     "EndPointFeedbackPD",
     "FlexmmError",
-    "FreeJoints",
-    "JointCommand",
-    "MeasuredState",
+    "FlexmmWarning",
     "ModelError",
-    "NaturalFrequencies",
     "PDController",
-    "PaperStudy",
+    "Plant",
     "PointToPoint",
-    "ResultsError",
     "RobotModels",
     "RobotSpec",
     "RobotSystem",
@@ -66,35 +61,31 @@ __all__ = [
     "SensorModel",
     "SimulationResult",
     "SpecError",
-    "Suspension",
+    "SystemOptions",
     "VehicleFeedbackPD",
-    "actuator_check",
     "build_models",
+    "build_plant",
     "build_system",
-    "calibrated_spec",
-    "closed_loop_spectrum",
-    "compare_with_paper",
-    "compensated_command",
-    "controlled_system",
-    "critical_value",
-    "design_pd",
-    "design_suspension",
+    "close_loop",
     "load_result",
     "load_spec",
     "natural_frequencies",
-    "paper_arm",
     "paper_spec_path",
-    "paper_urdf_path",
-    "plot_joint_angles",
-    "plot_joint_torques",
-    "plot_tip_error",
-    "plot_vehicle_motion",
-    "run_case",
-    "run_control_study",
-    "run_paper_study",
     "simulate",
     "simulate_reference",
-    "with_controller",
-    "write_arm_urdf",
-    "write_report",
+    "spec_pd",
 ]
+
+# Subpackages loaded on first use (`flexmm.studies.run_case(...)` after `import flexmm`):
+# plots and viz bring matplotlib and meshcat, which a simulation does not need.
+_LAZY = ("fem", "plots", "studies", "viz")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return importlib.import_module(f"flexmm.{name}")
+    raise AttributeError(f"module 'flexmm' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])

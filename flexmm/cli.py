@@ -25,7 +25,7 @@ import numpy as np
 
 from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning
 from flexmm.model.paper_arm import paper_spec_path
-from flexmm.model.spec import load_spec
+from flexmm.model.spec import load_spec, with_urdf
 
 __all__ = ["main"]
 
@@ -45,13 +45,7 @@ def _format_table(rows) -> str:
 
 def _load(spec_path: str | None, model: str | None):
     spec = load_spec(spec_path or paper_spec_path())
-    if model is not None:
-        urdf = Path(model).resolve()
-        spec = dataclasses.replace(spec, model=dataclasses.replace(spec.model, urdf=urdf))
-        from flexmm.model.spec import _urdf_names  # validates the new URDF file
-
-        _urdf_names(urdf, str(spec.file))
-    return spec
+    return spec if model is None else with_urdf(spec, model)
 
 
 def _figures(results, out: Path) -> list[Path]:
@@ -79,7 +73,7 @@ def _progress(quiet: bool):
 
 
 def _cmd_paper(args) -> int:
-    from flexmm.paper_study import file_name, paper_figures, run_paper_study
+    from flexmm.studies.paper import file_name, paper_figures, run_paper_study
 
     spec = _load(args.spec, None)
     out = Path(args.out)
@@ -99,12 +93,12 @@ def _cmd_paper(args) -> int:
     else:
         print(_format_table(rows))
         if control is not None:
-            from flexmm.control_study import control_table
+            from flexmm.studies.control_report import control_table
 
             print(f"\nBeyond the paper: S5 [{control[0].calibration}] with each controller\n")
             print("\n".join(control_table(control[0])))
             if control[0].lift_off is not None:
-                from flexmm.control_study import lift_off_lines
+                from flexmm.studies.control_report import lift_off_lines
 
                 print("\n" + "\n".join(lift_off_lines(control[0].lift_off)))
         print(f"\nresults and figures in {out}/: " + ", ".join(p.name for p in figures))
@@ -112,10 +106,11 @@ def _cmd_paper(args) -> int:
 
 
 def _control_study(spec, args, out: Path):
-    """The controllers on S5 (`flexmm.control_study`): runs saved under out/control/;
+    """The controllers on S5 (`flexmm.studies.control`): runs saved under out/control/;
     returns the study and its figures."""
-    from flexmm.control_study import control_figure, lift_off_figure, run_control_study
-    from flexmm.paper_study import file_name
+    from flexmm.studies.control import run_control_study
+    from flexmm.studies.control_report import control_figure, lift_off_figure
+    from flexmm.studies.paper import file_name
 
     study = run_control_study(spec, progress=_progress(args.quiet))
     for name, result in study.results.items():
@@ -129,8 +124,8 @@ def _control_study(spec, args, out: Path):
 
 
 def _cmd_report(args) -> int:
-    from flexmm.control_study import run_control_study
-    from flexmm.paper_study import run_paper_study, write_report
+    from flexmm.studies.control import run_control_study
+    from flexmm.studies.paper import run_paper_study, write_report
 
     spec = _load(args.spec, None)
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
@@ -140,10 +135,11 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_modes(args) -> int:
+    from flexmm.control.system import build_system
     from flexmm.dynamics.modes import natural_frequencies
-    from flexmm.dynamics.system import build_system
+    from flexmm.dynamics.system import SystemOptions
     from flexmm.dynamics.trajectory import PointToPoint
-    from flexmm.scenarios import calibrated_spec
+    from flexmm.studies.cases import calibrated_spec
 
     spec = _load(args.spec, args.model)
     if spec.flexible and not args.rigid:
@@ -151,8 +147,9 @@ def _cmd_modes(args) -> int:
     held = tuple(spec.pose(args.pose))
     system = build_system(
         spec,
-        locked=args.base == "locked",
-        flexible=bool(spec.flexible) and not args.rigid,
+        SystemOptions(
+            locked=args.base == "locked", flexible=bool(spec.flexible) and not args.rigid
+        ),
         trajectory=PointToPoint(held, held, 1.0),
     )
     modes = natural_frequencies(system, joints=args.joints)
@@ -169,7 +166,7 @@ def _cmd_modes(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from flexmm.scenarios import calibrate_design_rule, calibrate_reported_errors
+    from flexmm.studies.cases import calibrate_design_rule, calibrate_reported_errors
 
     spec = _load(args.spec, None)
     modulus = calibrate_design_rule(spec)
@@ -184,10 +181,11 @@ def _cmd_calibrate(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    from flexmm.control.system import build_system
     from flexmm.dynamics.reference import simulate_reference
     from flexmm.dynamics.simulate import Progress, simulate
-    from flexmm.dynamics.system import build_system
-    from flexmm.scenarios import CASES, case_system, compare_with_paper
+    from flexmm.dynamics.system import SystemOptions
+    from flexmm.studies.cases import CASES, case_system, compare_with_paper
 
     spec = _load(args.spec, args.model)
     if args.case not in CASES:
@@ -202,7 +200,7 @@ def _cmd_run(args) -> int:
     if args.controller is None:
         system = case_system(case.name, spec, calibration)
     else:
-        from flexmm.control_study import controlled_system
+        from flexmm.studies.control import controlled_system
 
         if case.name != "S5":
             raise FlexmmError(
@@ -218,7 +216,10 @@ def _cmd_run(args) -> int:
             system
             if not case.flexible
             else build_system(
-                spec, locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
+                spec,
+                SystemOptions(
+                    locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
+                ),
             )
         )
         progress = None if args.quiet else Progress(f"{case.name} nonlinear ABA")
@@ -243,7 +244,7 @@ def _cmd_run(args) -> int:
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
     _print_lift_off(results[case.name])
     if args.controller is not None:
-        from flexmm.model.joint_limits import actuator_check
+        from flexmm.dynamics.actuators import actuator_check
 
         check = actuator_check(system, results[case.name])
         print(
@@ -284,8 +285,8 @@ def _print_lift_off(result) -> None:
 
 
 def _cmd_cases(args) -> int:
-    from flexmm.control_study import CONTROLLERS
-    from flexmm.scenarios import CASES
+    from flexmm.studies.cases import CASES
+    from flexmm.studies.control_variants import CONTROLLERS
 
     for case in CASES.values():
         print(f"{case.name:<5} {case.title}")

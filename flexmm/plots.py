@@ -17,7 +17,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexmm.errors import FlexmmError
-from flexmm.results import SimulationResult, write_file_atomically
+from flexmm.io import write_file_atomically
+from flexmm.results import SimulationResult
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

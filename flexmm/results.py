@@ -21,20 +21,19 @@ import hashlib
 import json
 import math
 import os
-import platform
 import re
-import tempfile
 import warnings
 import zipfile
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
 from flexmm.errors import FlexmmError, FlexmmWarning
+from flexmm.io import fsync_directory, remove_stale_temporaries, write_temporary
 
 __all__ = [
     "ARRAY_FIELDS",
@@ -47,7 +46,6 @@ __all__ = [
     "SimulationResult",
     "check_inputs",
     "load_result",
-    "write_file_atomically",
 ]
 
 FORMAT = "flexmm-results"
@@ -76,12 +74,6 @@ RESERVED_METADATA_KEYS = frozenset(
 # and never one of np.savez's own parameter names.
 _EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SAVEZ_PARAMETERS = frozenset({"file", "args", "kwds", "allow_pickle"})
-_TEMP_SUFFIX = ".tmp"
-# .<file>.<host>.<pid>.<random>.tmp: a later save can tell a killed writer's leftovers
-_TEMP_NAME = re.compile(
-    r"\.(?P<file>results\.npz|metadata\.json)\.(?P<host>[A-Za-z0-9_-]+)\.(?P<pid>\d+)\..+\.tmp"
-)
-_FILE_MODE = 0o644  # temp files are created 0600; results are meant to be shared
 _HASH_CHUNK = 1 << 20
 
 
@@ -285,10 +277,10 @@ class SimulationResult:
         if folder.exists() and not folder.is_dir():
             raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-        _remove_stale_temporaries(folder)
+        remove_stale_temporaries(folder, frozenset({RESULTS_FILE, METADATA_FILE}))
 
         npz_path = folder / RESULTS_FILE
-        npz_temp = _write_temporary(npz_path, lambda stream: np.savez(stream, **self.arrays()))
+        npz_temp = write_temporary(npz_path, lambda stream: np.savez(stream, **self.arrays()))
         try:
             document = self.metadata_dict()
             document.update(
@@ -299,7 +291,7 @@ class SimulationResult:
                 npz_sha256=_sha256_of_file(npz_temp),
             )
             text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
-            metadata_temp = _write_temporary(
+            metadata_temp = write_temporary(
                 folder / METADATA_FILE, lambda stream: stream.write(text.encode())
             )
             try:
@@ -312,7 +304,7 @@ class SimulationResult:
             # BaseException too: a Ctrl-C mid-save must not leave a stray temp file.
             npz_temp.unlink(missing_ok=True)
             raise
-        _fsync_directory(folder)
+        fsync_directory(folder)
         return folder
 
     @classmethod
@@ -430,42 +422,6 @@ def check_inputs(
             stacklevel=2,
         )
     return tuple(problems)
-
-
-def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[bytes]], Any]) -> Path:
-    """Write a file via ``write(stream)`` so that ``path`` is either old or complete, never partial.
-
-    The bytes go to a temporary file in the same folder (same file system, so the rename is
-    atomic), are flushed and fsync'ed, then ``os.replace``-d onto ``path``. The temporary file is
-    removed if anything fails. Returns ``path``.
-    """
-    path = Path(path)
-    temp = _write_temporary(path, write)
-    try:
-        os.replace(temp, path)
-    except BaseException:
-        temp.unlink(missing_ok=True)
-        raise
-    _fsync_directory(path.parent)
-    return path
-
-
-def _write_temporary(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
-    """A complete, fsync'ed temporary file beside ``path`` holding what ``write`` wrote."""
-    descriptor, temp_name = tempfile.mkstemp(
-        dir=path.parent, prefix=_temp_prefix(path.name), suffix=_TEMP_SUFFIX
-    )
-    try:
-        with os.fdopen(descriptor, "wb") as stream:
-            write(stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temp_name, _FILE_MODE)
-    except BaseException:
-        # BaseException too: a Ctrl-C mid-write must not leave a stray temp file.
-        Path(temp_name).unlink(missing_ok=True)
-        raise
-    return Path(temp_name)
 
 
 # -- validation ---------------------------------------------------------------------------------
@@ -631,50 +587,6 @@ def _sha256_of_file(path: Path) -> str:
         while chunk := stream.read(_HASH_CHUNK):
             digest.update(chunk)
     return digest.hexdigest()
-
-
-def _host() -> str:
-    return re.sub(r"[^A-Za-z0-9_-]", "_", platform.node()) or "host"
-
-
-def _temp_prefix(name: str) -> str:
-    return f".{name}.{_host()}.{os.getpid()}."
-
-
-def _remove_stale_temporaries(folder: Path) -> None:
-    """Delete the temporary files of saves into ``folder`` whose process died (SIGKILL, power
-    loss) on this host: they are never results, and a large one would otherwise stay for good.
-    A writer still running, or on another host, is left alone."""
-    if os.name != "posix":
-        return
-    host = _host()
-    for path in folder.iterdir():
-        match = _TEMP_NAME.fullmatch(path.name)
-        if match is None or match["host"] != host:
-            continue
-        pid = int(match["pid"])
-        if pid == os.getpid():
-            continue
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            path.unlink(missing_ok=True)
-        except (PermissionError, OSError):
-            continue  # alive (another user's), or unknown: keep
-
-
-def _fsync_directory(folder: Path) -> None:
-    # Makes the rename itself durable on POSIX; Windows cannot open a folder, and needs not.
-    try:
-        descriptor = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(descriptor)
-    except OSError:
-        pass
-    finally:
-        os.close(descriptor)
 
 
 def _read_metadata(folder: Path) -> dict[str, Any]:

@@ -5,7 +5,7 @@ and animation (`meshcat.animation.Animation`: every object is set once, then mov
 per-frame transforms):
 
 * the vehicle and every rigid link with its URDF visuals (box, cylinder, sphere, mesh; the
-  URDF named by ``system.spec.model.urdf``, read with yourdfpy), the payload among them;
+  URDF of ``system.spec.model``, read by the safe reader), the payload among them;
 * every flexible link along its deformed centreline, as a chain of short cylinders
   (one per beam element, each moved by its own transform) through its FE nodes, instead of
   the link's rigid URDF visuals;
@@ -27,8 +27,8 @@ point of the arm (the world displacement the elastic coordinates cause, over the
 m) is drawn about `TARGET_DRAWN_DISPLACEMENT` (5 cm), rounded to 1, 2 or 5 × 10^k and
 never below 1; `Playback.magnification` and the caption report it.
 
-meshcat is an optional dependency: ``import flexmm`` works without it; importing this
-module without it raises an ImportError that says how to install it. Building the meshcat
+meshcat is a dependency of flexmm, loaded only when this module is (``import flexmm`` does
+not load it). Building the meshcat
 scene for a Jupyter cell or an HTML file starts meshcat's local server (zmq + websocket on
 127.0.0.1) for the time of the export and stops it afterwards.
 """
@@ -41,7 +41,6 @@ import io
 import math
 import numbers
 import os
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,8 +62,11 @@ except ImportError as exc:  # pragma: no cover - exercised by a test that hides 
 
 from flexmm.dynamics.motion_history import BodyMotion, body_motion
 from flexmm.dynamics.system import RobotSystem
-from flexmm.errors import FlexmmError, FlexmmWarning
-from flexmm.results import SimulationResult, write_file_atomically
+from flexmm.errors import FlexmmError
+from flexmm.io import write_file_atomically
+from flexmm.model.meshes import resolve_mesh
+from flexmm.model.urdf_reader import read_urdf
+from flexmm.results import SimulationResult
 
 __all__ = [
     "CAPTION_PATH",
@@ -131,22 +133,26 @@ class VisualShape:
     mesh_file: Path | None = None
 
 
-def read_urdf_visuals(urdf: str | os.PathLike[str]) -> dict[str, tuple[VisualShape, ...]]:
-    """The visuals of every link of ``urdf``: link name -> its shapes (links without
-    visuals are left out). Mesh files are resolved relative to the URDF, through
-    ``package://`` (ROS_PACKAGE_PATH, the URDF's parent folders, example-robot-data) or
-    ``file://``; a mesh that cannot be found is left out with a `FlexmmWarning`."""
-    import yourdfpy
+def read_urdf_visuals(
+    urdf: str | os.PathLike[str], text: str | None = None
+) -> dict[str, tuple[VisualShape, ...]]:
+    """The visuals of every link of ``urdf`` (or of ``text``, a URDF whose meshes are
+    resolved from ``urdf``'s folder): link name -> its shapes (links without visuals are left
+    out). The URDF is read by the safe reader (`flexmm.model.urdf_reader.read_urdf`) and its
+    meshes found by `flexmm.model.meshes.resolve_mesh`, the URDF checks' own rule.
 
+    Raises:
+        ModelError: the URDF, or one of its meshes, is not one flexmm reads.
+    """
     path = Path(urdf)
-    robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False)
+    robot = read_urdf(path, text)
     named_colors = {
         m.name: tuple(float(c) for c in m.color.rgba)
-        for m in (robot.robot.materials or [])
+        for m in (robot.materials or [])
         if m.name and m.color is not None
     }
     shapes: dict[str, tuple[VisualShape, ...]] = {}
-    for link in robot.robot.links:
+    for link in robot.links:
         found: list[VisualShape] = []
         for i, visual in enumerate(link.visuals or []):
             shape = _visual_shape(path, link.name, i, visual, named_colors)
@@ -182,46 +188,13 @@ def _visual_shape(urdf: Path, link: str, index: int, visual, named_colors) -> Vi
     if geometry.sphere is not None:
         return VisualShape(link, name, "sphere", origin, (float(geometry.sphere.radius),), rgba)
     if geometry.mesh is not None:
-        file = _resolve_mesh(urdf, geometry.mesh.filename)
-        if file is None:
-            warnings.warn(
-                f"{urdf}: link '{link}': mesh '{geometry.mesh.filename}' not found; "
-                "it is not drawn",
-                FlexmmWarning,
-                stacklevel=3,
-            )
-            return None
+        file = resolve_mesh(geometry.mesh.filename, urdf, where=f"{urdf}: link '{link}': mesh")
         scale = geometry.mesh.scale
         if scale is None:
             scale = (1.0, 1.0, 1.0)
         elif np.isscalar(scale):
             scale = (float(scale),) * 3
         return VisualShape(link, name, "mesh", origin, tuple(float(s) for s in scale), rgba, file)
-    return None
-
-
-def _resolve_mesh(urdf: Path, filename: str) -> Path | None:
-    """The file a URDF mesh ``filename`` names, or None when it cannot be found."""
-    if filename.startswith("file://"):
-        candidate = Path(filename[len("file://") :])
-        return candidate if candidate.is_file() else None
-    if not filename.startswith("package://"):
-        candidate = (urdf.parent / filename).resolve()
-        return candidate if candidate.is_file() else None
-    package, _, rest = filename[len("package://") :].partition("/")
-    # folders that are the package, or that hold it
-    roots = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
-    roots += list(urdf.resolve().parents)
-    with contextlib.suppress(ImportError, OSError):
-        from example_robot_data.robots_loader import getModelPath
-
-        # <share>/example-robot-data/robots; other packages sit beside it in <share>
-        robots = Path(getModelPath("")).resolve()
-        roots += [robots.parent, robots.parent.parent]
-    for root in roots:
-        candidate = root / rest if root.name == package else root / package / rest
-        if candidate.is_file():
-            return candidate
     return None
 
 
@@ -378,7 +351,7 @@ class Playback:
     """meshcat playback of ``result``, a perturbation-method run of ``system``.
 
     Args:
-        system: the simulated system (e.g. ``flexmm.scenarios.case_system("S5")``).
+        system: the simulated system (e.g. ``flexmm.studies.cases.case_system("S5")``).
         result: ``flexmm.simulate(system)``.
         magnification: factor on the elastic deformation; None chooses it (module doc).
         fps: frames per second of the animation; the result is sampled every
@@ -430,7 +403,7 @@ class Playback:
         self.motion: BodyMotion = body_motion(system, drawn, every=self.every)
         self.motion = dataclasses.replace(self.motion, magnification=self.magnification)
         spec = system.spec.model
-        self.visuals = read_urdf_visuals(spec.urdf)
+        self.visuals = read_urdf_visuals(spec.urdf, spec.urdf_text)
         self.vehicle_link = spec.vehicle_link
         self.tip_link = spec.tip_link
         sections = {link.link: link for link in system.spec.flexible}

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from flexmm.dynamics.system import build_system
+from flexmm.control.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.robot import build_models
 from flexmm.model.spec import load_spec
@@ -22,9 +23,9 @@ def paper_models(paper_spec):
 
 @pytest.fixture(scope="session")
 def s1_system(paper_spec):
-    return build_system(paper_spec, locked=True, feedforward="gravity")
+    return build_system(paper_spec, SystemOptions(locked=True, feedforward="gravity"))
 
 
 @pytest.fixture(scope="session")
 def suspension_system(paper_spec):
-    return build_system(paper_spec, locked=False, feedforward="gravity")
+    return build_system(paper_spec, SystemOptions(locked=False, feedforward="gravity"))

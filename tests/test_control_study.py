@@ -8,16 +8,15 @@ import json
 import numpy as np
 import pytest
 
-from flexmm.control_study import (
-    CONTROLLERS,
-    END_POINT_SENSOR,
+from flexmm.dynamics.actuators import actuator_check, effort_limits
+from flexmm.studies.control import run_control_study
+from flexmm.studies.control_report import (
     control_figure,
     control_report,
     control_table,
     lift_off_lines,
-    run_control_study,
 )
-from flexmm.model.joint_limits import actuator_check, effort_limits
+from flexmm.studies.control_variants import CONTROLLERS, END_POINT_SENSOR
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +99,10 @@ def test_peak_torques_are_checked_against_the_spec_or_urdf_limits(paper_spec, s1
         paper_spec,
         control=dataclasses.replace(paper_spec.control, effort_limits=(250.0, 500.0, 400.0)),
     )
-    check = actuator_check(dataclasses.replace(s1_system, spec=tight), result)
+    check = actuator_check(
+        dataclasses.replace(s1_system, plant=dataclasses.replace(s1_system.plant, spec=tight)),
+        result,
+    )
     assert check.exceeded == ("joint2",)
     assert check.ratio[1] == pytest.approx(result.peak_joint_torque[1] / 500.0)
     urdf = dataclasses.replace(

@@ -10,16 +10,17 @@ import pinocchio as pin
 import pytest
 
 from flexmm.cli import main
+from flexmm.control.system import build_system
 from flexmm.dynamics.nonlinear import SuspensionForce, lift_off_events
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners
 from flexmm.model.paper_arm import HEAVY_PAYLOAD_MASS, heavy_payload_urdf_path, paper_arm
 from flexmm.model.urdf_generator import arm_urdf_string
 from flexmm.results import SimulationResult
-from flexmm.scenarios import CASES, case_spec, case_system, run_case
+from flexmm.studies.cases import CASES, case_spec, case_system, run_case
 
 
 def test_committed_heavy_payload_urdf_equals_generator_output():
@@ -59,7 +60,9 @@ def test_the_law_alone_changes_nothing_until_a_wheel_nears_lifting(runs):
         system.spec,
         suspension=dataclasses.replace(system.spec.suspension, nonlinear=CornerLaw()),
     )
-    result = simulate(dataclasses.replace(system, spec=spec))
+    result = simulate(
+        dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=spec))
+    )
     normal = result.extra["corner_normal_force"]
     first = int(np.argmax(normal[:, 2] < system.suspension.corner_stiffness[2] * 0.002))
     assert first > 0 and lift_off_events(result)[0].corner == 2
@@ -104,7 +107,7 @@ def test_rigid_s5l_follows_the_nonlinear_aba_reference_with_the_law(paper_spec):
     of it (the linear path on the linear springs: 9 %), both see the rear-right wheel lift
     near 0.65 s; the law's correction alone, on linearised springs, strays much further."""
     spec = case_spec(CASES["S5L"], paper_spec)
-    system = build_system(spec, locked=False)
+    system = build_system(spec, SystemOptions(locked=False))
     pert, ref = simulate(system), simulate_reference(system, step=5e-4)
     corners = NonlinearCorners(system.suspension, spec.suspension.nonlinear)
 
@@ -123,4 +126,4 @@ def test_rigid_s5l_follows_the_nonlinear_aba_reference_with_the_law(paper_spec):
     alone = dataclasses.replace(
         spec, suspension=dataclasses.replace(spec.suspension, nonlinear=CornerLaw())
     )
-    assert spread(simulate(build_system(alone, locked=False))) > 3 * spread(pert)
+    assert spread(simulate(build_system(alone, SystemOptions(locked=False)))) > 3 * spread(pert)

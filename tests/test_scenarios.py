@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from flexmm.results import load_result
-from flexmm.scenarios import CASES, run_case
+from flexmm.studies.cases import CASES, run_case
 
 
 def test_cases_are_the_papers():
@@ -44,7 +44,7 @@ def test_metadata_records_inputs_and_versions():
 
 def test_calibrations_still_meet_their_targets(paper_spec):
     """design_rule: lowest natural frequency 30 Hz (1%); reported_errors: S4 = 12 mm (2%)."""
-    from flexmm.scenarios import calibrated_spec, lowest_frequency
+    from flexmm.studies.cases import calibrated_spec, lowest_frequency
 
     assert lowest_frequency(calibrated_spec(paper_spec, "design_rule")) == pytest.approx(
         30.0, rel=0.01

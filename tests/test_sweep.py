@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexmm.errors import SpecError
-from flexmm.sweep import Variant, apply_variant, run_sweep
+from flexmm.studies.sweep import Variant, apply_variant, run_sweep
 
 VARIANTS = [Variant(f"fz{f:.2f}", {"suspension.frequency_z": f}) for f in (1.4, 1.5, 1.6)]
 

@@ -21,8 +21,8 @@ import umsgpack
 import flexmm
 import flexmm.viz as viz
 from flexmm.dynamics.motion_history import body_motion
-from flexmm.errors import FlexmmError, FlexmmWarning
-from flexmm.scenarios import case_system
+from flexmm.errors import FlexmmError
+from flexmm.studies.cases import case_system
 
 _COMMAND = re.compile(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)")
 
@@ -81,7 +81,7 @@ def test_the_core_package_imports_without_meshcat():
         """
         import sys
         sys.modules["meshcat"] = None
-        import flexmm, flexmm.scenarios, flexmm.sweep, flexmm.dynamics.motion_history
+        import flexmm, flexmm.studies.cases, flexmm.studies.sweep, flexmm.dynamics.motion_history
         assert "flexmm.viz" not in sys.modules
         """
     )
@@ -262,13 +262,13 @@ def test_urdf_visuals_with_meshes(tmp_path):
             <robot name="r">
               <material name="red"><color rgba="1 0 0 1"/></material>
               <link name="a">
+                <inertial><mass value="1"/>
+                  <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>
                 <visual><geometry><mesh filename="part.stl" scale="2 2 2"/></geometry>
                   <material name="red"/></visual>
                 <visual><geometry>
                   <mesh filename="package://example-robot-data/robots/ur_description/meshes/ur5/visual/base.dae"/>
                 </geometry></visual>
-                <visual><geometry><mesh filename="package://nowhere/missing.stl"/></geometry>
-                </visual>
               </link>
               <link name="b"/>
               <joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint>
@@ -276,8 +276,7 @@ def test_urdf_visuals_with_meshes(tmp_path):
             """
         )
     )
-    with pytest.warns(FlexmmWarning, match="missing.stl"):
-        visuals = viz.read_urdf_visuals(urdf)
+    visuals = viz.read_urdf_visuals(urdf)  # example-robot-data's package from anywhere
     assert set(visuals) == {"a"}
     stl, dae = visuals["a"]
     assert stl.kind == "mesh" and stl.mesh_file == tmp_path / "part.stl"

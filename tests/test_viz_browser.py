@@ -20,7 +20,7 @@ pytest.importorskip("meshcat")
 from PIL import Image
 
 import flexmm
-from flexmm.scenarios import case_system
+from flexmm.studies.cases import case_system
 from flexmm.viz import save_playback_html
 
 CHROMIUM = Path("/usr/bin/chromium")

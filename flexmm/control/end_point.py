@@ -25,10 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from flexmm.control.base import JointCommand, MeasuredState
-from flexmm.control.pd import PDController
+from flexmm.control.pd import PDController, spec_pd
 from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
 from flexmm.control.tip_kinematics import damped_inverse, nominal_tip
+from flexmm.dynamics.controller import JointCommand, MeasuredState
+from flexmm.dynamics.perturbation import PerturbationModel
+from flexmm.dynamics.system import ControllerFactory, Plant
+from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import FlexmmError
 
 __all__ = ["END_POINT_LAWS", "EndPointFeedbackPD"]
@@ -109,10 +112,10 @@ class EndPointFeedbackPD(PDController):
             return None
         return noise @ self.sensor.input_matrix(3).T
 
-    def nonlinear_force(self, system, times):
+    def nonlinear_force(self, perturbation: PerturbationModel, times: np.ndarray):
         if self.sensor.range is None:
             return None
-        pert = system.perturbation
+        pert = perturbation
         s, e0, _, _, _ = self._signals(pert, times)
         signal = e0 + self.sensor.noise_samples(times, 3)
         b = self.sensor.input_matrix(3)
@@ -137,14 +140,29 @@ class EndPointFeedbackPD(PDController):
         fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
         return cls(**fields, nominal=nominal, target=target, **options)
 
+    @classmethod
+    def factory(cls, target: JointTrajectory | None = None, **options) -> ControllerFactory:
+        """A `ControllerFactory`: the end-point loop on the plant's sidecar PD (`spec_pd`),
+        its target ``target`` (default: the plant's tip reference, the uncorrected command);
+        ``options``: the loop's fields (law, gain, tip_stiffness, sensor, inner...). An
+        ``inner`` given as a factory is made for the same plant."""
+
+        def make(plant: Plant) -> EndPointFeedbackPD:
+            settings = dict(options)
+            inner = settings.get("inner")
+            if inner is not None and not isinstance(inner, PDController):
+                settings["inner"] = inner(plant)
+            aim = plant.tip_reference if target is None else target
+            return cls.from_pd(spec_pd(plant), plant.nominal, aim, **settings)
+
+        return make
+
 
 def _target_tip(perturbation, pd: PDController, target, times):
     """The target tip (world, m) and its velocity (m/s): rigid forward kinematics of the
     target command, elastic joints at rest, the vehicle where it sits at t = 0 under the
     joint PD (its nominal pose ⊕ the static vehicle deviation of K(0) x₀ = F(0)), which is
     the reference the reported tip error uses (`result_from_configurations`)."""
-    from flexmm.dynamics.perturbation import PerturbationModel
-
     nominal = perturbation.nominal
     model = nominal.model
     data = model.createData()
@@ -153,15 +171,9 @@ def _target_tip(perturbation, pd: PDController, target, times):
     arm_v = models.arm_v(locked)
     base = None
     if not locked:
-        held = PerturbationModel(
-            nominal,
-            perturbation.suspension,
-            pd,
-            perturbation.flexible,
-            perturbation.layout,
-            perturbation.kept,
-            perturbation.n_full,
-        ).history(np.array([0.0]))
+        held = PerturbationModel(nominal, perturbation.suspension, pd, perturbation.setup).history(
+            np.array([0.0])
+        )
         rest = np.linalg.solve(held.K[0], held.F[0])
         vehicle = np.zeros(model.nv)
         vehicle[:6] = rest[perturbation.layout.vehicle]

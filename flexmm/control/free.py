@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.dynamics.coordinates import CoordinateLayout
 
 __all__ = ["FreeJoints"]

@@ -17,13 +17,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.dynamics.system import Plant
 from flexmm.errors import SpecError
 from flexmm.model.robot import RobotModels
 from flexmm.model.spec import ControlSpec
 
-__all__ = ["PDController", "design_pd"]
+__all__ = ["PDController", "design_pd", "spec_pd"]
 
 
 @dataclass(frozen=True)
@@ -104,3 +105,11 @@ def design_pd(spec: ControlSpec, models: RobotModels, design_joints: np.ndarray)
         arm_q=models.arm_q_fixed,
         arm_v=models.arm_v_fixed,
     )
+
+
+def spec_pd(plant: Plant) -> PDController:
+    """The sidecar's ``[control]`` PD (paper §3), a `ControllerFactory`: gains from the
+    fixed-base rigid inertia at ``control.design_pose``, feed-forward from the rigid models
+    as simulated (gravity off when the run has none)."""
+    spec = plant.spec
+    return design_pd(spec.control, plant.rigid_models, spec.pose(spec.control.design_pose))

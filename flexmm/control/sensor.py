@@ -27,7 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SaturationForce", "SensorFeedback", "SensorModel", "sensor_feedback"]
+from flexmm.dynamics.controller import SensorFeedback
+
+__all__ = ["SaturationForce", "SensorModel", "sensor_feedback"]
 
 
 @dataclass(frozen=True)
@@ -155,35 +157,6 @@ class _Channel:
     def vector(self, name: str) -> np.ndarray:
         value = getattr(self, name)
         return np.zeros(len(self.b)) if value is None else value
-
-
-@dataclass(frozen=True)
-class SensorFeedback:
-    """The controller's sensor terms on the augmented coordinates (x, z): x the n
-    perturbation coordinates, z the s sensor states appended after them.
-
-    Attributes:
-        names: the s states' names.
-        mass, damping, stiffness: (s, s) the filters' own terms (constant).
-        input_stiffness: (N, s, n) the filters' coupling to x (−B S).
-        force: (N, s) the filters' forcing by the nominal signal (B y₀).
-        gain_q, gain_v: (N, joints, n + s) torque per unit augmented coordinate and rate.
-        feedforward: (N, joints) torque from the nominal signal, N·m.
-    """
-
-    names: tuple[str, ...]
-    mass: np.ndarray
-    damping: np.ndarray
-    stiffness: np.ndarray
-    input_stiffness: np.ndarray
-    force: np.ndarray
-    gain_q: np.ndarray
-    gain_v: np.ndarray
-    feedforward: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return len(self.names)
 
 
 def sensor_feedback(

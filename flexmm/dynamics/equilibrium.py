@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from flexmm.control.base import Controller, JointCommand, MeasuredState
+from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.errors import DivergenceError
 from flexmm.model.robot import RobotModels
 from flexmm.model.suspension import Suspension

@@ -3,46 +3,73 @@ reduced FE links, and the layout of the perturbation coordinates."""
 
 from __future__ import annotations
 
-import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
 from flexmm.dynamics.coordinates import VEHICLE_NAMES, CoordinateLayout
-from flexmm.dynamics.flexible import build_flexible_link
-from flexmm.dynamics.perturbation import FlexibleAttachment
+from flexmm.dynamics.flexible import FlexibleLink, build_flexible_link
 from flexmm.errors import SpecError
 from flexmm.fem import DOF_NAMES
 from flexmm.model.flexible_urdf import elastic_joint_name, flexible_urdf
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import RobotSpec
 
-__all__ = ["flexible_setup"]
+__all__ = ["FlexibleAttachment", "FlexibleSetup", "flexible_setup"]
 
 
-def _scaled(link_spec, scale: float):
-    if scale == 1.0:
-        return link_spec
-    joint = link_spec.joint_stiffness
-    return dataclasses.replace(
-        link_spec,
-        youngs_modulus=link_spec.youngs_modulus * scale,
-        joint_stiffness=None if joint is None else tuple(k * scale for k in joint),
-    )
+@dataclass(frozen=True)
+class FlexibleAttachment:
+    """Where a flexible link sits in the Pinocchio model and the coordinate vector.
 
-
-def flexible_setup(spec: RobotSpec, locked: bool, stiffness_scale: float = 1.0):
-    """(models, attachments, layout, kept, n_full) of the spec's robot with its
-    ``[flexible.*]`` links as reduced FE bodies.
-
-    The full coordinate vector is Pinocchio's velocity vector (vehicle, joints, six per
-    elastic joint) followed by the links' modal coordinates; ``kept`` drops the elastic-joint
-    DOFs that are not Craig-Bampton boundary DOFs (held rigid).
+    Attributes:
+        link: its invariants.
+        joint_id: Pinocchio joint that moves the link.
+        elastic_joint_id: Pinocchio joint at its distal interface.
+        eta: indices of η (Ψ's columns) in the full coordinate vector.
     """
-    if not (np.isfinite(stiffness_scale) and stiffness_scale > 0):
-        raise SpecError(str(spec.file), "stiffness_scale", "a positive factor", stiffness_scale)
+
+    link: FlexibleLink
+    joint_id: int
+    elastic_joint_id: int
+    eta: np.ndarray
+
+
+@dataclass(frozen=True)
+class FlexibleSetup:
+    """A robot with flexible links, ready for the perturbation equations.
+
+    Attributes:
+        models: Pinocchio models with an elastic 6-DOF joint at each flexible link's distal
+            interface (``<link>__elastic``).
+        attachments: the reduced FE links and where they attach.
+        layout: the perturbation coordinates (vehicle, joints, kept interface DOFs, modes).
+        kept: indices of the full coordinates (Pinocchio's velocity vector, then the modal
+            coordinates) that are perturbation coordinates: interface DOFs that are not
+            Craig-Bampton boundary DOFs are held rigid and dropped.
+        n_full: size of the full coordinate vector.
+    """
+
+    models: RobotModels
+    attachments: tuple[FlexibleAttachment, ...]
+    layout: CoordinateLayout
+    kept: np.ndarray
+    n_full: int
+
+
+def flexible_setup(spec: RobotSpec, locked: bool) -> FlexibleSetup:
+    """The spec's robot with its ``[flexible.*]`` links as reduced FE bodies."""
+    if not spec.flexible:
+        raise SpecError(
+            str(spec.file),
+            "flexible",
+            "at least one [flexible.<link>] table for a flexible-link run",
+        )
     order = [name for name in spec.model.arm_joints]
-    link_specs = {f.link: _scaled(f, stiffness_scale) for f in spec.flexible}
-    text, interfaces = flexible_urdf(spec.model.urdf, tuple(link_specs), spec.model.tip_link)
+    link_specs = {f.link: f for f in spec.flexible}
+    text, interfaces = flexible_urdf(
+        spec.model.urdf, tuple(link_specs), spec.model.tip_link, spec.model.urdf_text
+    )
     models: RobotModels = build_models(spec, text)
     model = models.model(locked)
     nv = model.nv
@@ -86,4 +113,4 @@ def flexible_setup(spec: RobotSpec, locked: bool, stiffness_scale: float = 1.0):
     vehicle = np.arange(6) if not locked else np.zeros(0, dtype=int)
     elastic = np.array([i for i, n in enumerate(kept_names) if "." in n], dtype=int)
     layout = CoordinateLayout(kept_names, vehicle, joints, elastic)
-    return models, tuple(attachments), layout, kept, nv + n_modal
+    return FlexibleSetup(models, tuple(attachments), layout, kept, nv + n_modal)

@@ -20,7 +20,7 @@ import itertools
 import numpy as np
 import pinocchio as pin
 
-from flexmm.control.base import JointCommand
+from flexmm.dynamics.controller import JointCommand
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.model.robot import RobotModels

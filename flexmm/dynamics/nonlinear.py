@@ -167,8 +167,7 @@ class SuspensionForce:
 
 def nonlinear_forces(system, times: np.ndarray) -> list[NonlinearForce]:
     """The system's nonlinear terms on `times`: the nonlinear suspension (when the spec asks)
-    and, if the controller has a method `nonlinear_force(system, times)` returning a
-    NonlinearForce or None, that one.
+    and the controller's own (`Controller.nonlinear_force`), if it has one.
 
     A spec's nonlinear law is ignored when the system is built locked (``locked=True``
     overriding the spec): there is no suspension for it to act on."""
@@ -192,9 +191,8 @@ def nonlinear_forces(system, times: np.ndarray) -> list[NonlinearForce]:
                 system.perturbation.layout.vehicle,
             )
         )
-    hook = getattr(system.controller, "nonlinear_force", None)
-    if callable(hook):
-        extra = hook(system, times)
+    if system.controller is not None:
+        extra = system.controller.nonlinear_force(system.perturbation, times)
         if extra is not None:
             forces.append(extra)
     return forces

@@ -24,21 +24,21 @@ the selection P: the equations solved are Pᵀ(·)P.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline, interp1d
 
-from flexmm.control.base import Controller
+from flexmm.dynamics.controller import Controller
 from flexmm.dynamics.coordinates import CoordinateLayout
-from flexmm.dynamics.flexible import FlexibleLink, LinkKinematics, flexible_link_terms
+from flexmm.dynamics.flexible import LinkKinematics, flexible_link_terms
+from flexmm.dynamics.flexible_setup import FlexibleAttachment, FlexibleSetup
 from flexmm.dynamics.nominal import NominalMotion
 from flexmm.model.suspension import Suspension
 from flexmm.spatial import exponential_block_many
 
-__all__ = ["FlexibleAttachment", "LinearTerms", "PerturbationModel", "TermHistory"]
+__all__ = ["LinearTerms", "PerturbationModel", "TermHistory"]
 
 
 @dataclass(frozen=True)
@@ -110,23 +110,6 @@ class TermHistory:
         return TermHistory(times, **fields)
 
 
-@dataclass(frozen=True)
-class FlexibleAttachment:
-    """Where a flexible link sits in the Pinocchio model and the coordinate vector.
-
-    Attributes:
-        link: its invariants.
-        joint_id: Pinocchio joint that moves the link.
-        elastic_joint_id: Pinocchio joint at its distal interface.
-        eta: indices of η (Ψ's columns) in the full coordinate vector.
-    """
-
-    link: FlexibleLink
-    joint_id: int
-    elastic_joint_id: int
-    eta: np.ndarray
-
-
 class PerturbationModel:
     """Assembles `LinearTerms` along the nominal motion.
 
@@ -134,11 +117,8 @@ class PerturbationModel:
         nominal: the nominal motion.
         suspension: the vehicle's suspension (None when locked).
         controller: joint controller, or None when the joints are driven kinematically.
-        flexible: flexible links (empty for a rigid robot).
-        layout: the coordinate layout (default: the rigid one).
-        kept: indices of the full coordinates (Pinocchio velocity coordinates, then modal
-            coordinates) that are perturbation coordinates (default: all).
-        n_full: size of the full coordinate vector (default: the model's nv).
+        flexible: the flexible links' setup (None for a rigid robot: the coordinates are
+            then Pinocchio's velocity vector, the rigid layout).
     """
 
     def __init__(
@@ -146,21 +126,25 @@ class PerturbationModel:
         nominal: NominalMotion,
         suspension: Suspension | None,
         controller: Controller | None,
-        flexible: Sequence[FlexibleAttachment] = (),
-        layout: CoordinateLayout | None = None,
-        kept: np.ndarray | None = None,
-        n_full: int | None = None,
+        flexible: FlexibleSetup | None = None,
     ):
         self.nominal = nominal
         self.model = nominal.model
         self.data = self.model.createData()
         self._kin_data = self.model.createData()
-        self.layout = layout or CoordinateLayout.rigid(nominal.models.joint_names, nominal.locked)
-        self.n_full = self.model.nv if n_full is None else int(n_full)
-        self.kept = np.arange(self.n_full) if kept is None else np.asarray(kept, dtype=int)
+        self.setup = flexible
+        if flexible is None:
+            self.layout = CoordinateLayout.rigid(nominal.models.joint_names, nominal.locked)
+            self.n_full = self.model.nv
+            self.kept = np.arange(self.n_full)
+            self.flexible: tuple[FlexibleAttachment, ...] = ()
+        else:
+            self.layout = flexible.layout
+            self.n_full = int(flexible.n_full)
+            self.kept = np.asarray(flexible.kept, dtype=int)
+            self.flexible = tuple(flexible.attachments)
         self.suspension = None if nominal.locked else suspension
         self.controller = controller
-        self.flexible = tuple(flexible)
         self._gravity = np.array(self.model.gravity.linear)
         # velocity indices of the 6-DOF joints (vehicle, elastic joints)
         self._six_dof = [j.idx_v + np.arange(6) for j in self.model.joints[1:] if j.nv == 6]

@@ -55,7 +55,7 @@ def simulate_reference(
 
     def torques(t, q, v):
         q_cmd, qd_cmd, qdd_cmd = trajectory(t)
-        from flexmm.control.base import JointCommand
+        from flexmm.dynamics.controller import JointCommand
 
         tau_joint = controller.torque(
             t, JointCommand(q_cmd, qd_cmd, qdd_cmd), measured_state(system, t, q, v)

@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from flexmm.control.base import MeasuredState
+from flexmm.dynamics.controller import MeasuredState
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.system import RobotSystem
@@ -100,6 +100,7 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
         "spec": _jsonable(spec),
         "spec_sha256": _sha256(spec.file) if Path(spec.file).is_file() else None,
         "urdf_sha256": _sha256(spec.model.urdf),
+        "options": _jsonable(system.options),
         "versions": {name: _version(name) for name in ("flexmm", "pin", "numpy", "scipy")},
     }
     if system.controller is not None and hasattr(system.controller, "kp"):
@@ -123,6 +124,10 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
             "linear_stiffness": _jsonable(susp.linear_stiffness()),
             "nominal_vehicle_pose": _jsonable(system.nominal.vehicle_placement().homogeneous),
         }
+    text = spec.model.urdf_text
+    if text is not None:  # a mounted arm: the combined URDF by its hash, not its 30 kB
+        meta["spec"]["model"]["urdf_text"] = None
+        meta["mounted_urdf_sha256"] = hashlib.sha256(text.encode()).hexdigest()
     meta.update(_jsonable(extra))
     return meta
 

@@ -1,135 +1,262 @@
-"""Everything one simulation needs, built once from a spec and the case's options."""
+"""The plant and the closed loop: everything one simulation needs, built once from a spec.
+
+A system is built in two steps, each done once:
+
+* `build_plant(spec, options, trajectory)`: the spec with the run's `SystemOptions` applied
+  (in `SystemOptions.apply`, the one place a run's options rewrite the spec), the Pinocchio
+  models, the flexible links, the designed suspension, the nominal motion and the plant's
+  perturbation equations (no controller);
+* `close_loop(plant, controller)`: a controller made by a `ControllerFactory` from the plant
+  (it may read the plant's nominal motion and equations), and the closed-loop equations.
+
+``flexmm.build_system`` (`flexmm.control.system`) does both, with the sidecar's PD as the
+default controller. Several controllers on one plant (stability studies, gain margins) share
+the plant: `close_loop` is cheap.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from flexmm.control.base import Controller
-from flexmm.control.pd import design_pd
+from flexmm.dynamics.controller import Controller
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
-from flexmm.dynamics.flexible_setup import flexible_setup
+from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
 from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
+from flexmm.dynamics.suspension_design import SuspensionDesign, design_suspension
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
-from flexmm.errors import SpecError
 from flexmm.model.joint_limits import check_joint_limits
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
-from flexmm.model.suspension_design import SuspensionDesign, design_suspension
+from flexmm.model.suspension import Suspension
 
-__all__ = ["RobotSystem", "build_system", "with_controller"]
+__all__ = [
+    "VEHICLE_NOMINAL_KINDS",
+    "ControllerFactory",
+    "Plant",
+    "RobotSystem",
+    "SystemOptions",
+    "build_plant",
+    "close_loop",
+]
+
+#: How the vehicle's nominal motion is taken: its static equilibrium along the command, or
+#: its equilibrium at t = 0 held still.
+VEHICLE_NOMINAL_KINDS = ("quasi_static", "stationary")
 
 
 @dataclass(frozen=True)
-class RobotSystem:
-    """A robot ready to simulate: models, command, suspension, controller, equations.
+class SystemOptions:
+    """How one run treats the robot of a spec (the cases S1-S5 differ only in these).
 
     Attributes:
-        spec: the (possibly modified) spec it was built from.
-        models: Pinocchio models (gravity as simulated).
-        locked: vehicle welded to the ground.
-        gravity: gravity on.
+        locked: vehicle welded to the ground (None: the spec's ``vehicle.locked``).
+        gravity: False switches gravity off in the simulated models (and with it the gravity
+            feed-forward); the suspension is still designed with gravity on (it is hardware).
+        feedforward: the PD's feed-forward kind (None: the spec's ``control.feedforward``).
+        vehicle_nominal: one of `VEHICLE_NOMINAL_KINDS`.
+        flexible: model the spec's ``[flexible.*]`` links as reduced FE bodies.
+        stiffness_scale: multiplies the flexible links' Young's moduli and joint stiffnesses
+            (a large value gives the stiff-link limit).
+
+    Raises:
+        ValueError: a value outside its documented range.
+    """
+
+    locked: bool | None = None
+    gravity: bool = True
+    feedforward: str | None = None
+    vehicle_nominal: str = "quasi_static"
+    flexible: bool = False
+    stiffness_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.vehicle_nominal not in VEHICLE_NOMINAL_KINDS:
+            raise ValueError(
+                f"vehicle_nominal must be one of {VEHICLE_NOMINAL_KINDS}, got "
+                f"{self.vehicle_nominal!r}"
+            )
+        if self.feedforward is not None and self.feedforward not in FEEDFORWARD_KINDS:
+            raise ValueError(
+                f"feedforward must be one of {FEEDFORWARD_KINDS}, got {self.feedforward!r}"
+            )
+        scale = self.stiffness_scale
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)):
+            raise TypeError(f"stiffness_scale must be a number, got {scale!r}")
+        if not (math.isfinite(scale) and scale > 0):
+            raise ValueError(f"stiffness_scale must be a positive finite factor, got {scale!r}")
+
+    def apply(self, spec: RobotSpec) -> RobotSpec:
+        """``spec`` as this run simulates it: locked, feed-forward, gravity and the links'
+        stiffness scale written into it (the only place a run's options change a spec)."""
+        suspension, control, model = spec.suspension, spec.control, spec.model
+        if self.locked is not None:
+            suspension = dataclasses.replace(suspension, locked=bool(self.locked))
+        if self.feedforward is not None:
+            control = dataclasses.replace(control, feedforward=self.feedforward)
+        if not self.gravity:
+            model = dataclasses.replace(model, gravity=(0.0, 0.0, 0.0))
+        flexible = spec.flexible
+        if self.stiffness_scale != 1.0:
+            flexible = tuple(_scaled(link, self.stiffness_scale) for link in flexible)
+        return dataclasses.replace(
+            spec, suspension=suspension, control=control, model=model, flexible=flexible
+        )
+
+
+def _scaled(link, scale: float):
+    joint = link.joint_stiffness
+    return dataclasses.replace(
+        link,
+        youngs_modulus=link.youngs_modulus * scale,
+        joint_stiffness=None if joint is None else tuple(k * scale for k in joint),
+    )
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The robot without its controller: models, command, suspension and equations.
+
+    Attributes:
+        spec: the spec as simulated (`SystemOptions.apply` done).
+        options: the run's options.
+        models: Pinocchio models as simulated (with elastic joints when flexible).
+        rigid_models: the rigid robot's models as simulated (the controller's "simple
+            fixed-base rigid model"; gravity as simulated).
         trajectory: the commanded joint motion.
+        reference: the command the tip error is measured against, when ``trajectory`` is a
+            corrected one (None: ``trajectory``).
         suspension_design: the designed suspension (None when locked).
-        controller: the joint controller (None when joints are prescribed).
-        nominal: nominal motion; perturbation: the assembled equations.
+        flexible: the flexible links' setup (None for a rigid robot).
+        nominal: the nominal motion; perturbation: the plant's equations (no controller).
         t_end: simulated time, s.
     """
 
     spec: RobotSpec
+    options: SystemOptions
     models: RobotModels
-    locked: bool
-    gravity: bool
+    rigid_models: RobotModels
     trajectory: JointTrajectory
+    reference: JointTrajectory | None
     suspension_design: SuspensionDesign | None
-    controller: Controller | None
+    flexible: FlexibleSetup | None
     nominal: NominalMotion
     perturbation: PerturbationModel
     t_end: float
-    reference: JointTrajectory | None = None
+
+    @property
+    def locked(self) -> bool:
+        return self.spec.suspension.locked
+
+    @property
+    def gravity(self) -> bool:
+        return self.options.gravity
+
+    @property
+    def suspension(self) -> Suspension | None:
+        return None if self.suspension_design is None else self.suspension_design.suspension
 
     @property
     def tip_reference(self) -> JointTrajectory:
-        """The command whose rigid forward kinematics is the tip's target: ``reference`` when
-        the controller is given a corrected command (compensation), else the command."""
+        """The command whose rigid forward kinematics is the tip's target."""
         return self.trajectory if self.reference is None else self.reference
 
-    @property
-    def suspension(self):
-        return None if self.suspension_design is None else self.suspension_design.suspension
+
+#: Makes a controller for a plant (the plant's nominal motion and equations are there to be
+#: read, e.g. for Jacobians along the path); `close_loop` calls it once.
+ControllerFactory = Callable[[Plant], Controller]
 
 
-def build_system(
-    spec: RobotSpec,
-    *,
-    locked: bool | None = None,
-    gravity: bool = True,
-    feedforward: str | None = None,
-    trajectory: JointTrajectory | None = None,
-    controller: Controller | None = None,
-    prescribed: bool = False,
-    vehicle_nominal: str = "quasi_static",
-    flexible: bool = False,
-    stiffness_scale: float = 1.0,
-    reference: JointTrajectory | None = None,
-) -> RobotSystem:
-    """Build a `RobotSystem`.
+@dataclass(frozen=True)
+class RobotSystem:
+    """A robot ready to simulate: its plant, its controller and the closed-loop equations.
 
-    Args:
-        spec: the robot's sidecar spec.
-        locked: override ``spec.suspension.locked``.
-        gravity: False switches gravity off (and with it the gravity feed-forward).
-        feedforward: override ``spec.control.feedforward``.
-        trajectory: a commanded joint trajectory instead of the spec's A → B motion.
-        controller: a controller instead of the spec's PD.
-        prescribed: drive the joints kinematically along the command (no controller).
-        vehicle_nominal: "quasi_static" (the vehicle's nominal motion is its static
-            equilibrium along the command) or "stationary" (its equilibrium at t = 0).
-        flexible: model the spec's ``[flexible.*]`` links as FE bodies.
-        stiffness_scale: multiplies the flexible links' Young's moduli and joint
-            stiffnesses (a large value gives the stiff-link limit).
-        reference: the command the tip error is measured against when ``trajectory`` is a
-            corrected one (default: ``trajectory``).
+    Attributes:
+        plant: the robot without its controller.
+        controller: the joint controller (None when the joints are prescribed).
+        perturbation: the closed-loop perturbation equations.
     """
-    if vehicle_nominal not in ("quasi_static", "stationary"):
-        raise SpecError(
-            str(spec.file), "vehicle_nominal", "'quasi_static' or 'stationary'", vehicle_nominal
-        )
-    locked = spec.suspension.locked if locked is None else bool(locked)
-    if feedforward is not None:
-        if feedforward not in FEEDFORWARD_KINDS:
-            raise SpecError(
-                str(spec.file),
-                "control.feedforward",
-                "one of " + ", ".join(FEEDFORWARD_KINDS),
-                feedforward,
-            )
-        spec = dataclasses.replace(
-            spec, control=dataclasses.replace(spec.control, feedforward=feedforward)
-        )
-    hardware = build_models(spec)
-    if not gravity:
-        spec = dataclasses.replace(
-            spec, model=dataclasses.replace(spec.model, gravity=(0.0, 0.0, 0.0))
-        )
-    rigid_models = build_models(spec) if not gravity else hardware
-    models = rigid_models
-    attachments, layout, kept, n_full = (), None, None, None
-    if flexible:
-        if not spec.flexible:
-            raise SpecError(
-                str(spec.file),
-                "flexible",
-                "at least one [flexible.<link>] table for a flexible-link run",
-            )
-        models, attachments, layout, kept, n_full = flexible_setup(spec, locked, stiffness_scale)
+
+    plant: Plant
+    controller: Controller | None
+    perturbation: PerturbationModel
+
+    # The plant's fields, read through the system (what simulate and the outputs use).
+    @property
+    def spec(self) -> RobotSpec:
+        return self.plant.spec
+
+    @property
+    def options(self) -> SystemOptions:
+        return self.plant.options
+
+    @property
+    def models(self) -> RobotModels:
+        return self.plant.models
+
+    @property
+    def locked(self) -> bool:
+        return self.plant.locked
+
+    @property
+    def gravity(self) -> bool:
+        return self.plant.gravity
+
+    @property
+    def trajectory(self) -> JointTrajectory:
+        return self.plant.trajectory
+
+    @property
+    def reference(self) -> JointTrajectory | None:
+        return self.plant.reference
+
+    @property
+    def suspension_design(self) -> SuspensionDesign | None:
+        return self.plant.suspension_design
+
+    @property
+    def suspension(self) -> Suspension | None:
+        return self.plant.suspension
+
+    @property
+    def nominal(self) -> NominalMotion:
+        return self.plant.nominal
+
+    @property
+    def t_end(self) -> float:
+        return self.plant.t_end
+
+    @property
+    def tip_reference(self) -> JointTrajectory:
+        return self.plant.tip_reference
+
+
+def build_plant(
+    spec: RobotSpec,
+    options: SystemOptions | None = None,
+    trajectory: JointTrajectory | None = None,
+    *,
+    reference: JointTrajectory | None = None,
+) -> Plant:
+    """The plant of ``spec`` under ``options``, commanded along ``trajectory`` (default: the
+    spec's A → B motion); ``reference``: the command the tip error is measured against when
+    ``trajectory`` is a corrected one."""
+    options = SystemOptions() if options is None else options
+    hardware_spec = dataclasses.replace(options, gravity=True).apply(spec)
+    spec = options.apply(spec)
+    locked = spec.suspension.locked
+    hardware = build_models(hardware_spec)
+    rigid_models = hardware if options.gravity else hardware.with_gravity(spec.model.gravity)
+    flexible = flexible_setup(spec, locked) if options.flexible else None
+    models = rigid_models if flexible is None else flexible.models
     if trajectory is None:
         m = spec.motion
         trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
     t_end = trajectory.duration + spec.motion.settle
     check_joint_limits(hardware, trajectory, t_end, source=str(spec.file), key="motion")
-    start = trajectory(0.0)[0]
     design = None
     vehicle_pose = None
     vehicle_path = None
@@ -138,49 +265,33 @@ def build_system(
         design = design_suspension(
             spec.suspension, hardware, spec.pose(spec.suspension.design_pose)
         )
-        vehicle_pose = vehicle_equilibrium(models, design.suspension, start)[:7]
-        if vehicle_nominal == "quasi_static":
+        vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
+        if options.vehicle_nominal == "quasi_static":
             vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
-    if controller is None and not prescribed:
-        controller = design_pd(spec.control, rigid_models, spec.pose(spec.control.design_pose))
-    if prescribed:
-        controller = None
     nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
-    perturbation = PerturbationModel(
-        nominal,
-        None if design is None else design.suspension,
-        controller,
-        attachments,
-        layout,
-        kept,
-        n_full,
-    )
-    return RobotSystem(
-        spec,
-        models,
-        locked,
-        gravity,
-        trajectory,
-        design,
-        controller,
-        nominal,
-        perturbation,
-        t_end,
-        reference,
+    suspension = None if design is None else design.suspension
+    return Plant(
+        spec=spec,
+        options=options,
+        models=models,
+        rigid_models=rigid_models,
+        trajectory=trajectory,
+        reference=reference,
+        suspension_design=design,
+        flexible=flexible,
+        nominal=nominal,
+        perturbation=PerturbationModel(nominal, suspension, None, flexible),
+        t_end=t_end,
     )
 
 
-def with_controller(system: RobotSystem, controller: Controller) -> RobotSystem:
-    """``system`` with another controller (same nominal motion, bodies and suspension); for
-    controllers built from the system itself, e.g. `flexmm.control.compensation`."""
-    old = system.perturbation
-    perturbation = PerturbationModel(
-        old.nominal,
-        system.suspension,
-        controller,
-        old.flexible,
-        old.layout,
-        old.kept,
-        old.n_full,
-    )
-    return dataclasses.replace(system, controller=controller, perturbation=perturbation)
+def close_loop(plant: Plant, controller: ControllerFactory | None) -> RobotSystem:
+    """``plant`` under the controller ``controller(plant)``; None: the joints are driven
+    kinematically along the command (prescribed, no controller)."""
+    made = None if controller is None else controller(plant)
+    if made is not None and not isinstance(made, Controller):
+        raise TypeError(
+            f"a controller factory must return a flexmm Controller, got {type(made).__name__}"
+        )
+    perturbation = PerturbationModel(plant.nominal, plant.suspension, made, plant.flexible)
+    return RobotSystem(plant, made, perturbation)

@@ -9,7 +9,7 @@ unloaded reference pose (so the static compression is preload / k_z):
 with r(s) the stiffness ratio of the piecewise-linear segment containing s (segment i
 between ``breakpoints[i-1]`` and ``breakpoints[i]``), r_b, δ_b the bump stop's extra
 stiffness ratio and travel. Every stiffness is a ratio of the designed corner k_z: the
-suspension design (`flexmm.model.suspension_design`) sets the scale from the frequency
+suspension design (`flexmm.dynamics.suspension_design`) sets the scale from the frequency
 targets, the law only its shape. With ``lift_off`` the tyre cannot pull the ground,
 N = max(0, k_z φ(δ)), and a wheel off the ground has no lateral force either (no contact,
 no friction): the lateral springs −k_x d_x, −k_y d_y are scaled by

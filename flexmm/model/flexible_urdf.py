@@ -96,11 +96,12 @@ def _inertial(robot, link):
 
 
 def flexible_urdf(
-    urdf: str | Path, links: tuple[str, ...], tip_link: str
+    urdf: str | Path, links: tuple[str, ...], tip_link: str, text: str | None = None
 ) -> tuple[str, tuple[FlexibleInterface, ...]]:
-    """The URDF text with elastic joints for ``links`` and each link's interface geometry."""
+    """The URDF text (of the file ``urdf``, or ``text``) with elastic joints for ``links``
+    and each link's interface geometry."""
     urdf = Path(urdf)
-    robot = read_urdf(urdf)
+    robot = read_urdf(urdf, text)
     names = {link.name for link in robot.links}
     interfaces = []
     for link in links:

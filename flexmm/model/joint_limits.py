@@ -20,11 +20,9 @@ from flexmm.model.robot import RobotModels
 
 __all__ = [
     "ACTIONS",
-    "ActuatorCheck",
+    "UNLIMITED",
     "JointLimitViolation",
-    "actuator_check",
     "check_joint_limits",
-    "effort_limits",
 ]
 
 #: What `check_joint_limits` does on a violation.
@@ -32,7 +30,7 @@ ACTIONS = ("warn", "raise")
 
 _SAMPLE_STEP = 1e-3  # s
 _MAX_SAMPLES = 100_000
-_UNLIMITED = 1e300  # Pinocchio's "no limit" is the largest float
+UNLIMITED = 1e300  # Pinocchio's "no limit" is the largest float
 
 
 @dataclass(frozen=True)
@@ -157,12 +155,12 @@ def check_joint_limits(
     found = []
     for i, name in enumerate(models.joint_names):
         lo, hi = float(lower[i]), float(upper[i])
-        if math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < _UNLIMITED:
+        if math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < UNLIMITED:
             hit = _violation(name, "position", times, q[:, i], lo, hi)
             if hit is not None:
                 found.append(hit)
         limit = float(rate[i])
-        if velocity and math.isfinite(limit) and 0.0 < limit < _UNLIMITED:
+        if velocity and math.isfinite(limit) and 0.0 < limit < UNLIMITED:
             hit = _violation(name, "velocity", times, qd[:, i], -limit, limit)
             if hit is not None:
                 found.append(hit)
@@ -176,49 +174,3 @@ def check_joint_limits(
             stacklevel=2,
         )
     return tuple(found)
-
-
-@dataclass(frozen=True)
-class ActuatorCheck:
-    """Peak joint torques of a run against the actuators' limits.
-
-    Attributes:
-        joints: joint names.
-        peak: (n,) largest |torque| of the run, N·m.
-        limit: (n,) the actuators' limits, N·m (inf: none given).
-        source: where the limits come from ("spec control.effort_limits" or the URDF).
-    """
-
-    joints: tuple[str, ...]
-    peak: np.ndarray
-    limit: np.ndarray
-    source: str
-
-    @property
-    def ratio(self) -> np.ndarray:
-        """peak / limit per joint (above 1: the actuator saturates)."""
-        return self.peak / self.limit
-
-    @property
-    def exceeded(self) -> tuple[str, ...]:
-        """Joints whose peak torque exceeds their limit."""
-        return tuple(j for j, r in zip(self.joints, self.ratio, strict=True) if r > 1.0)
-
-
-def effort_limits(spec, models: RobotModels) -> tuple[np.ndarray, str]:
-    """The arm's actuator torque limits, N·m, and their source: the spec's
-    ``control.effort_limits`` when given, else the URDF's ``<limit effort>`` (inf where the
-    URDF gives none)."""
-    if spec.control.effort_limits is not None:
-        return np.array(spec.control.effort_limits, dtype=float), "control.effort_limits"
-    limits = np.array(models.fixed.effortLimit)[models.arm_v_fixed]
-    limits = np.where((limits <= 0) | (limits >= _UNLIMITED), np.inf, limits)
-    return limits, f"URDF {spec.model.urdf.name} <limit effort>"
-
-
-def actuator_check(system, result) -> ActuatorCheck:
-    """`ActuatorCheck` of ``result`` (a run of ``system``)."""
-    limits, source = effort_limits(system.spec, system.models)
-    return ActuatorCheck(
-        tuple(system.models.joint_names), np.asarray(result.peak_joint_torque), limits, source
-    )

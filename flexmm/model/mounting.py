@@ -1,10 +1,10 @@
 """Put any URDF arm on a vehicle: the arm's file (a path, or an example-robot-data name),
 a box-shaped vehicle body from the sidecar, one fixed joint between them — combined with
-yourdfpy into one URDF whose root is the vehicle."""
+yourdfpy into one URDF whose root is the vehicle, in memory (`mounted_urdf` returns its
+text; the spec keeps it as ``model.urdf_text``)."""
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,15 +13,9 @@ import yourdfpy
 from lxml import etree
 
 from flexmm.errors import ModelError
-from flexmm.model.urdf_reader import MOUNTED_FOLDER, is_mounted_urdf, read_urdf
+from flexmm.model.urdf_reader import read_urdf
 
-__all__ = [
-    "VehicleBody",
-    "arm_urdf_path",
-    "is_mounted_urdf",
-    "mounted_urdf",
-    "write_mounted_urdf",
-]
+__all__ = ["VehicleBody", "arm_urdf_path", "mounted_urdf"]
 
 
 @dataclass(frozen=True)
@@ -126,20 +120,3 @@ def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
         filename_handler=yourdfpy.filename_handler_null,
     )
     return etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode")
-
-
-def write_mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> Path:
-    """`mounted_urdf` written (atomically, named by its content hash) to flexmm's folder in
-    the system's temporary directory; returns its path. The arm's file is checked as it is
-    read (`read_urdf`)."""
-    from flexmm.results import write_file_atomically
-
-    text = mounted_urdf(arm_urdf, vehicle).encode()
-    folder = MOUNTED_FOLDER
-    folder.mkdir(parents=True, exist_ok=True)
-    path = (
-        folder / f"{arm_urdf.stem}_on_{vehicle.name}_{hashlib.sha256(text).hexdigest()[:12]}.urdf"
-    )
-    if not path.is_file():
-        write_file_atomically(path, lambda stream: stream.write(text))
-    return path

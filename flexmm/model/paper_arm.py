@@ -51,7 +51,7 @@ PAPER_LINK_INNER_DIAMETER = 0.196  # m (paper, Fig. 3)
 _ACTUATOR_RADIUS = 0.1  # m: a sphere of the tube's radius (chosen)
 _PAYLOAD_RADIUS = 0.1  # m: 25 kg steel-dense sphere (chosen)
 PAPER_PAYLOAD_MASS = 25.0  # kg (paper)
-#: Payload of the lift-off case S5L (`flexmm.scenarios`), kg: 4 x the paper's, enough for a
+#: Payload of the lift-off case S5L (`flexmm.studies.cases`), kg: 4 x the paper's, enough for a
 #: wheel to leave the ground in the fastest manoeuvre joint 1's rate limit allows.
 HEAVY_PAYLOAD_MASS = 100.0
 

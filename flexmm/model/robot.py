@@ -12,6 +12,7 @@ Two models are built from the same URDF:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,6 @@ import pinocchio as pin
 from flexmm.errors import ModelError
 from flexmm.model.spec import RobotSpec
 from flexmm.model.urdf_check import check_urdf
-from flexmm.model.urdf_reader import is_mounted_urdf
 
 __all__ = ["RobotModels", "build_models"]
 
@@ -63,6 +63,16 @@ class RobotModels:
 
     def arm_v(self, locked: bool) -> np.ndarray:
         return self.arm_v_fixed if locked else self.arm_v_floating
+
+    def with_gravity(self, gravity) -> RobotModels:
+        """The same robot with the gravity vector ``gravity`` (m/s², world frame): copies
+        of the two models, not a new URDF parse."""
+        copies = []
+        for model in (self.floating, self.fixed):
+            copy = model.copy()
+            copy.gravity.linear = np.array(gravity, dtype=float)
+            copies.append(copy)
+        return dataclasses.replace(self, floating=copies[0], fixed=copies[1])
 
     def configuration(self, locked: bool, joints: np.ndarray, base: np.ndarray | None = None):
         """Pinocchio configuration with the arm at ``joints`` (rad) and, for the floating
@@ -114,9 +124,11 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
     distal bodies may be massless).
     """
     urdf = str(spec.model.urdf)
-    if urdf_text is None:
-        # a mounted arm's meshes were checked in the arm's own file
-        check_urdf(spec.model.urdf, check_meshes=not is_mounted_urdf(spec.model.urdf))
+    if urdf_text is None and spec.model.urdf_text is not None:
+        urdf_text = spec.model.urdf_text  # an arm mounted in memory: checked as parsed
+        check_urdf(spec.model.urdf, text=urdf_text)
+    elif urdf_text is None:
+        check_urdf(spec.model.urdf)
     else:
         elastic = {f"{f.link}__elastic" for f in spec.flexible}
         check_urdf(

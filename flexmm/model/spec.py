@@ -36,6 +36,7 @@ __all__ = [
     "SuspensionSpec",
     "load_spec",
     "parse_spec",
+    "with_urdf",
 ]
 
 FEEDFORWARD_KINDS = ("gravity", "none", "inverse_dynamics")
@@ -65,13 +66,16 @@ class ModelSpec:
     """Which URDF, and the roles of its links and joints.
 
     Attributes:
-        urdf: path of the URDF file (resolved relative to the sidecar).
+        urdf: path of the URDF file (resolved relative to the sidecar); with ``model.arm``,
+            the arm's own URDF file (its meshes are resolved from it).
         vehicle_link: root link of the URDF, the vehicle body.
         tip_link: link whose origin is the payload point (the "tip").
         arm_joints: the actuated revolute joints, base to tip.
         gravity: gravity acceleration in the world frame, m/s².
         arm: with ``model.arm``, the arm mounted on ``vehicle.body`` (an example-robot-data
-            name or a URDF path); ``urdf`` is then the combined URDF flexmm wrote.
+            name or a URDF path).
+        urdf_text: with ``model.arm`` and ``vehicle.body``, the combined URDF (vehicle body
+            + arm), built in memory: nothing is written while a spec is parsed.
     """
 
     urdf: Path
@@ -80,6 +84,7 @@ class ModelSpec:
     arm_joints: tuple[str, ...]
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     arm: str | None = None
+    urdf_text: str | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -517,21 +522,47 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
     return out
 
 
-def _urdf_names(urdf: Path, file: str) -> tuple[set[str], dict[str, str], str]:
-    """Link names, joint types by name and the root link of a URDF, after the safe checks of
+def _urdf_names(
+    urdf: Path, file: str, text: str | None = None
+) -> tuple[set[str], dict[str, str], str]:
+    """Link names, joint types by name and the root link of a URDF (the file, or ``text``
+    whose meshes are the file's), after the safe checks of
     `flexmm.model.urdf_check.check_urdf` (ModelError naming the file and element at fault)."""
     if not urdf.is_file():
         raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
-    from flexmm.model.urdf_reader import is_mounted_urdf
-
-    summary = check_urdf(urdf, check_meshes=not is_mounted_urdf(urdf))
+    summary = check_urdf(urdf, text=text)
     return set(summary.links), summary.joint_types, summary.root
 
 
-def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> Path:
-    """The URDF of ``model.arm``: mounted on ``vehicle.body`` when given (a combined URDF
-    written by `flexmm.model.mounting`), else the arm's own (fixed base)."""
-    from flexmm.model.mounting import VehicleBody, arm_urdf_path, write_mounted_urdf
+def with_urdf(spec: RobotSpec, urdf: str | Path) -> RobotSpec:
+    """``spec`` with its URDF replaced by the file ``urdf`` (a mounted arm's text dropped),
+    checked as the spec's own is: safe XML, a tree, meshes inside their folders, and the
+    spec's vehicle link, tip link and arm joints among its names.
+
+    Raises:
+        SpecError: ``urdf`` is not a file, or lacks one of the spec's names.
+        ModelError: the URDF itself is malformed.
+    """
+    path = Path(urdf).resolve()
+    links, joints, _ = _urdf_names(path, str(path))
+    missing = [
+        name for name in (spec.model.vehicle_link, spec.model.tip_link) if name not in links
+    ] + [name for name in spec.model.arm_joints if name not in joints]
+    if missing:
+        raise SpecError(
+            str(path),
+            "model.urdf",
+            f"a URDF with the spec's links and joints ({', '.join(missing)} missing)",
+            path.name,
+        )
+    model = replace(spec.model, urdf=path, urdf_text=None)
+    return replace(spec, model=model)
+
+
+def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> tuple[Path, str | None]:
+    """The URDF file of ``model.arm`` and, when ``vehicle.body`` is given, the text of the
+    arm mounted on it (`flexmm.model.mounting.mounted_urdf`, in memory)."""
+    from flexmm.model.mounting import VehicleBody, arm_urdf_path, mounted_urdf
 
     try:
         path = arm_urdf_path(arm, base)
@@ -541,7 +572,7 @@ def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> Path:
         ) from exc
     vehicle = top.data.get("vehicle", {})
     if not isinstance(vehicle, Mapping) or "body" not in vehicle:
-        return path
+        return path, None
     b = (
         _Table(file, vehicle["body"], "vehicle.body.")
         if isinstance(vehicle["body"], Mapping)
@@ -564,7 +595,7 @@ def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> Path:
         name=b.string("name", "vehicle"),
     )
     b.finish()
-    return write_mounted_urdf(path, body)
+    return path, mounted_urdf(path, body)
 
 
 def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpec:
@@ -577,11 +608,13 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     top = _Table(file, data)
     m = top.table("model")
     arm = None
+    urdf_text = None
     if m.has("arm"):
         if m.has("urdf"):
             raise m.fail("urdf", "either model.urdf or model.arm, not both", data["model"]["urdf"])
         arm = m.string("arm")
-        urdf_name = str(_arm_urdf(m, top, arm, base, file))
+        arm_path, urdf_text = _arm_urdf(m, top, arm, base, file)
+        urdf_name = str(arm_path)
     else:
         urdf_name = m.string("urdf")
     if "\x00" in urdf_name:
@@ -597,9 +630,10 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         arm_joints=m.strings("arm_joints"),
         gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY),
         arm=arm,
+        urdf_text=urdf_text,
     )
     m.finish()
-    links, joints, root = _urdf_names(urdf, file)
+    links, joints, root = _urdf_names(urdf, file, urdf_text)
     if model.vehicle_link not in links:
         raise m.fail(
             "vehicle_link",

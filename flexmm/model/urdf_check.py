@@ -26,12 +26,12 @@ import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from urllib.parse import unquote, urlparse
 
 import numpy as np
 from lxml import etree
 
 from flexmm.errors import FlexmmWarning, ModelError
+from flexmm.model.meshes import resolve_mesh
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -610,36 +610,4 @@ def _vector(raw: str | None, where: str) -> np.ndarray:
 
 
 def _check_mesh(filename: str | None, urdf: Path, source: str, link: str) -> None:
-    where = f"{source}: link '{link}': mesh"
-    if not filename:
-        raise ModelError(f"{where} has no filename")
-    folder = urdf.resolve().parent
-    parsed = urlparse(filename)
-    if parsed.scheme == "package":
-        package, rest = parsed.netloc, unquote(parsed.path).lstrip("/")
-        if not package:  # package:///name/rest
-            package, _, rest = rest.partition("/")
-        base = next((p for p in (folder, *folder.parents) if package and p.name == package), None)
-        if base is None:
-            raise ModelError(
-                f"{where} '{filename}' does not resolve: no folder named '{package}' contains "
-                f"the URDF ({folder})"
-            )
-        target = (base / rest).resolve()
-    elif parsed.scheme == "file":
-        base = folder
-        target = Path(unquote(parsed.path)).resolve()
-    elif parsed.scheme and len(parsed.scheme) > 1:  # one letter is a Windows drive
-        raise ModelError(
-            f"{where} '{filename}': scheme '{parsed.scheme}' is not read (only files inside the "
-            "model's folder, or package:// inside its package)"
-        )
-    else:
-        base = folder
-        target = (folder / filename).resolve()
-    if not target.is_relative_to(base):
-        raise ModelError(
-            f"{where} '{filename}' points outside the model's folder {base} (to {target})"
-        )
-    if not target.is_file():
-        raise ModelError(f"{where} '{filename}' does not exist ({target})")
+    resolve_mesh(filename, urdf, where=f"{source}: link '{link}': mesh")

@@ -197,7 +197,7 @@ def arm_urdf_string(arm: ArmDescription) -> str:
 
 def write_arm_urdf(arm: ArmDescription, path: str | os.PathLike) -> Path:
     """Write the URDF of ``arm`` to ``path`` atomically; returns the path."""
-    from flexmm.results import write_file_atomically
+    from flexmm.io import write_file_atomically
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,9 +1,10 @@
-"""Reading URDF files safely: `flexmm.model.urdf_check` first (no entity expansion, no
-malformed trees), then yourdfpy, which would otherwise expand XML entities itself."""
+"""Reading URDFs safely: `flexmm.model.urdf_check` first (no entity expansion, no
+malformed trees, meshes inside the allowed folders), then yourdfpy, which would otherwise
+expand XML entities itself. Every URDF flexmm parses with yourdfpy comes through here."""
 
 from __future__ import annotations
 
-import tempfile
+import io
 from pathlib import Path
 
 import yourdfpy
@@ -11,25 +12,19 @@ import yourdfpy
 from flexmm.errors import ModelError
 from flexmm.model.urdf_check import check_urdf
 
-__all__ = ["MOUNTED_FOLDER", "is_mounted_urdf", "read_urdf"]
-
-# Combined URDFs of mounted arms are written here (`flexmm.model.mounting`); their meshes
-# are the arm's, checked in the arm's own file, since they lie outside this folder.
-MOUNTED_FOLDER = Path(tempfile.gettempdir()) / "flexmm-models"
+__all__ = ["read_urdf"]
 
 
-def is_mounted_urdf(path: str | Path) -> bool:
-    """True for a URDF that `flexmm.model.mounting.write_mounted_urdf` wrote."""
-    return Path(path).resolve().parent == MOUNTED_FOLDER.resolve()
-
-
-def read_urdf(path: str | Path) -> yourdfpy.Robot:
-    """The checked URDF at ``path`` as a yourdfpy robot (meshes not loaded)."""
+def read_urdf(path: str | Path, text: str | None = None) -> yourdfpy.Robot:
+    """The checked URDF at ``path`` (or ``text``, a URDF whose meshes are resolved from
+    ``path``'s folder, e.g. an arm mounted in memory) as a yourdfpy robot, meshes not
+    loaded."""
     path = Path(path)
-    check_urdf(path, check_meshes=not is_mounted_urdf(path))
+    check_urdf(path, text=text)
+    source = str(path) if text is None else io.BytesIO(text.encode())
     try:
         model = yourdfpy.URDF.load(
-            str(path),
+            source,
             build_scene_graph=False,
             load_meshes=False,
             build_collision_scene_graph=False,

@@ -8,13 +8,15 @@ import warnings
 import numpy as np
 import pytest
 
-from flexmm.control.compensation import VehicleFeedbackPD, compensated_command
 from flexmm.control.sensor import SensorModel
 from flexmm.control.stability import closed_loop_spectrum
+from flexmm.control.system import build_system
+from flexmm.control.vehicle_feedback import VehicleFeedbackPD
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import build_system, with_controller
+from flexmm.dynamics.system import SystemOptions, close_loop
 from flexmm.dynamics.trajectory import PointToPoint
-from flexmm.scenarios import calibrated_spec
+from flexmm.planner import compensated_command
+from flexmm.studies.cases import calibrated_spec
 
 
 @pytest.fixture(scope="module")
@@ -27,14 +29,18 @@ def s5(paper_spec):
         with warnings.catch_warnings():  # corrected commands may exceed the URDF's rate limits
             warnings.simplefilter("ignore")
             return build_system(
-                spec, locked=False, flexible=True, trajectory=trajectory, reference=reference
+                spec,
+                SystemOptions(locked=False, flexible=True),
+                trajectory=trajectory,
+                reference=reference,
             )
 
     baseline = simulate(build(reference))
-    command, report = compensated_command(build, reference)
+    planned = compensated_command(build, reference)
+    command, report = planned.trajectory, planned.report
     system = build(command)
     compensated = simulate(system)
-    feedback = with_controller(system, VehicleFeedbackPD.from_pd(system.controller, system.nominal))
+    feedback = close_loop(system.plant, VehicleFeedbackPD.factory())
     both = simulate(feedback)
     return baseline, report, compensated, both, system
 
@@ -80,13 +86,18 @@ def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
 
     def build(trajectory):
         return build_system(
-            spec, locked=True, flexible=True, trajectory=trajectory, reference=reference
+            spec,
+            SystemOptions(locked=True, flexible=True),
+            trajectory=trajectory,
+            reference=reference,
         )
 
     s4 = simulate(build(reference)).max_tip_error
-    command, _ = compensated_command(build, reference)
+    command = compensated_command(build, reference).trajectory
     fed_forward = simulate(build(command)).max_tip_error
-    s3 = simulate(build_system(spec, locked=True, gravity=False, flexible=True)).max_tip_error
+    s3 = simulate(
+        build_system(spec, SystemOptions(locked=True, gravity=False, flexible=True))
+    ).max_tip_error
     assert fed_forward < s4 / 4
     assert fed_forward == pytest.approx(s3, rel=0.25)
 
@@ -95,10 +106,10 @@ def test_the_vehicle_feedback_keeps_the_closed_loop_stable(s5):
     """With the default λ² the frozen-time closed loop is stable along the whole path and at
     rest at pose B; with λ² = 1e-3 m² (larger IK gains near the straight arm) it is not."""
     *_, system = s5
-    good = with_controller(system, VehicleFeedbackPD.from_pd(system.controller, system.nominal))
+    good = close_loop(system.plant, VehicleFeedbackPD.factory())
     assert closed_loop_spectrum(good, spacing=0.02).stable
-    aggressive = VehicleFeedbackPD.from_pd(system.controller, system.nominal, damping=1e-3)
-    rest = closed_loop_spectrum(with_controller(system, aggressive), times=np.array([3.0]))
+    aggressive = VehicleFeedbackPD.factory(damping=1e-3)
+    rest = closed_loop_spectrum(close_loop(system.plant, aggressive), times=np.array([3.0]))
     assert not rest.stable
 
 
@@ -106,8 +117,8 @@ def test_an_ideal_imu_gives_the_plain_feedback_bit_for_bit(s5):
     """The sensor path (states, gains through `sensor_feedback`) with an ideal sensor has no
     states and reproduces the plain gains exactly."""
     *_, both, system = s5
-    ideal = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=SensorModel())
-    again = simulate(with_controller(system, ideal))
+    ideal = VehicleFeedbackPD.factory(sensor=SensorModel())
+    again = simulate(close_loop(system.plant, ideal))
     assert np.array_equal(again.tip_error, both.tip_error)
     assert np.array_equal(again.joint_torque, both.joint_torque)
 
@@ -122,8 +133,8 @@ def test_a_slower_imu_leaves_more_error(s5):
         SensorModel(bandwidth=10.0),
         SensorModel(bandwidth=10.0, delay=0.01),
     ):
-        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
-        run = with_controller(system, ctrl)
+        ctrl = VehicleFeedbackPD.factory(sensor=sensor)
+        run = close_loop(system.plant, ctrl)
         errors.append(simulate(run, step=1e-3).max_tip_error)
         assert closed_loop_spectrum(run, times=np.array([3.0])).stable
     print("IMU 50 Hz, 10 Hz, 10 Hz + 10 ms:", [f"{1e3 * e:.2f} mm" for e in errors])
@@ -137,8 +148,8 @@ def test_a_noisy_imu_run_is_reproducible_bit_for_bit_and_carries_its_sensor(s5):
     runs = []
     for seed in (0, 0, 1):
         sensor = SensorModel(bandwidth=20.0, noise=1e-4, seed=seed)
-        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
-        runs.append(simulate(with_controller(system, ctrl), step=1e-3))
+        ctrl = VehicleFeedbackPD.factory(sensor=sensor)
+        runs.append(simulate(close_loop(system.plant, ctrl), step=1e-3))
     assert np.array_equal(runs[0].tip_error, runs[1].tip_error)
     assert np.array_equal(runs[0].joint_torque, runs[1].joint_torque)
     assert not np.array_equal(runs[0].joint_torque, runs[2].joint_torque)
@@ -157,8 +168,8 @@ def test_a_slow_sensor_acts_as_its_lag_on_the_feedback(s5):
     step = 2.5e-4  # resolves the 100 Hz filter and the 2 ms Padé states (ωh ≤ 0.43)
 
     def departure(sensor):
-        ctrl = VehicleFeedbackPD.from_pd(system.controller, system.nominal, sensor=sensor)
-        return simulate(with_controller(system, ctrl), step=step).tip_error
+        ctrl = VehicleFeedbackPD.factory(sensor=sensor)
+        return simulate(close_loop(system.plant, ctrl), step=step).tip_error
 
     ideal = departure(None)
     d = {

@@ -14,10 +14,11 @@ import pytest
 from flexmm.control.end_point import EndPointFeedbackPD
 from flexmm.control.sensor import SensorModel
 from flexmm.control.stability import closed_loop_spectrum, critical_value, modal_growth_rate
+from flexmm.control.system import build_system
 from flexmm.dynamics.simulate import initial_perturbation, simulate
-from flexmm.dynamics.system import build_system, with_controller
+from flexmm.dynamics.system import SystemOptions, close_loop
 from flexmm.dynamics.trajectory import PointToPoint
-from flexmm.scenarios import calibrated_spec
+from flexmm.studies.cases import calibrated_spec
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def held_at_a(paper_spec):
     static error under gravity is what the end-point loop corrects."""
     a = paper_spec.motion.pose_a
     hold = PointToPoint(a, a, 0.2)
-    return build_system(paper_spec, locked=True, feedforward="none", trajectory=hold)
+    return build_system(paper_spec, SystemOptions(locked=True, feedforward="none"), trajectory=hold)
 
 
 def gravity_stiffness(model, q):
@@ -59,10 +60,7 @@ def close(a, b, tolerance):
 
 
 def end_point(system, **options):
-    ctrl = EndPointFeedbackPD.from_pd(
-        system.controller, system.nominal, system.trajectory, **options
-    )
-    return with_controller(system, ctrl)
+    return close_loop(system.plant, EndPointFeedbackPD.factory(system.trajectory, **options))
 
 
 def test_dls_end_point_feedback_divides_the_static_error_by_one_plus_the_gain(held_at_a):
@@ -111,7 +109,7 @@ def s5_long(paper_spec):
     """S5 (reported_errors) with 2 s of settling, so that a growing mode shows."""
     spec = calibrated_spec(paper_spec, "reported_errors")
     spec = dataclasses.replace(spec, motion=dataclasses.replace(spec.motion, settle=2.0))
-    return build_system(spec, locked=False, flexible=True)
+    return build_system(spec, SystemOptions(locked=False, flexible=True))
 
 
 def delayed_transpose(system, delay, stiffness=2e5):

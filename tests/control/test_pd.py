@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexmm.control.base import JointCommand
+from flexmm.dynamics.controller import JointCommand
 
 
 def test_gains_give_each_joint_the_bandwidth_and_damping(s1_system, paper_spec):

@@ -8,14 +8,15 @@ import pinocchio as pin
 import pytest
 
 from flexmm.control.stability import closed_loop_spectrum, critical_value
-from flexmm.dynamics.system import build_system
+from flexmm.control.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.dynamics.trajectory import PointToPoint
 
 
 @pytest.fixture(scope="module")
 def held_at_b(paper_spec):
     b = paper_spec.motion.pose_b
-    return build_system(paper_spec, locked=True, trajectory=PointToPoint(b, b, 0.2))
+    return build_system(paper_spec, SystemOptions(locked=True), trajectory=PointToPoint(b, b, 0.2))
 
 
 def test_the_spectrum_of_the_pd_held_arm_is_that_of_crba_and_the_gains(held_at_b):
@@ -61,4 +62,4 @@ def test_critical_value_checks_its_bracket(held_at_b):
 
 def test_a_prescribed_system_has_no_closed_loop(paper_spec):
     with pytest.raises(ValueError, match="controller"):
-        closed_loop_spectrum(build_system(paper_spec, locked=True, prescribed=True))
+        closed_loop_spectrum(build_system(paper_spec, SystemOptions(locked=True), controller=None))

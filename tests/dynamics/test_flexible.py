@@ -10,16 +10,17 @@ import pytest
 import scipy.linalg
 
 from flexmm.control.free import FreeJoints
+from flexmm.control.system import build_system
 from flexmm.dynamics.integrator import integrate_newmark
 from flexmm.dynamics.simulate import initial_perturbation, simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint
 from flexmm.fem import FEBody, LumpedMass, solve_static
 
 
 @pytest.fixture(scope="module")
 def flexible_s4(paper_spec):
-    return build_system(paper_spec, locked=True, flexible=True)
+    return build_system(paper_spec, SystemOptions(locked=True, flexible=True))
 
 
 def _undamped(spec, links=None):
@@ -32,7 +33,7 @@ def _undamped(spec, links=None):
 
 
 def test_paper_model_has_23_coordinates(paper_spec):
-    system = build_system(paper_spec, locked=False, flexible=True)
+    system = build_system(paper_spec, SystemOptions(locked=False, flexible=True))
     layout = system.perturbation.layout
     assert layout.size == 23
     assert len(layout.vehicle) == 6 and len(layout.joints) == 3 and len(layout.elastic) == 14
@@ -60,8 +61,10 @@ def test_rigid_block_of_M_still_equals_crba(t, flexible_s4, s1_system):
 
 
 def test_stiff_links_turn_s4_into_s1(paper_spec):
-    stiff = simulate(build_system(paper_spec, locked=True, flexible=True, stiffness_scale=1e4))
-    rigid = simulate(build_system(paper_spec, locked=True))
+    stiff = simulate(
+        build_system(paper_spec, SystemOptions(locked=True, flexible=True, stiffness_scale=1e4))
+    )
+    rigid = simulate(build_system(paper_spec, SystemOptions(locked=True)))
     assert stiff.max_tip_error == pytest.approx(rigid.max_tip_error, rel=0.02)
     np.testing.assert_allclose(stiff.peak_joint_torque, rigid.peak_joint_torque, rtol=0.01)
 
@@ -93,11 +96,9 @@ def test_free_undamped_motion_conserves_the_energy_the_equations_imply(paper_spe
     spec = _undamped(paper_spec)
     system = build_system(
         spec,
-        locked=True,
-        gravity=False,
-        flexible=True,
+        SystemOptions(locked=True, gravity=False, flexible=True),
         trajectory=_spinning(spec, 2.0),
-        controller=FreeJoints(3),
+        controller=lambda plant: FreeJoints(3),
     )
     pert = system.perturbation
     terms = pert.terms(0.0)
@@ -217,7 +218,9 @@ def test_spinning_cantilever_stiffens_as_southwell_says(tmp_path, paper_spec):
         traj = CallableTrajectory(
             lambda t, r=rate: (np.array([r * t]), np.array([r]), np.zeros(1)), 1.0, 1
         )
-        system = build_system(spec, locked=True, flexible=True, trajectory=traj, prescribed=True)
+        system = build_system(
+            spec, SystemOptions(locked=True, flexible=True), trajectory=traj, controller=None
+        )
         names = system.perturbation.layout.names
         results[rate] = _first_bending(system, names)
         if rate == 0.0:
@@ -244,7 +247,9 @@ def test_horizontal_arm_sags_as_the_full_fe_model_says(paper_spec):
     spec = dataclasses.replace(paper_spec, flexible=flexible)
     pose = np.radians([90.0, 0.0, 0.0])
     hold = PointToPoint(tuple(pose), tuple(pose), 1.0)
-    system = build_system(spec, locked=True, flexible=True, trajectory=hold, prescribed=True)
+    system = build_system(
+        spec, SystemOptions(locked=True, flexible=True), trajectory=hold, controller=None
+    )
     pert = system.perturbation
     x0 = initial_perturbation(system)
     model = pert.model

@@ -21,7 +21,7 @@ from flexmm.errors import DivergenceError
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners
 from flexmm.model.suspension import Suspension
-from flexmm.scenarios import case_system
+from flexmm.studies.cases import case_system
 
 
 def _history(times, m, c, k, force):
@@ -187,7 +187,7 @@ def s5l_correction(s5l):
     spec = dataclasses.replace(
         s5l.spec, suspension=dataclasses.replace(s5l.spec.suspension, nonlinear=CornerLaw())
     )
-    return dataclasses.replace(s5l, spec=spec)
+    return dataclasses.replace(s5l, plant=dataclasses.replace(s5l.plant, spec=spec))
 
 
 def test_suspension_force_tangent_equals_finite_differences_and_pads(s5l_correction):
@@ -303,7 +303,9 @@ def test_linear_limit_of_s5_equals_the_linear_path_through_newton(monkeypatch):
         "nonlinear_forces",
         lambda system, times: [Spy(f) for f in original(system, times)],
     )
-    result = simulate(dataclasses.replace(system, spec=spec))
+    result = simulate(
+        dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=spec))
+    )
     steps = len(result.t) - 1
     assert set(range(steps + 1)) <= set(calls)  # every step went through the force
     assert result.metadata["newton"]["total_iterations"] >= steps

@@ -7,9 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from flexmm.control.system import build_system
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_s1_tip_error_history_matches_aba(s1_pair):
 
 
 def test_s2_without_feedforward_agrees_with_aba(paper_spec):
-    system = build_system(paper_spec, locked=True, feedforward="none")
+    system = build_system(paper_spec, SystemOptions(locked=True, feedforward="none"))
     pert, ref = simulate(system), simulate_reference(system, step=5e-4)
     assert pert.max_tip_error == pytest.approx(ref.max_tip_error, rel=0.05)
     np.testing.assert_allclose(pert.peak_joint_torque, ref.peak_joint_torque, rtol=0.02)
@@ -64,7 +65,9 @@ def test_difference_from_aba_is_the_linearisation_error(paper_spec):
     ratios = []
     for scale in (0.5, 0.25):
         motion = dataclasses.replace(paper_spec.motion, pose_b=tuple(a + scale * (b - a)))
-        system = build_system(dataclasses.replace(paper_spec, motion=motion), locked=False)
+        system = build_system(
+            dataclasses.replace(paper_spec, motion=motion), SystemOptions(locked=False)
+        )
         pert, ref = simulate(system), simulate_reference(system, step=5e-4)
         diff = np.abs(pert.vehicle_pose - ref.vehicle_pose).max(axis=0)
         ratios.append(diff / np.abs(pert.extra["coordinates"][:, :6]).max(axis=0))
@@ -76,7 +79,9 @@ def test_stationary_vehicle_nominal_is_the_cruder_linearisation(paper_spec, susp
     path, the several-degree tilt is linearised and the tip error is off by more: the reason
     the quasi-static nominal is the default."""
     _, ref = suspension_pair
-    crude = simulate(build_system(paper_spec, locked=False, vehicle_nominal="stationary"))
+    crude = simulate(
+        build_system(paper_spec, SystemOptions(locked=False, vehicle_nominal="stationary"))
+    )
     quasi = suspension_pair[0]
     err_crude = abs(crude.max_tip_error / ref.max_tip_error - 1)
     err_quasi = abs(quasi.max_tip_error / ref.max_tip_error - 1)

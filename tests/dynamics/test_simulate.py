@@ -8,8 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from flexmm.control.system import build_system
 from flexmm.dynamics.simulate import initial_perturbation, simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
 
 
@@ -19,7 +20,7 @@ def test_prescribed_joints_need_the_rigid_inverse_dynamics_torques(paper_spec):
     exact = dataclasses.replace(  # matrices formed at every step: the physics alone
         paper_spec, simulation=dataclasses.replace(paper_spec.simulation, term_step=0.0)
     )
-    system = build_system(exact, locked=True, prescribed=True)
+    system = build_system(exact, SystemOptions(locked=True), controller=None)
     result = simulate(system, step=2e-3)
     model = system.models.fixed
     data = model.createData()
@@ -37,7 +38,7 @@ def test_sampled_and_callable_commands_reproduce_the_point_to_point_run(paper_sp
     sampled = SampledTrajectory(t, np.array([p2p(s)[0] for s in t]))
     callable_ = CallableTrajectory(lambda s: p2p(s)[0], m.duration, 3)
     runs = [
-        simulate(build_system(paper_spec, locked=True, trajectory=tr), step=2e-3)
+        simulate(build_system(paper_spec, SystemOptions(locked=True), trajectory=tr), step=2e-3)
         for tr in (p2p, sampled, callable_)
     ]
     for other in runs[1:]:
@@ -49,7 +50,7 @@ def test_initial_state_is_static_equilibrium(s1_system, paper_spec):
     """S1 starts at rest: with gravity feed-forward on a locked vehicle the rigid arm needs
     no deviation (x₀ = 0); without it, joints sag by g(q)/Kp."""
     np.testing.assert_allclose(initial_perturbation(s1_system), 0.0, atol=1e-12)
-    s2 = build_system(paper_spec, locked=True, feedforward="none")
+    s2 = build_system(paper_spec, SystemOptions(locked=True, feedforward="none"))
     x0 = initial_perturbation(s2)
     gravity = s1_system.controller.feedforward(0.0, s1_system.nominal.command(0.0))
     # first-order sag: K x0 = −g with K = Kp + ∂g/∂q ≈ Kp

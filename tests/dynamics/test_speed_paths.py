@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from flexmm.dynamics.simulate import simulate
-from flexmm.scenarios import case_system
+from flexmm.studies.cases import case_system
 
 REFERENCE = np.load(Path(__file__).resolve().parents[1] / "data" / "reference_runs.npz")
 CASES = [
@@ -39,6 +39,8 @@ def test_matrices_at_every_step_reproduce_the_stored_results_to_round_off():
     exact = dataclasses.replace(
         system.spec, simulation=dataclasses.replace(system.spec.simulation, term_step=0.0)
     )
-    result = simulate(dataclasses.replace(system, spec=exact), step=1e-3)
+    result = simulate(
+        dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=exact)), step=1e-3
+    )
     key = "S4_design_rule"
     assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < 1e-11

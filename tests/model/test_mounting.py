@@ -8,8 +8,9 @@ import pinocchio as pin
 import pytest
 
 from flexmm.cli import main
+from flexmm.control.system import build_system
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import SpecError
 from flexmm.model.mounting import arm_urdf_path
 from flexmm.model.paper_arm import models_dir
@@ -25,7 +26,7 @@ def ur5_spec():
 
 
 def test_the_ur5_is_mounted_on_the_vehicle(ur5_spec):
-    model = pin.buildModelFromUrdf(str(ur5_spec.model.urdf), pin.JointModelFreeFlyer())
+    model = pin.buildModelFromXML(ur5_spec.model.urdf_text, pin.JointModelFreeFlyer())
     data = model.createData()
     # a free-flyer root keeps the arm's base link mass (a fixed base drops it)
     arm = pin.buildModelFromUrdf(str(arm_urdf_path("ur5", UR5.parent)), pin.JointModelFreeFlyer())
@@ -37,9 +38,9 @@ def test_the_ur5_is_mounted_on_the_vehicle(ur5_spec):
 
 @pytest.mark.parametrize("t", (0.0, 1.3))
 def test_rigid_block_of_M_equals_crba_of_the_urdf_on_a_free_flyer(ur5_spec, t):
-    system = build_system(ur5_spec, locked=False, flexible=True)
+    system = build_system(ur5_spec, SystemOptions(locked=False, flexible=True))
     pert = system.perturbation
-    rigid = pin.buildModelFromUrdf(str(ur5_spec.model.urdf), pin.JointModelFreeFlyer())
+    rigid = pin.buildModelFromXML(ur5_spec.model.urdf_text, pin.JointModelFreeFlyer())
     q = system.nominal.state(t)[0]
     q_rigid = pin.neutral(rigid)
     q_rigid[:7] = q[:7]
@@ -55,7 +56,7 @@ def test_rigid_block_of_M_equals_crba_of_the_urdf_on_a_free_flyer(ur5_spec, t):
 
 
 def test_flexible_ur5_links_carry_the_urdf_mass_properties(ur5_spec):
-    system = build_system(ur5_spec, locked=True, flexible=True)
+    system = build_system(ur5_spec, SystemOptions(locked=True, flexible=True))
     for item in system.perturbation.flexible:
         link = item.link
         fe = link.rigid_modes.T @ link.mass_full @ link.rigid_modes
@@ -91,6 +92,6 @@ def test_an_arm_without_a_vehicle_body_runs_on_a_fixed_base(tmp_path):
     (tmp_path / "fixed.toml").write_text(text)
     spec = load_spec(tmp_path / "fixed.toml")
     assert spec.model.urdf == arm_urdf_path("ur5", UR5.parent)
-    result = simulate(build_system(spec, flexible=True))
+    result = simulate(build_system(spec, SystemOptions(flexible=True)))
     assert 0 < result.max_tip_error < 0.05
     assert np.all(result.vehicle_pose == 0.0)

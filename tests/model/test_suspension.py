@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 import scipy.linalg
 
+from flexmm.dynamics.suspension_design import rigid_vehicle_modes
 from flexmm.model.suspension import Suspension
-from flexmm.model.suspension_design import rigid_vehicle_modes
 
 
 def _corner_suspension():

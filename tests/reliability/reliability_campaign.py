@@ -388,7 +388,8 @@ def check_system(system) -> None:
 
 def spec_outcome(data: dict, *, build: bool, file: Path = SPEC_PATH) -> str:
     """Parse ``data`` (and, if ``build``, build the suspended system); the named outcome."""
-    from flexmm.dynamics.system import build_system
+    from flexmm.control.system import build_system
+    from flexmm.dynamics.system import SystemOptions
     from flexmm.model.spec import parse_spec
 
     try:
@@ -400,8 +401,8 @@ def spec_outcome(data: dict, *, build: bool, file: Path = SPEC_PATH) -> str:
     if not build:
         return "valid"
     try:
-        check_system(build_system(spec, locked=True))
-        check_system(build_system(spec, locked=False))
+        check_system(build_system(spec, SystemOptions(locked=True)))
+        check_system(build_system(spec, SystemOptions(locked=False)))
     except Unexplained:
         raise
     except FlexmmError as exc:

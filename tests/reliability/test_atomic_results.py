@@ -116,7 +116,7 @@ def test_a_writer_killed_mid_save_never_leaves_a_result_that_loads_wrong(tmp_pat
 
 @pytest.mark.skipif(os.name != "posix", reason="process ids")
 def test_a_live_writers_temp_file_is_not_removed(tmp_path):
-    from flexmm.results import _temp_prefix
+    from flexmm.io import _temp_prefix
 
     big_result(1, n=100).save(tmp_path)
     mine = tmp_path / f"{_temp_prefix(RESULTS_FILE)}abc{'.tmp'}"

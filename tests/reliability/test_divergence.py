@@ -14,7 +14,8 @@ import pytest
 
 import flexmm
 from flexmm.cli import main
-from flexmm.dynamics.system import build_system
+from flexmm.control.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import DivergenceError
 
 
@@ -32,7 +33,7 @@ def _absurd(controller, kp_factor: float, kd_factor: float = 1.0):
 def test_absurd_gains_stop_with_a_divergence_error(s1_system, locked, kp_factor, kd_factor):
     spec = s1_system.spec
     controller = _absurd(s1_system.controller, kp_factor, kd_factor)
-    system = build_system(spec, locked=locked, controller=controller)
+    system = build_system(spec, SystemOptions(locked=locked), controller=lambda plant: controller)
     with pytest.raises(DivergenceError) as info:
         flexmm.simulate(system)
     err = info.value
@@ -54,7 +55,9 @@ def test_negative_stiffness_diverges_early_in_the_joint_it_destabilises(s1_syste
     """A joint with Kp < 0 is unstable with rate ≈ √(|Kp|/J) ≈ 2π·10 /s: from the static
     offset (~1e-3 rad) to the 1e6 bound takes well under a second, not the run's 3 s."""
     controller = _absurd(s1_system.controller, -1.0)
-    system = build_system(s1_system.spec, locked=True, controller=controller)
+    system = build_system(
+        s1_system.spec, SystemOptions(locked=True), controller=lambda plant: controller
+    )
     with pytest.raises(DivergenceError) as info:
         flexmm.simulate(system)
     assert 0.0 < info.value.time < 1.0
@@ -64,7 +67,7 @@ def test_negative_stiffness_diverges_early_in_the_joint_it_destabilises(s1_syste
 
 
 def test_the_command_line_maps_divergence_to_exit_code_3(tmp_path, monkeypatch, capsys):
-    from flexmm.dynamics import system as system_module
+    from flexmm.control import pd as system_module
 
     design = system_module.design_pd
     monkeypatch.setattr(system_module, "design_pd", lambda *args: _absurd(design(*args), -1.0))
@@ -80,7 +83,7 @@ def test_exit_code_3_from_a_real_process_and_debug_shows_the_traceback(tmp_path)
     script = textwrap.dedent(
         f"""
         import dataclasses, sys
-        from flexmm.dynamics import system as system_module
+        from flexmm.control import pd as system_module
         from flexmm.cli import main
         design = system_module.design_pd
         system_module.design_pd = lambda *a: dataclasses.replace(

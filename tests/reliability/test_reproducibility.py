@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import flexmm
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import FlexmmWarning
 from flexmm.results import check_inputs, load_result
 
@@ -44,14 +45,14 @@ def runs(tmp_path_factory):
         f"""
         import flexmm
         for case in {CASES!r}:
-            flexmm.run_case(case).save({str(out)!r} + "/" + case)
+            flexmm.studies.run_case(case).save({str(out)!r} + "/" + case)
         """
     )
     fresh = subprocess.Popen(
         [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
-    first = {case: flexmm.run_case(case) for case in CASES}
-    second = {case: flexmm.run_case(case) for case in CASES}
+    first = {case: flexmm.studies.run_case(case) for case in CASES}
+    second = {case: flexmm.studies.run_case(case) for case in CASES}
     _, stderr = fresh.communicate(timeout=300)
     assert fresh.returncode == 0, stderr
     return first, second, {case: load_result(out / case) for case in CASES}
@@ -95,9 +96,9 @@ def test_metadata_records_versions_and_input_hashes(runs):
         meta = result.metadata
         assert dict(meta["versions"]) == expected, case
         assert meta["spec_sha256"] == _sha256(flexmm.paper_spec_path()), case
-        assert meta["urdf_sha256"] == _sha256(flexmm.paper_urdf_path()), case
+        assert meta["urdf_sha256"] == _sha256(flexmm.model.paper_arm.paper_urdf_path()), case
         assert meta["spec"]["file"] == str(flexmm.paper_spec_path())
-        assert meta["spec"]["model"]["urdf"] == str(flexmm.paper_urdf_path())
+        assert meta["spec"]["model"]["urdf"] == str(flexmm.model.paper_arm.paper_urdf_path())
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             assert check_inputs(result) == ()
@@ -112,9 +113,9 @@ def copied(tmp_path):
     spec_path = tmp_path / "robot.toml"
     urdf_path = tmp_path / "paper_arm.urdf"
     shutil.copy(flexmm.paper_spec_path(), spec_path)
-    shutil.copy(flexmm.paper_urdf_path(), urdf_path)
+    shutil.copy(flexmm.model.paper_arm.paper_urdf_path(), urdf_path)
     spec = flexmm.load_spec(spec_path)
-    system = flexmm.build_system(spec, locked=True)
+    system = flexmm.build_system(spec, SystemOptions(locked=True))
     folder = flexmm.simulate(system, step=0.05).save(tmp_path / "S1")
     return spec_path, urdf_path, folder
 

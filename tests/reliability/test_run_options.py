@@ -10,7 +10,8 @@ import pytest
 import reliability_campaign as rc
 
 import flexmm
-from flexmm.dynamics.system import build_system
+from flexmm.control.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import FlexmmError, ModelError, SpecError
 from flexmm.model.spec import parse_spec
 
@@ -76,7 +77,11 @@ def test_point_to_point_refuses_mismatched_poses():
 
 def test_a_trajectory_for_the_wrong_number_of_joints_is_refused(paper_spec):
     with pytest.raises(FlexmmError):
-        build_system(paper_spec, locked=True, trajectory=flexmm.PointToPoint((0.0,), (1.0,), 1.0))
+        build_system(
+            paper_spec,
+            SystemOptions(locked=True),
+            trajectory=flexmm.PointToPoint((0.0,), (1.0,), 1.0),
+        )
 
 
 def _flexible(**changes):
@@ -87,7 +92,7 @@ def _flexible(**changes):
 
 
 def test_zero_normal_modes_is_valid_boundary_modes_only():
-    system = build_system(_flexible(normal_modes=0), locked=True, flexible=True)
+    system = build_system(_flexible(normal_modes=0), SystemOptions(locked=True, flexible=True))
     names = system.perturbation.layout.names
     assert not any("mode" in name for name in names)
     assert system.perturbation.size == 3 + 4 * 3
@@ -97,7 +102,7 @@ def test_zero_normal_modes_is_valid_boundary_modes_only():
 def test_more_modes_than_the_link_has_dofs_is_a_model_error(elements, modes):
     spec = _flexible(elements=elements, normal_modes=modes)
     with pytest.raises(ModelError, match=r"asked for \d+ fixed-interface modes but the interior"):
-        build_system(spec, locked=True, flexible=True)
+        build_system(spec, SystemOptions(locked=True, flexible=True))
 
 
 @pytest.mark.parametrize(
@@ -126,10 +131,38 @@ def test_a_flexible_run_without_flexible_links_is_a_spec_error():
     data = copy.deepcopy(rc.BASE_SPEC)
     del data["flexible"]
     with pytest.raises(SpecError, match="flexible"):
-        build_system(parse_spec(data, rc.SPEC_PATH), locked=True, flexible=True)
+        build_system(parse_spec(data, rc.SPEC_PATH), SystemOptions(locked=True, flexible=True))
 
 
 @pytest.mark.parametrize("scale", [0.0, -1.0, math.nan, math.inf])
-def test_a_bad_stiffness_scale_is_a_spec_error(paper_spec, scale):
-    with pytest.raises(SpecError, match="stiffness_scale"):
-        build_system(paper_spec, locked=True, flexible=True, stiffness_scale=scale)
+def test_a_bad_stiffness_scale_is_a_value_error_naming_it(scale):
+    """A Python argument, not a file's key: ValueError, not SpecError."""
+    with pytest.raises(ValueError, match="stiffness_scale") as info:
+        SystemOptions(locked=True, flexible=True, stiffness_scale=scale)
+    assert not isinstance(info.value, SpecError)
+
+
+@pytest.mark.parametrize(
+    ("options", "error"),
+    [
+        ({"vehicle_nominal": "moving"}, ValueError),
+        ({"feedforward": "magic"}, ValueError),
+        ({"stiffness_scale": "2"}, TypeError),
+    ],
+)
+def test_bad_system_options_are_python_errors(options, error):
+    with pytest.raises(error):
+        SystemOptions(**options)
+
+
+def test_options_rewrite_the_spec_in_one_place(paper_spec):
+    """`SystemOptions.apply`: locked, feed-forward, gravity and the stiffness scale, nothing
+    else; the original spec is unchanged (frozen)."""
+    options = SystemOptions(locked=True, gravity=False, feedforward="none", stiffness_scale=2.0)
+    spec = options.apply(paper_spec)
+    assert spec.suspension.locked and spec.control.feedforward == "none"
+    assert spec.model.gravity == (0.0, 0.0, 0.0)
+    for before, after in zip(paper_spec.flexible, spec.flexible, strict=True):
+        assert after.youngs_modulus == 2.0 * before.youngs_modulus
+    assert spec.motion == paper_spec.motion and spec.simulation == paper_spec.simulation
+    assert not paper_spec.suspension.locked and paper_spec.model.gravity[2] == -9.81

@@ -14,7 +14,8 @@ import pytest
 import reliability_campaign as rc
 from hypothesis import given
 
-from flexmm.dynamics.system import build_system
+from flexmm.control.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import FlexmmError, SpecError
 from flexmm.model.spec import MAX_SPEC_BYTES, MAX_STEPS, load_spec, parse_spec
 
@@ -171,7 +172,7 @@ def test_huge_frequency_target_builds_a_nearly_locked_vehicle():
     # 1000 Hz in Z: the design's equilibrium Newton stops at its round-off floor (step size)
     # and the stiff suspension behaves nearly as a locked one.
     spec = parse_spec(_with("vehicle.suspension.frequency_z", 1000.0), rc.SPEC_PATH)
-    system = build_system(spec, locked=False)
+    system = build_system(spec, SystemOptions(locked=False))
     rc.check_system(system)
     assert system.suspension_design.frequency_of("z") == pytest.approx(1000.0, rel=1e-6)
 
@@ -179,11 +180,11 @@ def test_huge_frequency_target_builds_a_nearly_locked_vehicle():
 def test_a_suspension_too_soft_to_carry_the_robot_gives_a_named_error():
     spec = parse_spec(_with("vehicle.suspension.frequency_z", 0.5), rc.SPEC_PATH)
     with pytest.raises(FlexmmError):
-        build_system(spec, locked=False)
+        build_system(spec, SystemOptions(locked=False))
 
 
 def test_the_paper_spec_builds_finite_systems_both_ways():
     spec = load_spec(rc.SPEC_PATH)
     for locked in (True, False):
-        rc.check_system(build_system(spec, locked=locked))
+        rc.check_system(build_system(spec, SystemOptions(locked=locked)))
     assert math.isfinite(spec.simulation.step)

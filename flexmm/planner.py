@@ -1,4 +1,4 @@
-"""Model-based compensation of the vehicle's tilt and the links' sag in the joint command.
+"""A planner that corrects the joint command for the vehicle's tilt and the links' sag.
 
 The paper's gravity feed-forward, from a fixed-base rigid model, cannot offset the links
 bending under gravity nor the vehicle tilting on its suspension (S4, S5). Both are quasi-
@@ -10,33 +10,29 @@ command is corrected by damped least squares, θ ← θ − J⁺ e, with J the e
 of that static tip (by finite differences: moving the arm also moves the vehicle's
 equilibrium), and the correction is iterated (Newton's method on the static tip error).
 The controller keeps its PD + gravity feed-forward structure; only its command changes.
-With `VehicleFeedbackPD` the measured vehicle rocking beyond the quasi-static path is fed
-back through the same inverse kinematics.
+
+Use::
+
+    planned = compensated_command(lambda command: build_system(spec, options, command), reference)
+    system = build_system(spec, options, planned.trajectory)
+
+Each pass builds the system ``joints + 1`` times (the effective Jacobian by finite
+differences), so a pass costs that many system builds.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from flexmm.control.base import JointCommand, MeasuredState
-from flexmm.control.pd import PDController
-from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
-from flexmm.control.tip_kinematics import damped_inverse
-from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.dynamics.system import RobotSystem
 from flexmm.dynamics.trajectory import JointTrajectory
-from flexmm.errors import FlexmmError
 
-__all__ = [
-    "CompensationReport",
-    "CorrectedTrajectory",
-    "VehicleFeedbackPD",
-    "compensated_command",
-]
+__all__ = ["CompensatedCommand", "CompensationReport", "CorrectedTrajectory", "compensated_command"]
 
 
 class CorrectedTrajectory(JointTrajectory):
@@ -73,13 +69,13 @@ def _tip_jacobian(model, data, q, frame):
 
 
 def compensated_command(
-    build,
+    build: Callable[[JointTrajectory], RobotSystem],
     reference: JointTrajectory,
     *,
     iterations: int = 4,
     sample_step: float = 0.02,
     damping: float = 1e-4,
-):
+) -> CompensatedCommand:
     """A `CorrectedTrajectory` whose quasi-static tip follows ``reference``'s rigid tip.
 
     Args:
@@ -94,8 +90,7 @@ def compensated_command(
             singular poses).
 
     Returns:
-        (trajectory, report): the corrected command and the quasi-static tip error (m)
-        left after each pass.
+        the corrected command and the quasi-static tip error (m) left after each pass.
     """
     system = build(reference)
     t_end = system.t_end
@@ -128,7 +123,7 @@ def compensated_command(
         system = build(trajectory)
     tips, _ = _quasi_static_tips(system, times, trajectory, rigid=False)
     residuals.append(float(np.linalg.norm(tips - target, axis=1).max()))
-    return trajectory, CompensationReport(tuple(residuals))
+    return CompensatedCommand(trajectory, CompensationReport(tuple(residuals)))
 
 
 @dataclass(frozen=True)
@@ -138,7 +133,17 @@ class CompensationReport:
     residuals: tuple[float, ...]
 
 
-def _quasi_static_tips(system, times, trajectory, *, rigid: bool):
+@dataclass(frozen=True)
+class CompensatedCommand:
+    """What `compensated_command` plans: the corrected command and how well it converged."""
+
+    trajectory: CorrectedTrajectory
+    report: CompensationReport
+
+
+def _quasi_static_tips(
+    system: RobotSystem, times: np.ndarray, trajectory: JointTrajectory, *, rigid: bool
+):
     """Tip positions (world) of the quasi-static response x_qs = K⁻¹F at ``times`` and the
     rigid tip Jacobians w.r.t. the arm joints; ``rigid``: the rigid forward kinematics of
     ``trajectory`` with the vehicle at its initial equilibrium (the target)."""
@@ -175,123 +180,3 @@ def _quasi_static_tips(system, times, trajectory, *, rigid: bool):
         tips[k] = data.oMf[tip].translation
         jacobians[k] = _tip_jacobian(model, data, q_nom[k], tip)[:, arm_v]
     return tips, jacobians
-
-
-@dataclass(frozen=True)
-class VehicleFeedbackPD(PDController):
-    """PD + feed-forward with the measured vehicle rocking fed back: the joint command is
-    corrected by Δθ = −J_θ⁺ J_ξ ξ, ξ the vehicle's deviation from its nominal pose (as an
-    IMU and a height sensor give it) and J_θ, J_ξ the rigid tip Jacobians w.r.t. the joints
-    and the vehicle twist at the nominal configuration; so the PD torque gains −Kp Δθ and
-    −Kd Δθ̇ terms on the vehicle coordinates (the rate of J neglected).
-
-    Attributes:
-        nominal: the nominal motion the Jacobians are taken along.
-        gain: fraction of the correction applied (1: full).
-        damping: λ² of the damped least-squares inverse of J_θ, m².
-        sensor: the IMU/height sensor's bandwidth, delay, noise and range (None: ideal,
-            the feedback is then plain gains on the vehicle coordinates); its states join
-            the perturbation coordinates (`flexmm.control.sensor`).
-    """
-
-    nominal: object = field(default=None, repr=False, compare=False)
-    gain: float = 1.0
-    # m²: λ² of the damped least squares. Pose B (the straight arm) is singular, and the
-    # smaller λ² the larger the IK gains near it: with 1e-3 m² S5's closed loop is unstable
-    # at rest at B (Re λ = +0.4/s); 5e-3 m² is the round value that keeps the frozen-time
-    # closed loop stable along the whole path (docs/reproduction, "Beyond the paper").
-    damping: float = 5e-3
-    sensor: SensorModel | None = None
-
-    def _corrections(self, times) -> np.ndarray:
-        """(N, joints, 6) ∂Δθ/∂ξ = −g J_θ⁺ J_ξ at ``times``, the rigid tip Jacobians at the
-        nominal configuration (damped least squares: pose B, the straight arm, is
-        singular)."""
-        nominal = self.nominal
-        model = nominal.model
-        data = model.createData()
-        tip = nominal.models.tip_frame(nominal.locked)
-        configurations = nominal.configurations(np.asarray(times, dtype=float))
-        jacobians = np.zeros((len(configurations), 3, model.nv))
-        for k, q in enumerate(configurations):
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            jacobians[k] = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
-        inverse = damped_inverse(jacobians[:, :, nominal.arm_v], self.damping)
-        return -self.gain * inverse @ jacobians[:, :, :6]
-
-    def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
-        g_q, g_v = self.gains_many(np.array([t]), layout)
-        return g_q[0], g_v[0]
-
-    def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
-        pd_q, pd_v = PDController.gains(self, 0.0, layout)  # the PD's, constant
-        g_q = np.repeat(pd_q[None], len(times), axis=0)
-        g_v = np.repeat(pd_v[None], len(times), axis=0)
-        if len(layout.vehicle) == 6 and self.sensor is None:
-            correction = self._corrections(times)
-            g_q[:, :, layout.vehicle] -= self.kp[None, :, None] * correction
-            g_v[:, :, layout.vehicle] -= self.kd[None, :, None] * correction
-        return g_q, g_v
-
-    def _sensor_inputs(self, perturbation, times):
-        """(S, G_u, G_u') of the vehicle deviation ξ = S x read by the sensor."""
-        layout = perturbation.layout
-        correction = self._corrections(times)
-        selection = np.zeros((len(times), 6, layout.size))
-        selection[:, np.arange(6), layout.vehicle] = 1.0
-        return selection, -self.kp[None, :, None] * correction, -self.kd[None, :, None] * correction
-
-    def sensor_terms(self, perturbation, times):
-        if self.sensor is None or len(perturbation.layout.vehicle) != 6:
-            return None
-        selection, gain, rate_gain = self._sensor_inputs(perturbation, times)
-        zero = np.zeros((len(times), 6))
-        return sensor_feedback(self.sensor, selection, zero, zero, gain, rate_gain, "imu")
-
-    def sensor_noise(self, times, n_coordinates: int):
-        if self.sensor is None:
-            return None
-        noise = self.sensor.noise_samples(times, 6)
-        if not noise.any():
-            return None
-        return noise @ self.sensor.input_matrix(6).T
-
-    def nonlinear_force(self, system, times):
-        if self.sensor is None or self.sensor.range is None or system.locked:
-            return None
-        pert = system.perturbation
-        selection, _, _ = self._sensor_inputs(pert, times)
-        b = self.sensor.input_matrix(6)
-        n = pert.size
-        signal = self.sensor.noise_samples(times, 6)
-        return SaturationForce(
-            np.arange(n, n + b.shape[0]), b, selection, signal, self.sensor.range, n + b.shape[0]
-        )
-
-    def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
-        if self.sensor is not None:
-            raise FlexmmError(
-                "the nonlinear rigid reference has no sensor dynamics; simulate a "
-                "VehicleFeedbackPD with a sensor by the perturbation method"
-            )
-        correction = self._corrections(np.array([t]))[0]
-        offset = correction @ state.vehicle_deviation
-        rate = correction @ state.vehicle_twist
-        return (
-            self.feedforward(t, command)
-            + self.kp * (command.q + offset - state.q)
-            + self.kd * (command.qd + rate - state.qd)
-        )
-
-    @classmethod
-    def from_pd(
-        cls,
-        pd: PDController,
-        nominal,
-        gain: float = 1.0,
-        damping: float = 5e-3,
-        sensor: SensorModel | None = None,
-    ) -> VehicleFeedbackPD:
-        fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
-        return cls(**fields, nominal=nominal, gain=gain, damping=damping, sensor=sensor)

@@ -15,12 +15,17 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexmm.dynamics.coordinates import CoordinateLayout
 
-__all__ = ["Controller", "JointCommand", "MeasuredState"]
+if TYPE_CHECKING:  # the hooks' argument types; these modules import this one
+    from flexmm.dynamics.nonlinear import NonlinearForce
+    from flexmm.dynamics.perturbation import PerturbationModel
+
+__all__ = ["Controller", "JointCommand", "MeasuredState", "SensorFeedback"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,35 @@ class MeasuredState:
     vehicle_twist: np.ndarray
 
 
+@dataclass(frozen=True)
+class SensorFeedback:
+    """The controller's sensor terms on the augmented coordinates (x, z): x the n
+    perturbation coordinates, z the s sensor states appended after them.
+
+    Attributes:
+        names: the s states' names.
+        mass, damping, stiffness: (s, s) the filters' own terms (constant).
+        input_stiffness: (N, s, n) the filters' coupling to x (−B S).
+        force: (N, s) the filters' forcing by the nominal signal (B y₀).
+        gain_q, gain_v: (N, joints, n + s) torque per unit augmented coordinate and rate.
+        feedforward: (N, joints) torque from the nominal signal, N·m.
+    """
+
+    names: tuple[str, ...]
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    input_stiffness: np.ndarray
+    force: np.ndarray
+    gain_q: np.ndarray
+    gain_v: np.ndarray
+    feedforward: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+
 class Controller(ABC):
     """Base class of joint controllers (see module docstring)."""
 
@@ -60,7 +94,9 @@ class Controller(ABC):
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         """(G_q, G_v), each (n_joints, layout.size): torque per unit perturbation."""
 
-    def feedforward_many(self, times, q, qd, qdd) -> np.ndarray:
+    def feedforward_many(
+        self, times: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+    ) -> np.ndarray:
         """τ_ff at every time (commands as (N, joints) arrays) -> (N, joints)."""
         return np.array(
             [
@@ -69,23 +105,31 @@ class Controller(ABC):
             ]
         )
 
-    def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+    def gains_many(
+        self, times: np.ndarray, layout: CoordinateLayout
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(G_q, G_v) at every time -> (N, joints, layout.size) each."""
         pairs = [self.gains(float(t), layout) for t in times]
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
-    def sensor_terms(self, perturbation, times):
-        """The sensors' states and their gains (`flexmm.control.sensor.SensorFeedback`) at
-        ``times``, appended after the perturbation coordinates; None: no sensor states."""
+    def sensor_terms(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> SensorFeedback | None:
+        """The sensors' states and their gains at ``times``, appended after the perturbation
+        coordinates; None: no sensor states. ``perturbation`` is the plant's equations
+        (their layout and nominal motion give the measured signals)."""
         return None
 
-    def sensor_noise(self, times, n_coordinates: int):
+    def sensor_noise(self, times: np.ndarray, n_coordinates: int) -> np.ndarray | None:
         """(N, s) noise forcing of the sensor states on the integration grid; None: none."""
         return None
 
-    def nonlinear_force(self, system, times):
-        """A `flexmm.dynamics.nonlinear.NonlinearForce` (e.g. a sensor's range limit), or
-        None."""
+    def nonlinear_force(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> NonlinearForce | None:
+        """A nonlinear force of the controller's own (e.g. a sensor's range limit) on the
+        integration grid ``times``, on the closed-loop equations ``perturbation``; None:
+        none."""
         return None
 
     def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:

@@ -1,44 +1,19 @@
-"""The paper's cases as data, and their comparison with the paper's reported values.
+"""The paper's cases as data, their two calibrations, and their comparison with the paper.
 
-| case | links | suspension | gravity | feed-forward | paper |
-|---|---|---|---|---|---|
-| S1  | rigid | locked | on  | gravity | 0.25 mm; 150 / 900 N·m |
-| S2  | rigid | locked | on  | none    | 3.5 mm |
-| S3  | flexible | locked | off | gravity | 2.25 mm |
-| S4  | flexible | locked | on  | gravity | 12 mm (48 × S1) |
-| S5  | flexible | on     | on  | gravity | 250 mm; 250 / 1200 N·m; yaw 0.014° |
-| S5R | rigid | on     | on  | gravity | (not in the paper: S5 with stiff links) |
-| S5L | flexible | lift-off | on  | gravity | (not in the paper: S5, a wheel lifting) |
+Use::
 
-S5L is S5 (flexible, ``reported_errors``) pushed until a wheel leaves the ground: the
-payload is 100 kg instead of 25 (`flexmm.model.paper_arm.HEAVY_PAYLOAD_MASS`; the
-suspension is designed again for it from the same frequency targets) and the manoeuvre
-takes 1.0 s instead of 2.5 (the fastest quintic A → B within joint 1's 3 rad/s limit:
-peak rate 1.875 · 90° / 1.0 s = 2.95 rad/s), it settles for 1.0 s instead of 0.5 (the
-rear-right wheel is off the ground from ≈ 0.66 to 0.73 s and the vehicle's rocking after
-the landing takes ≈ 0.5 s to die out), and the corners carry the nonlinear law with
-tyre lift-off (`flexmm.model.corner_law.CornerLaw` defaults: designed spring, no bump
-stop, no tension, 2 mm contact ramp) with ``exact_geometry``: the fast manoeuvre rocks the
-vehicle ≈ 0.1 rad off its quasi-static path, where the linearised springs' second-order
-geometry is no longer small (with rigid links the tip-error history is then within 4 % of
-the nonlinear ABA reference, against 29 % with the law's correction alone). The same case on
-the linear springs (``run_case("S5L", linear_suspension=True)``) lets the rear-right spring
-pull the ground.
+    result = run_case("S4", calibration="reported_errors")     # one case, simulated
+    system = case_system("S5")                                  # built, not simulated
+    spec = calibrated_spec(load_spec(paper_spec_path()), "design_rule")
+    rows = compare_with_paper({"S1": s1, "S4": s4})
 
-The flexible cases run with one of two calibrations (`CALIBRATIONS`) of what the paper does
-not give — the links' stiffness — because its numbers point two ways (design brief §3):
-
-* ``design_rule``: the paper's stated rule, lowest natural frequency of the arm with its
-  payload ≈ 3 × the 10 Hz control bandwidth. The tube's Young's modulus is raised until
-  the lowest frequency (joints clamped, locked base, arm extended at pose B, where it is
-  lowest) is 30 Hz; rigid joints.
-* ``reported_errors``: the paper's reported S4 error, 12 mm. Aluminium tubes (69 GPa) on
-  compliant joints (shaft, bearing and drive: a rotational spring at every flexible link's
-  joint, the paper's "joints with their shafts, bearings, motors and encoders"), whose
-  stiffness is lowered until S4's maximum tip error is 12 mm.
-
-The numbers are found by `calibrate_design_rule` and `calibrate_reported_errors` (run by
-``flexmm calibrate``) and written here; a test checks that they still hit their targets.
+`CASES` holds S1-S5 as the paper defines them, plus S5R (S5 with stiff links) and S5L (S5
+pushed until a wheel lifts); `CALIBRATIONS` the two documented choices of the links'
+stiffness (the paper's numbers point two ways). What each case is, why each calibration is
+chosen and what they give: ``docs/cases.md`` and ``docs/reproduction/README.md``. The
+calibration constants below are found by `calibrate_design_rule` and
+`calibrate_reported_errors` (``flexmm calibrate``); a test checks they still meet their
+targets.
 """
 
 from __future__ import annotations
@@ -51,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from flexmm.control.system import build_system
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import FlexmmError, SpecError
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.paper_arm import heavy_payload_urdf_path, paper_spec_path, paper_urdf_path
@@ -190,7 +166,7 @@ def lowest_frequency(spec: RobotSpec, pose: str = "B") -> float:
 
     held = tuple(spec.pose(pose))
     system = build_system(
-        spec, locked=True, flexible=True, trajectory=PointToPoint(held, held, 1.0)
+        spec, SystemOptions(locked=True, flexible=True), trajectory=PointToPoint(held, held, 1.0)
     )
     return natural_frequencies(system).lowest_hz
 
@@ -223,7 +199,7 @@ def calibrate_reported_errors(spec: RobotSpec, target_m: float = 0.012) -> float
 
     def s4_error(stiffness):
         cal = Calibration("trial", "", youngs_modulus=69e9, joint_rotational_stiffness=stiffness)
-        system = build_system(calibrated_spec(spec, cal), locked=True, flexible=True)
+        system = build_system(calibrated_spec(spec, cal), SystemOptions(locked=True, flexible=True))
         return simulate(system).max_tip_error
 
     # the error falls as the joints stiffen: solve in 1/k so the secant sees a rising curve
@@ -406,10 +382,12 @@ def case_system(
         spec = calibrated_spec(spec, calibration)
     return build_system(
         spec,
-        locked=case.locked,
-        gravity=case.gravity,
-        feedforward=case.feedforward,
-        flexible=case.flexible,
+        SystemOptions(
+            locked=case.locked,
+            gravity=case.gravity,
+            feedforward=case.feedforward,
+            flexible=case.flexible,
+        ),
     )
 
 

@@ -8,9 +8,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from flexmm.io import write_file_atomically
 from flexmm.model.spec import RobotSpec
-from flexmm.results import SimulationResult, write_file_atomically
-from flexmm.scenarios import (
+from flexmm.results import SimulationResult
+from flexmm.studies.cases import (
     CALIBRATIONS,
     ComparisonRow,
     calibrated_spec,
@@ -55,8 +56,9 @@ def convergence_study(
     """S4's tip error and the lowest frequency as elements and modes are varied."""
     import dataclasses
 
+    from flexmm.control.system import build_system
     from flexmm.dynamics.simulate import simulate
-    from flexmm.dynamics.system import build_system
+    from flexmm.dynamics.system import SystemOptions
 
     base = calibrated_spec(spec, calibration)
     out = []
@@ -68,7 +70,7 @@ def convergence_study(
             for f in base.flexible
         )
         trial = dataclasses.replace(base, flexible=links)
-        system = build_system(trial, locked=True, flexible=True)
+        system = build_system(trial, SystemOptions(locked=True, flexible=True))
         result = simulate(system)
         out.append(
             ConvergencePoint(
@@ -184,14 +186,14 @@ def _table(rows) -> list[str]:
 
 def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
     """Write ``folder/README.md`` (table, figures, explanation of each difference, and with
-    ``control`` — a `flexmm.control_study.ControlStudy` — the controllers beyond the paper)
+    ``control`` — a `flexmm.studies.control.ControlStudy` — the controllers beyond the paper)
     and the figures beside it; returns the report's path."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(study, folder)
     extended = []
     if control is not None:
-        from flexmm.control_study import control_figure, control_report
+        from flexmm.studies.control_report import control_figure, control_report
 
         extended = control_report(control, control_figure(control, folder))
     rows = study.rows()

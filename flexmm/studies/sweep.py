@@ -79,7 +79,7 @@ class SweepOutcome:
 def _run_one(spec: RobotSpec, variant: Variant, case: str, calibration: str, folder: str | None):
     """One variant, in a worker. Returns plain data (arrays, metadata) that pickles, or
     the error message."""
-    from flexmm.scenarios import run_case
+    from flexmm.studies.cases import run_case
 
     try:
         result = run_case(case, apply_variant(spec, variant), calibration=calibration)

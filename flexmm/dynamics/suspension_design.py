@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from flexmm.dynamics.equilibrium import vehicle_equilibrium
 from flexmm.errors import FlexmmError, FlexmmWarning
 from flexmm.model.robot import RobotModels
 from flexmm.model.spec import SuspensionSpec
@@ -91,7 +92,6 @@ def design_suspension(
     spec: SuspensionSpec, models: RobotModels, design_joints: np.ndarray, *, tol: float = 1e-9
 ) -> SuspensionDesign:
     """Suspension meeting ``spec`` for the robot with the arm at ``design_joints`` (rad)."""
-    from flexmm.dynamics.equilibrium import vehicle_equilibrium
 
     if spec.model == "matrices":
         placeholder = Suspension(damping=spec.damping, stiffness=spec.stiffness)
