@@ -2,13 +2,17 @@
 
 A results folder holds two files:
 
-- ``results.npz``: every array under its own name (``np.savez``, uncompressed);
+- ``results-<hash>.npz``: every array under its own name (``np.savez``, uncompressed), named
+  by the first 16 hex digits of its sha256;
 - ``metadata.json``: the run's inputs (case, spec, step size, versions...), plus
-  ``format``, ``format_version``, ``joint_names``, ``extra_arrays`` and ``npz_sha256``.
+  ``format``, ``format_version``, ``joint_names``, ``extra_arrays``, ``npz_file`` and
+  ``npz_sha256``.
 
-Both are written atomically, the npz first and the metadata last: the metadata is the commit
-marker, and its ``npz_sha256`` lets :meth:`SimulationResult.load` detect an npz that belongs to
-another (e.g. interrupted) save.
+A save has one commit point, the rename of ``metadata.json``: the new npz goes in under its
+own content-addressed name first (it never replaces the npz the old metadata names), then
+``metadata.json`` is renamed onto its name, then the old npz is deleted. A kill at any moment
+leaves the old result or the new one loadable, never neither; a killed save's leftovers go at
+the next save. Folders of format version 1 (``results.npz``) still load.
 
 A run's metadata records the sha256 of its sidecar and URDF (``spec_sha256``, ``urdf_sha256``);
 :func:`check_inputs` compares them with the files as they are now and warns
@@ -37,6 +41,7 @@ from flexmm.io import fsync_directory, remove_stale_temporaries, write_temporary
 
 __all__ = [
     "ARRAY_FIELDS",
+    "DATA_FILE_PATTERN",
     "FORMAT",
     "FORMAT_VERSION",
     "METADATA_FILE",
@@ -45,13 +50,17 @@ __all__ = [
     "ResultsError",
     "SimulationResult",
     "check_inputs",
+    "data_file",
     "load_result",
 ]
 
 FORMAT = "flexmm-results"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: The data file of a format-version-1 folder (read, never written).
 RESULTS_FILE = "results.npz"
 METADATA_FILE = "metadata.json"
+#: Names of data files: ``results-<16 hex digits of the npz's sha256>.npz``.
+DATA_FILE_PATTERN = re.compile(r"results-[0-9a-f]{16}\.npz")
 
 #: Names of the fixed arrays, in the order they are stored; also their names in results.npz.
 ARRAY_FIELDS = (
@@ -67,7 +76,7 @@ ARRAY_FIELDS = (
 
 #: Keys that :meth:`SimulationResult.save` writes into metadata.json itself.
 RESERVED_METADATA_KEYS = frozenset(
-    {"format", "format_version", "joint_names", "extra_arrays", "npz_sha256"}
+    {"format", "format_version", "joint_names", "extra_arrays", "npz_file", "npz_sha256"}
 )
 
 # Extra names become npz member names and np.savez keyword arguments, hence identifiers only,
@@ -264,39 +273,44 @@ class SimulationResult:
     # -- storage -------------------------------------------------------------------------------
 
     def save(self, folder: str | os.PathLike[str]) -> Path:
-        """Write results.npz then metadata.json into ``folder`` (created if needed), atomically.
+        """Write the arrays and metadata.json into ``folder`` (created if needed) with one
+        commit point (module docstring); returns the folder as a Path.
 
-        Both files are first written in full to temporary files (fsync'ed), then renamed onto
-        their names back to back, npz first. Returns the folder as a Path. An interrupted save
-        leaves the previous complete result (killed before the renames), the new one (after),
-        or — killed in the microseconds between the two renames — an npz whose hash does not
-        match metadata.json, which :meth:`load` rejects. Temporary files of a killed save are
-        removed by the next save into the folder.
+        Order: the npz to a temporary file, renamed to ``results-<hash>.npz``; the metadata
+        to a temporary file, renamed onto ``metadata.json`` (the commit); then the data files
+        the new metadata does not name are deleted. Temporary files are fsync'ed before each
+        rename, and the folder after it.
         """
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():
             raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(folder, frozenset({RESULTS_FILE, METADATA_FILE}))
+        remove_stale_temporaries(folder)
 
-        npz_path = folder / RESULTS_FILE
-        npz_temp = write_temporary(npz_path, lambda stream: np.savez(stream, **self.arrays()))
+        npz_temp = write_temporary(
+            folder / RESULTS_FILE, lambda stream: np.savez(stream, **self.arrays())
+        )
         try:
+            digest = _sha256_of_file(npz_temp)
+            name = f"results-{digest[:16]}.npz"
             document = self.metadata_dict()
             document.update(
                 format=FORMAT,
                 format_version=FORMAT_VERSION,
                 joint_names=list(self.joint_names),
                 extra_arrays=list(self.extra),
-                npz_sha256=_sha256_of_file(npz_temp),
+                npz_file=name,
+                npz_sha256=digest,
             )
             text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
             metadata_temp = write_temporary(
                 folder / METADATA_FILE, lambda stream: stream.write(text.encode())
             )
             try:
-                os.replace(npz_temp, npz_path)
-                os.replace(metadata_temp, folder / METADATA_FILE)
+                # a new name, or the same bytes under the same name: the committed npz stays
+                os.replace(npz_temp, folder / name)
+                fsync_directory(folder)
+                os.replace(metadata_temp, folder / METADATA_FILE)  # the commit
             except BaseException:
                 metadata_temp.unlink(missing_ok=True)
                 raise
@@ -305,6 +319,11 @@ class SimulationResult:
             npz_temp.unlink(missing_ok=True)
             raise
         fsync_directory(folder)
+        for old in folder.iterdir():
+            if old.name != name and (
+                old.name == RESULTS_FILE or DATA_FILE_PATTERN.fullmatch(old.name)
+            ):
+                old.unlink(missing_ok=True)
         return folder
 
     @classmethod
@@ -328,24 +347,23 @@ class SimulationResult:
         document = _read_metadata(folder)
         joint_names, extra_names = _stored_names(folder, document)
 
-        npz_path = folder / RESULTS_FILE
+        npz_path = folder / _data_file_name(folder, document)
+        data = npz_path.name
         if not npz_path.is_file():
-            raise ResultsError(
-                f"{folder}: {RESULTS_FILE} is missing although {METADATA_FILE} is present"
-            )
+            raise ResultsError(f"{folder}: {data} is missing although {METADATA_FILE} is present")
         try:
             npz_hash = _sha256_of_file(npz_path)
         except OSError as exc:
-            raise ResultsError(f"{folder}: cannot read {RESULTS_FILE}: {exc}") from exc
+            raise ResultsError(f"{folder}: cannot read {data}: {exc}") from exc
         if npz_hash != document["npz_sha256"]:
             if not zipfile.is_zipfile(npz_path):
                 raise ResultsError(
-                    f"{folder}: {RESULTS_FILE} is corrupt or truncated "
+                    f"{folder}: {data} is corrupt or truncated "
                     f"(not a valid npz, and its sha256 differs from {METADATA_FILE})"
                 )
             raise ResultsError(
-                f"{folder}: {RESULTS_FILE} does not belong to {METADATA_FILE} (sha256 mismatch); "
-                "it was replaced or modified after the save, or a later save was interrupted"
+                f"{folder}: {data} does not belong to {METADATA_FILE} (sha256 mismatch); "
+                "it was replaced or modified after the save"
             )
         arrays = _read_npz(folder, npz_path, (*ARRAY_FIELDS, *extra_names))
 
@@ -359,6 +377,27 @@ class SimulationResult:
             )
         except ResultsError as exc:
             raise ResultsError(f"{folder}: stored result is invalid: {exc}") from exc
+
+
+def data_file(folder: str | os.PathLike[str]) -> Path:
+    """The npz file that the results folder's ``metadata.json`` commits (it may be missing
+    or damaged; `load_result` says so)."""
+    folder = Path(folder)
+    return folder / _data_file_name(folder, _read_metadata(folder))
+
+
+def _data_file_name(folder: Path, document: dict[str, Any]) -> str:
+    if document["format_version"] == 1:
+        return RESULTS_FILE
+    name = document.get("npz_file")
+    if not isinstance(name, str) or not DATA_FILE_PATTERN.fullmatch(name):
+        raise ResultsError(
+            f"{folder}: {METADATA_FILE} key 'npz_file': expected 'results-<16 hex digits>.npz', "
+            f"got {name!r}"
+        )
+    if not document["npz_sha256"].startswith(name[len("results-") : -len(".npz")]):
+        raise ResultsError(f"{folder}: {METADATA_FILE}: 'npz_file' does not match 'npz_sha256'")
+    return name
 
 
 def load_result(
@@ -611,10 +650,10 @@ def _read_metadata(folder: Path) -> dict[str, Any]:
             f"(expected format {FORMAT!r}, found {found!r})"
         )
     version = document.get("format_version")
-    if version != FORMAT_VERSION:
+    if version not in (1, FORMAT_VERSION) or isinstance(version, bool):
         raise ResultsError(
             f"{folder}: {METADATA_FILE} has format_version {version!r}; "
-            f"this flexmm reads format_version {FORMAT_VERSION}"
+            f"this flexmm reads format_version 1 and {FORMAT_VERSION}"
         )
     if not isinstance(document.get("npz_sha256"), str):
         raise ResultsError(f"{folder}: {METADATA_FILE} lacks the string key 'npz_sha256'")

@@ -25,6 +25,7 @@ from flexmm.results import (
     RESULTS_FILE,
     ResultsError,
     SimulationResult,
+    data_file,
     load_result,
 )
 
@@ -122,6 +123,20 @@ def test_round_trip_is_bit_for_bit(tmp_path):
     assert list(loaded.extra) == list(rich_extra())
 
 
+def commit_by_hand(folder, arrays):
+    """Write ``arrays`` as the folder's npz and commit it in metadata.json, as save() would
+    (content-addressed name, sha256), without save()'s checks."""
+    scratch = folder / "scratch.npz"
+    np.savez(scratch, **arrays)
+    digest = hashlib.sha256(scratch.read_bytes()).hexdigest()
+    name = f"results-{digest[:16]}.npz"
+    os.replace(scratch, folder / name)
+    path = folder / METADATA_FILE
+    document = json.loads(path.read_text())
+    document.update(npz_file=name, npz_sha256=digest)
+    path.write_text(json.dumps(document))
+
+
 def test_load_result_function_matches_classmethod(tmp_path):
     result = make_result()
     result.save(tmp_path)
@@ -131,7 +146,7 @@ def test_load_result_function_matches_classmethod(tmp_path):
 def test_saved_files_are_plain_numpy_and_json(tmp_path):
     result = make_result(extra=rich_extra(), metadata=RICH_METADATA)
     result.save(tmp_path)
-    with np.load(tmp_path / RESULTS_FILE, allow_pickle=False) as archive:
+    with np.load(data_file(tmp_path), allow_pickle=False) as archive:
         assert sorted(archive.files) == sorted([*ARRAY_FIELDS, *rich_extra()])
         assert_bitwise_equal(archive["tip_error"], result.tip_error)
     text = (tmp_path / METADATA_FILE).read_text()
@@ -141,7 +156,7 @@ def test_saved_files_are_plain_numpy_and_json(tmp_path):
     assert document["format_version"] == FORMAT_VERSION
     assert document["joint_names"] == list(JOINTS)
     assert document["extra_arrays"] == list(rich_extra())
-    npz_bytes = (tmp_path / RESULTS_FILE).read_bytes()
+    npz_bytes = (data_file(tmp_path)).read_bytes()
     assert document["npz_sha256"] == hashlib.sha256(npz_bytes).hexdigest()
     assert document["case"] == "flexible_with_suspension"
 
@@ -155,7 +170,7 @@ def test_save_overwrites_a_previous_result(tmp_path):
 
 def test_save_creates_nested_folders(tmp_path):
     folder = make_result().save(tmp_path / "a" / "b" / "c")
-    assert folder_files(folder) == {RESULTS_FILE, METADATA_FILE}
+    assert folder_files(folder) == {data_file(folder).name, METADATA_FILE}
 
 
 def test_save_into_a_file_path_is_an_error(tmp_path):
@@ -172,14 +187,14 @@ def test_save_leaves_no_temporary_files(tmp_path):
     result = make_result(extra=rich_extra())
     result.save(tmp_path)
     result.save(tmp_path)
-    assert folder_files(tmp_path) == {RESULTS_FILE, METADATA_FILE}
+    assert folder_files(tmp_path) == {data_file(tmp_path).name, METADATA_FILE}
 
 
 @pytest.mark.skipif(os.name != "posix", reason="POSIX permission bits")
 def test_saved_files_are_world_readable(tmp_path):
     make_result().save(tmp_path)
-    for name in (RESULTS_FILE, METADATA_FILE):
-        assert (tmp_path / name).stat().st_mode & 0o444 == 0o444
+    for path in (data_file(tmp_path), tmp_path / METADATA_FILE):
+        assert path.stat().st_mode & 0o444 == 0o444
 
 
 def test_failed_save_keeps_previous_result_and_no_temp_files(tmp_path, monkeypatch):
@@ -192,12 +207,15 @@ def test_failed_save_keeps_previous_result_and_no_temp_files(tmp_path, monkeypat
     monkeypatch.setattr(np, "savez", broken_savez)
     with pytest.raises(OSError, match="disk full"):
         make_result(metadata={"case": "new"}).save(tmp_path)
-    assert folder_files(tmp_path) == {RESULTS_FILE, METADATA_FILE}
+    assert folder_files(tmp_path) == {data_file(tmp_path).name, METADATA_FILE}
     assert_same_result(old, SimulationResult.load(tmp_path))
 
 
-def test_save_interrupted_before_metadata_is_detected(tmp_path, monkeypatch):
-    make_result(metadata={"case": "old"}).save(tmp_path)
+def test_a_save_killed_between_its_two_renames_leaves_the_old_result(tmp_path, monkeypatch):
+    """The new npz goes in under its own name; until metadata.json is renamed (the one
+    commit point) the old metadata names the old npz, which is still there."""
+    old = make_result(metadata={"case": "old"})
+    old.save(tmp_path)
     real_replace = os.replace
 
     def replace_but_crash_on_metadata(src, dst):
@@ -206,13 +224,28 @@ def test_save_interrupted_before_metadata_is_detected(tmp_path, monkeypatch):
         real_replace(src, dst)
 
     monkeypatch.setattr(os, "replace", replace_but_crash_on_metadata)
-    new_fields = make_fields(seed=5)
+    new = SimulationResult(**make_fields(seed=5))
     with pytest.raises(KeyboardInterrupt):
-        SimulationResult(**new_fields).save(tmp_path)
+        new.save(tmp_path)
     monkeypatch.undo()
-    assert folder_files(tmp_path) == {RESULTS_FILE, METADATA_FILE}
-    with pytest.raises(ResultsError, match="does not belong"):
-        SimulationResult.load(tmp_path)
+    assert len(folder_files(tmp_path)) == 3  # old npz, new npz (uncommitted), metadata
+    assert_same_result(old, SimulationResult.load(tmp_path))
+    new.save(tmp_path)  # the next save commits and removes what no metadata names
+    assert folder_files(tmp_path) == {data_file(tmp_path).name, METADATA_FILE}
+    assert_same_result(new, SimulationResult.load(tmp_path))
+
+
+def test_a_format_version_1_folder_still_loads(tmp_path):
+    """Folders written before the content-addressed npz: results.npz + metadata.json."""
+    result = make_result(metadata={"case": "v1"})
+    result.save(tmp_path)
+    os.replace(data_file(tmp_path), tmp_path / RESULTS_FILE)
+    path = tmp_path / METADATA_FILE
+    document = json.loads(path.read_text())
+    document["format_version"] = 1
+    del document["npz_file"]
+    path.write_text(json.dumps(document))
+    assert_same_result(result, SimulationResult.load(tmp_path))
 
 
 # -- load errors --------------------------------------------------------------------------------
@@ -235,14 +268,15 @@ def test_load_missing_metadata(tmp_path):
 
 def test_load_missing_npz(tmp_path):
     make_result().save(tmp_path)
-    (tmp_path / RESULTS_FILE).unlink()
-    with pytest.raises(ResultsError, match=f"{RESULTS_FILE} is missing"):
+    name = data_file(tmp_path).name
+    data_file(tmp_path).unlink()
+    with pytest.raises(ResultsError, match=f"{name} is missing"):
         SimulationResult.load(tmp_path)
 
 
 def test_load_truncated_npz(tmp_path):
     make_result(extra=rich_extra()).save(tmp_path)
-    npz = tmp_path / RESULTS_FILE
+    npz = data_file(tmp_path)
     data = npz.read_bytes()
     npz.write_bytes(data[: len(data) // 2])
     with pytest.raises(ResultsError, match="corrupt or truncated") as info:
@@ -253,7 +287,7 @@ def test_load_truncated_npz(tmp_path):
 def test_load_npz_from_another_save(tmp_path):
     make_result().save(tmp_path / "a")
     SimulationResult(**make_fields(seed=3)).save(tmp_path / "b")
-    os.replace(tmp_path / "b" / RESULTS_FILE, tmp_path / "a" / RESULTS_FILE)
+    os.replace(data_file(tmp_path / "b"), data_file(tmp_path / "a"))
     with pytest.raises(ResultsError, match="sha256 mismatch"):
         SimulationResult.load(tmp_path / "a")
 
@@ -295,11 +329,7 @@ def test_load_npz_lacking_an_array(tmp_path):
     result = make_result()
     result.save(tmp_path)
     arrays = {k: v for k, v in result.arrays().items() if k != "q"}
-    np.savez(tmp_path / RESULTS_FILE, **arrays)
-    path = tmp_path / METADATA_FILE
-    document = json.loads(path.read_text())
-    document["npz_sha256"] = hashlib.sha256((tmp_path / RESULTS_FILE).read_bytes()).hexdigest()
-    path.write_text(json.dumps(document))
+    commit_by_hand(tmp_path, arrays)
     with pytest.raises(ResultsError, match=r"lacks the arrays \['q'\]"):
         SimulationResult.load(tmp_path)
 
@@ -605,5 +635,5 @@ def test_random_results_round_trip(result):
     with tempfile.TemporaryDirectory() as folder:
         result.save(folder)
         loaded = SimulationResult.load(folder)
-        assert folder_files(Path(folder)) == {RESULTS_FILE, METADATA_FILE}
+        assert folder_files(Path(folder)) == {data_file(Path(folder)).name, METADATA_FILE}
     assert_same_result(result, loaded)

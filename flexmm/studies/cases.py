@@ -142,8 +142,8 @@ def calibrated_spec(spec: RobotSpec, calibration: Calibration | str) -> RobotSpe
     """``spec`` with its flexible links set as ``calibration`` says."""
     if isinstance(calibration, str):
         if calibration not in CALIBRATIONS:
-            raise SpecError(
-                "<cases>", "calibration", "one of " + ", ".join(CALIBRATIONS), calibration
+            raise ValueError(
+                f"unknown calibration {calibration!r}: expected one of " + ", ".join(CALIBRATIONS)
             )
         calibration = CALIBRATIONS[calibration]
     links = []
@@ -371,7 +371,7 @@ def case_system(
     """The `RobotSystem` of case ``name`` (flexible cases with ``calibration``);
     ``linear_suspension``: the case on the linear corner springs, any nonlinear law dropped."""
     if name not in CASES:
-        raise SpecError("<cases>", "case", "one of " + ", ".join(CASES), name)
+        raise ValueError(f"unknown case {name!r}: expected one of " + ", ".join(CASES))
     case = CASES[name]
     if spec is None:
         spec = paper_spec_path()

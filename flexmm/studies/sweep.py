@@ -4,7 +4,7 @@ A `Variant` names dotted spec fields and their values, e.g.
 ``Variant("soft", {"suspension.frequency_z": 1.0})``; `run_sweep` runs a case for each
 variant on a `concurrent.futures.Executor` — a local process pool by default (both cores),
 or e.g. a Dask cluster's ``distributed.Client(...).get_executor()`` — with a progress bar.
-With a ``folder`` every finished run is saved at once (results.npz + metadata.json,
+With a ``folder`` every finished run is saved at once (results-<hash>.npz + metadata.json,
 atomically) and a later call with the same folder skips what is already there, so a sweep
 that fails or is interrupted keeps its finished runs and can be resumed.
 """

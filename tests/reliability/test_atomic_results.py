@@ -1,6 +1,6 @@
-"""Nothing lost: a writer SIGKILLed mid-save leaves either a complete result or one that
-load() refuses with a ResultsError — never a truncated or mixed result that loads; corrupted
-and foreign results folders give a clear ResultsError.
+"""Nothing lost: a writer SIGKILLed at any moment of a save into a folder that holds a
+result leaves the old result or the new one loadable, never neither and never a mixed one;
+corrupted and foreign results folders give a clear ResultsError.
 
 (Complements tests/test_results.py, which interrupts saves from inside the process.)
 """
@@ -19,14 +19,16 @@ import numpy as np
 import pytest
 
 from flexmm.results import (
+    DATA_FILE_PATTERN,
     METADATA_FILE,
     RESULTS_FILE,
     ResultsError,
     SimulationResult,
+    data_file,
     load_result,
 )
 
-N_SAMPLES = 150_000  # ≈ 30 MB of arrays: a save takes long enough to be killed inside it
+N_SAMPLES = 40_000  # ≈ 9 MB of arrays: a save spans many scheduler slices, so kills land inside
 JOINTS = ("joint1", "joint2", "joint3")
 
 
@@ -70,48 +72,79 @@ def _assert_complete(result: SimulationResult) -> int:
     return iteration
 
 
+def _burn(stop) -> None:  # runs in a forked child: one CPU-bound process
+    x = 0
+    while not stop.is_set():
+        x = (x * 31 + 7) % 1_000_003
+
+
 @pytest.mark.skipif(os.name != "posix", reason="SIGKILL and fork are POSIX")
-def test_a_writer_killed_mid_save_never_leaves_a_result_that_loads_wrong(tmp_path):
-    """Eight rounds: a forked writer saves a 30 MB result over and over into one folder and is
-    SIGKILLed at a random moment — during its first save (rounds 0-1: nothing complete yet)
-    or during a later one (rounds 2-7: a previous complete result exists)."""
+def test_a_writer_killed_at_any_moment_after_its_first_save_leaves_a_result(tmp_path):
+    """Twenty rounds, with two CPU-bound processes loading the machine: a forked writer saves
+    a 9 MB result over and over into one folder and is SIGKILLed at a random moment after
+    its first complete save. Every round must load, and what loads is exactly one complete
+    save of this writer's. Whether a kill lands inside a rename window does not depend on
+    the machine's speed: there is one commit point."""
     context = multiprocessing.get_context("fork")
+    stop = context.Event()
+    burners = [context.Process(target=_burn, args=(stop,)) for _ in range(2)]
+    for burner in burners:
+        burner.start()
     rng = random.Random(7)  # reproducible delays
-    loaded, refused = [], []
-    for round_ in range(8):
-        folder = tmp_path / f"round{round_ % 2}"  # odd/even rounds share folders with leftovers
-        saves = context.Value("i", 0)
-        process = context.Process(target=_writer, args=(str(folder), 100 * round_, saves))
-        process.start()
-        if round_ >= 2:
-            deadline = time.monotonic() + 30
+    try:
+        for round_ in range(20):
+            folder = tmp_path / f"round{round_ % 2}"  # folders shared with killed leftovers
+            saves = context.Value("i", 0)
+            process = context.Process(target=_writer, args=(str(folder), 100 * round_, saves))
+            process.start()
+            deadline = time.monotonic() + 60
             while saves.value < 1 and time.monotonic() < deadline:
-                time.sleep(0.005)
-        time.sleep(rng.uniform(0.0, 0.3))  # a save takes ≈ 0.3 s
-        os.kill(process.pid, signal.SIGKILL)
-        process.join(10)
-        assert process.exitcode == -signal.SIGKILL
-        try:
-            result = load_result(folder)
-        except ResultsError as exc:
-            refused.append(round_)
-            assert str(folder) in str(exc)
-        else:
-            iteration = _assert_complete(result)
-            loaded.append(iteration)
-            if round_ >= 2:
-                assert iteration >= 100 * round_  # the writer's own, not a stale one
-        # stray temp files of the killed save are hidden and never taken for results
-        for path in folder.iterdir() if folder.exists() else ():
-            assert path.name in (RESULTS_FILE, METADATA_FILE) or (
-                path.name.startswith(".") and path.name.endswith(".tmp")
-            ), path.name
-    assert len(loaded) >= 5, (loaded, refused)  # rounds 2-7 hold a complete result
-    # a later save in the same folder works, loads, and clears the killed writers' temp files
+                time.sleep(0.002)
+            assert saves.value >= 1, "the writer never finished a save"
+            time.sleep(rng.uniform(0.0, 0.2))
+            os.kill(process.pid, signal.SIGKILL)
+            process.join(10)
+            assert process.exitcode == -signal.SIGKILL
+            iteration = _assert_complete(load_result(folder))
+            assert iteration >= 100 * round_  # the writer's own, not a stale one
+            # leftovers of the killed save are hidden temporaries or uncommitted data files
+            for path in folder.iterdir():
+                assert (
+                    path.name == METADATA_FILE
+                    or DATA_FILE_PATTERN.fullmatch(path.name)
+                    or (path.name.startswith(".") and path.name.endswith(".tmp"))
+                ), path.name
+    finally:
+        stop.set()
+        for burner in burners:
+            burner.join(10)
+    # a later save in the same folder works, loads, and clears the killed writers' leftovers
     for folder in (tmp_path / "round0", tmp_path / "round1"):
         big_result(999, n=100).save(folder)
         assert load_result(folder).metadata["iteration"] == 999
-        assert {p.name for p in folder.iterdir()} == {RESULTS_FILE, METADATA_FILE}
+        assert {p.name for p in folder.iterdir()} == {data_file(folder).name, METADATA_FILE}
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGKILL and fork are POSIX")
+def test_a_writer_killed_during_its_first_save_leaves_nothing_that_loads_wrong(tmp_path):
+    """Before any save completed there is nothing to load: load() refuses, naming the folder;
+    it never returns a partial result."""
+    context = multiprocessing.get_context("fork")
+    rng = random.Random(11)
+    for round_ in range(4):
+        folder = tmp_path / f"first{round_}"
+        saves = context.Value("i", 0)
+        process = context.Process(target=_writer, args=(str(folder), round_, saves))
+        process.start()
+        time.sleep(rng.uniform(0.0, 0.05))
+        os.kill(process.pid, signal.SIGKILL)
+        process.join(10)
+        try:
+            result = load_result(folder)
+        except ResultsError as exc:
+            assert str(folder) in str(exc)
+        else:
+            _assert_complete(result)
 
 
 @pytest.mark.skipif(os.name != "posix", reason="process ids")
@@ -137,9 +170,13 @@ def saved(tmp_path):
     return tmp_path
 
 
+def _npz(folder: Path) -> Path:
+    return data_file(folder)
+
+
 @pytest.mark.parametrize("fraction", [0.0, 0.1, 0.5, 0.9, 0.999])
 def test_a_truncated_npz_is_refused(saved, fraction):
-    path = saved / RESULTS_FILE
+    path = _npz(saved)
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * fraction)])
     with pytest.raises(ResultsError, match=str(saved)):
@@ -157,7 +194,7 @@ def test_a_truncated_metadata_file_is_refused(saved, fraction):
 
 @pytest.mark.parametrize("offset", [100, 5_000, -100])
 def test_a_flipped_bit_in_the_npz_is_refused(saved, offset):
-    path = saved / RESULTS_FILE
+    path = _npz(saved)
     data = bytearray(path.read_bytes())
     data[offset] ^= 0x01
     path.write_bytes(bytes(data))
@@ -182,32 +219,35 @@ def test_malformed_metadata_is_refused(saved, text, expected):
         load_result(saved)
 
 
-def _recommit(folder: Path, **changes) -> None:
-    """Rewrite metadata.json with ``changes`` and the npz's true hash: a foreign but
-    self-consistent folder."""
+def _recommit(folder: Path, arrays: dict, **changes) -> None:
+    """Store ``arrays`` as the npz and rewrite metadata.json with ``changes``, the npz's
+    true hash and its content-addressed name: a foreign but self-consistent folder."""
     import hashlib
 
+    _npz(folder).unlink()
+    scratch = folder / "scratch.npz"
+    np.savez(scratch, **arrays)
+    digest = hashlib.sha256(scratch.read_bytes()).hexdigest()
+    name = f"results-{digest[:16]}.npz"
+    os.replace(scratch, folder / name)
     path = folder / METADATA_FILE
     document = json.loads(path.read_text())
-    document.update(changes)
-    document["npz_sha256"] = hashlib.sha256((folder / RESULTS_FILE).read_bytes()).hexdigest()
+    document.update(changes, npz_file=name, npz_sha256=digest)
     path.write_text(json.dumps(document))
 
 
 def test_a_foreign_npz_with_a_matching_hash_is_refused(saved):
-    np.savez(saved / RESULTS_FILE, weights=np.ones(3))
-    _recommit(saved)
+    _recommit(saved, {"weights": np.ones(3)})
     with pytest.raises(ResultsError, match="lacks the arrays"):
         load_result(saved)
 
 
 def test_a_pickled_array_is_never_unpickled(saved):
-    with np.load(saved / RESULTS_FILE) as archive:
+    with np.load(_npz(saved)) as archive:
         arrays = {name: archive[name] for name in archive.files}
     evil = np.empty(1, dtype=object)
     evil[0] = {"payload": 1}  # unpickling runs code; load must refuse, not unpickle
-    np.savez(saved / RESULTS_FILE, evil=evil, **arrays)
-    _recommit(saved, extra_arrays=["coordinates", "evil"])
+    _recommit(saved, {"evil": evil, **arrays}, extra_arrays=["coordinates", "evil"])
     with pytest.raises(ResultsError, match="corrupt or unreadable"):
         load_result(saved)
 
@@ -220,11 +260,10 @@ def test_metadata_with_nan_is_refused(saved):
 
 
 def test_inconsistent_stored_arrays_are_refused(saved):
-    with np.load(saved / RESULTS_FILE) as archive:
+    with np.load(_npz(saved)) as archive:
         arrays = {name: archive[name] for name in archive.files}
     arrays["tip_error"] = arrays["tip_error"] * 1e3  # an error stored in mm
-    np.savez(saved / RESULTS_FILE, **arrays)
-    _recommit(saved)
+    _recommit(saved, arrays)
     with pytest.raises(ResultsError, match="stored result is invalid"):
         load_result(saved)
 
