@@ -21,27 +21,62 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from flexmm.control.end_point import EndPointFeedbackPD
-from flexmm.control.pd import PDController, spec_pd
-from flexmm.control.sensor import SensorModel
-from flexmm.control.system import build_system
-from flexmm.control.vehicle_feedback import VehicleFeedbackPD
-from flexmm.dynamics.controller import Controller
-from flexmm.dynamics.modes import natural_frequencies
-from flexmm.dynamics.reference import simulate_reference
-from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import Plant, RobotSystem, SystemOptions, build_plant, close_loop
-from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
-from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ModelError, SpecError
-from flexmm.model.paper_arm import paper_spec_path
-from flexmm.model.robot import RobotModels, build_models
-from flexmm.model.spec import RobotSpec, load_spec
-from flexmm.results import SimulationResult, load_result
-
 if TYPE_CHECKING:
-    from flexmm import fem, plots, studies, viz  # noqa: F401  (lazy, see __getattr__)
+    from flexmm import fem, plots, studies, viz  # noqa: F401  (loaded on first use)
+    from flexmm.control.end_point import EndPointFeedbackPD
+    from flexmm.control.pd import PDController, spec_pd
+    from flexmm.control.sensor import SensorModel
+    from flexmm.control.system import build_system
+    from flexmm.control.vehicle_feedback import VehicleFeedbackPD
+    from flexmm.dynamics.controller import Controller
+    from flexmm.dynamics.modes import natural_frequencies
+    from flexmm.dynamics.reference import simulate_reference
+    from flexmm.dynamics.simulate import simulate
+    from flexmm.dynamics.system import Plant, RobotSystem, SystemOptions, build_plant, close_loop
+    from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
+    from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ModelError, SpecError
+    from flexmm.model.paper_arm import paper_spec_path
+    from flexmm.model.robot import RobotModels, build_models
+    from flexmm.model.spec import RobotSpec, load_spec
+    from flexmm.results import SimulationResult, load_result
 
 __version__ = "0.1.0"
+
+# Where each public name is defined. Everything loads on first use (PEP 562), so that
+# ``import flexmm.cli`` is instant and an interrupt during the heavy imports (Pinocchio,
+# scipy) reaches the command line's handler.
+_WHERE = {
+    "CallableTrajectory": "flexmm.dynamics.trajectory",
+    "Controller": "flexmm.dynamics.controller",
+    "DivergenceError": "flexmm.errors",
+    "EndPointFeedbackPD": "flexmm.control.end_point",
+    "FlexmmError": "flexmm.errors",
+    "FlexmmWarning": "flexmm.errors",
+    "ModelError": "flexmm.errors",
+    "PDController": "flexmm.control.pd",
+    "Plant": "flexmm.dynamics.system",
+    "PointToPoint": "flexmm.dynamics.trajectory",
+    "RobotModels": "flexmm.model.robot",
+    "RobotSpec": "flexmm.model.spec",
+    "RobotSystem": "flexmm.dynamics.system",
+    "SampledTrajectory": "flexmm.dynamics.trajectory",
+    "SensorModel": "flexmm.control.sensor",
+    "SimulationResult": "flexmm.results",
+    "SpecError": "flexmm.errors",
+    "SystemOptions": "flexmm.dynamics.system",
+    "VehicleFeedbackPD": "flexmm.control.vehicle_feedback",
+    "build_models": "flexmm.model.robot",
+    "build_plant": "flexmm.dynamics.system",
+    "build_system": "flexmm.control.system",
+    "close_loop": "flexmm.dynamics.system",
+    "load_result": "flexmm.results",
+    "load_spec": "flexmm.model.spec",
+    "natural_frequencies": "flexmm.dynamics.modes",
+    "paper_spec_path": "flexmm.model.paper_arm",
+    "simulate": "flexmm.dynamics.simulate",
+    "simulate_reference": "flexmm.dynamics.reference",
+    "spec_pd": "flexmm.control.pd",
+}
 
 __all__ = [
     "CallableTrajectory",
@@ -82,10 +117,14 @@ _LAZY = ("fem", "plots", "studies", "viz")
 
 
 def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
     if name in _LAZY:
         return importlib.import_module(f"flexmm.{name}")
     raise AttributeError(f"module 'flexmm' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+    return sorted([*globals(), *_WHERE, *_LAZY])

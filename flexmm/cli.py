@@ -17,15 +17,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
+import os
 import sys
 import warnings
 from pathlib import Path
 
-import numpy as np
-
+# Only the standard library and flexmm's exception tree at import time: numpy, Pinocchio and
+# the rest load inside `main`, where an interrupt is answered with exit code 130. Before it
+# come only the interpreter's start and these imports (≈ 50 ms).
 from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning
-from flexmm.model.paper_arm import paper_spec_path
-from flexmm.model.spec import load_spec, with_urdf
 
 __all__ = ["main"]
 
@@ -44,6 +45,9 @@ def _format_table(rows) -> str:
 
 
 def _load(spec_path: str | None, model: str | None):
+    from flexmm.model.paper_arm import paper_spec_path
+    from flexmm.model.spec import load_spec, with_urdf
+
     spec = load_spec(spec_path or paper_spec_path())
     return spec if model is None else with_urdf(spec, model)
 
@@ -66,6 +70,58 @@ def _figures(results, out: Path) -> list[Path]:
     return paths
 
 
+def _out(path: str) -> Path:
+    """``--out`` as a writable folder, checked before any work."""
+    from flexmm.io import writable_folder
+
+    try:
+        return writable_folder(path)
+    except OSError as exc:
+        raise FlexmmError(f"--out {path}: {exc}") from None
+
+
+def _positive_seconds(text: str) -> float:
+    """argparse type of ``--step``: a positive finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite step in s, got {text}")
+    return value
+
+
+#: Largest playback magnification: 1e6 draws a 1 µm deflection as 1 m already.
+MAX_MAGNIFICATION = 1e6
+
+
+def _magnification(text: str) -> float:
+    """argparse type of ``--magnification``: a factor in [1, `MAX_MAGNIFICATION`]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and 1.0 <= value <= MAX_MAGNIFICATION):
+        raise argparse.ArgumentTypeError(
+            f"expected a factor from 1 to {MAX_MAGNIFICATION:g}, got {text}"
+        )
+    return value
+
+
+def _check_run_length(spec, step: float | None) -> None:
+    """``--step`` against the spec's run length (motion + settle), before any work."""
+    from flexmm.dynamics.step_rule import MIN_STEPS_PER_RUN
+
+    if step is None:
+        return
+    t_end = spec.motion.duration + spec.motion.settle
+    if step > t_end / MIN_STEPS_PER_RUN:
+        raise FlexmmError(
+            f"--step {step:g} s: expected at most {t_end / MIN_STEPS_PER_RUN:.3g} s, "
+            f"{MIN_STEPS_PER_RUN} steps over the run's {t_end:g} s"
+        )
+
+
 def _progress(quiet: bool):
     from flexmm.dynamics.simulate import Progress
 
@@ -73,46 +129,53 @@ def _progress(quiet: bool):
 
 
 def _cmd_paper(args) -> int:
+    from flexmm.io import staged_folder
     from flexmm.studies.paper import file_name, paper_figures, run_paper_study
 
+    out = _out(args.out)
     spec = _load(args.spec, None)
-    out = Path(args.out)
+    _check_run_length(spec, args.step)
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
-    for name, result in study.results.items():
-        result.save(out / file_name(name))
-    rows = study.rows()
-    figures = paper_figures(study, out)
-    control = _control_study(spec, args, out) if args.extended else None
-    if control is not None:
-        figures.extend(control[1])
+    control = _run_control_study(spec, args) if args.extended else None
+    with staged_folder(out) as stage:  # every case folder appears complete, or not at all
+        for name, result in study.results.items():
+            result.save(stage / file_name(name))
+        rows = study.rows()
+        figures = [out / p.name for p in paper_figures(study, stage)]
+        if control is not None:
+            figures.extend(out / p.name for p in _save_control_study(control, stage))
     if args.json:
         table = [dataclasses.asdict(r) for r in rows]
         if control is not None:
-            table = {"paper": table, "control": control[0].as_dicts()}
+            table = {"paper": table, "control": control.as_dicts()}
         print(json.dumps(table, indent=2))
     else:
         print(_format_table(rows))
         if control is not None:
             from flexmm.studies.control_report import control_table
 
-            print(f"\nBeyond the paper: S5 [{control[0].calibration}] with each controller\n")
-            print("\n".join(control_table(control[0])))
-            if control[0].lift_off is not None:
+            print(f"\nBeyond the paper: S5 [{control.calibration}] with each controller\n")
+            print("\n".join(control_table(control)))
+            if control.lift_off is not None:
                 from flexmm.studies.control_report import lift_off_lines
 
-                print("\n" + "\n".join(lift_off_lines(control[0].lift_off)))
+                print("\n" + "\n".join(lift_off_lines(control.lift_off)))
         print(f"\nresults and figures in {out}/: " + ", ".join(p.name for p in figures))
     return 0
 
 
-def _control_study(spec, args, out: Path):
-    """The controllers on S5 (`flexmm.studies.control`): runs saved under out/control/;
-    returns the study and its figures."""
+def _run_control_study(spec, args):
+    """The controllers on S5 (`flexmm.studies.control`)."""
     from flexmm.studies.control import run_control_study
+
+    return run_control_study(spec, progress=_progress(args.quiet))
+
+
+def _save_control_study(study, out: Path) -> list[Path]:
+    """The control study's runs under out/control/ and its figures in out/."""
     from flexmm.studies.control_report import control_figure, lift_off_figure
     from flexmm.studies.paper import file_name
 
-    study = run_control_study(spec, progress=_progress(args.quiet))
     for name, result in study.results.items():
         result.save(out / "control" / file_name(name.replace(" ", "_").replace(",", "")))
     figures = [control_figure(study, out)]
@@ -120,17 +183,22 @@ def _control_study(spec, args, out: Path):
         study.lift_off.nonlinear.save(out / "control" / "S5L")
         study.lift_off.linear.save(out / "control" / "S5L_linear_springs")
         figures.append(lift_off_figure(study.lift_off, out))
-    return study, figures
+    return figures
 
 
 def _cmd_report(args) -> int:
+    from flexmm.io import staged_folder
     from flexmm.studies.control import run_control_study
     from flexmm.studies.paper import run_paper_study, write_report
 
+    out = _out(args.out)
     spec = _load(args.spec, None)
+    _check_run_length(spec, args.step)
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
     control = run_control_study(spec, progress=_progress(args.quiet))
-    print(f"report written to {write_report(study, Path(args.out), control=control)}")
+    with staged_folder(out) as stage:
+        report = write_report(study, stage, control=control)
+    print(f"report written to {out / report.name}")
     return 0
 
 
@@ -184,9 +252,13 @@ def _cmd_run(args) -> int:
     from flexmm.control.system import build_system
     from flexmm.dynamics.reference import simulate_reference
     from flexmm.dynamics.simulate import Progress, simulate
+    from flexmm.dynamics.step_rule import check_step
     from flexmm.dynamics.system import SystemOptions
+    from flexmm.io import staged_folder
+    from flexmm.model.paper_arm import paper_spec_path
     from flexmm.studies.cases import CASES, case_system, compare_with_paper
 
+    out = _out(args.out)
     spec = _load(args.spec, args.model)
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
@@ -208,6 +280,10 @@ def _cmd_run(args) -> int:
             )
         system, variant = controlled_system(args.controller, spec, calibration)
         step = variant.step if step is None else step
+    if step is None:
+        check_step(system, system.spec.simulation.step, f"{spec.file}: simulation.step")
+    else:
+        check_step(system, step, "--step")
     progress = None if args.quiet else Progress(f"{case.name} perturbation")
     results = {case.name: simulate(system, step=step, progress=progress, name=case.name)}
     if args.reference:
@@ -226,21 +302,22 @@ def _cmd_run(args) -> int:
         results[f"{case.name} ABA"] = simulate_reference(
             rigid, progress=progress, name=f"{case.name}-reference"
         )
-    out = Path(args.out)
-    for label, result in results.items():
-        result.save(out / label.replace(" ", "_"))
-    figures = _figures(results, out)
-    if args.html:
-        from flexmm.viz import save_playback_html
+    with staged_folder(out) as stage:  # the case folder appears complete, or not at all
+        for label, result in results.items():
+            result.save(stage / label.replace(" ", "_"))
+        figures = _figures(results, stage)
+        if args.html:
+            from flexmm.viz import save_playback_html
 
-        figures.append(
-            save_playback_html(
-                system,
-                results[case.name],
-                out / f"{case.name}.html",
-                magnification=args.magnification,
+            figures.append(
+                save_playback_html(
+                    system,
+                    results[case.name],
+                    stage / f"{case.name}.html",
+                    magnification=args.magnification,
+                )
             )
-        )
+        figures = [out / p.name for p in figures]
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
     _print_lift_off(results[case.name])
     if args.controller is not None:
@@ -308,7 +385,9 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--out", default="flexmm-paper", help="output folder (default: %(default)s)")
     paper.add_argument("--json", action="store_true", help="print the comparison as JSON")
     paper.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
-    paper.add_argument("--step", type=float, default=None, help="time step, s")
+    paper.add_argument(
+        "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
+    )
     paper.add_argument("--quiet", action="store_true", help="no progress output")
     paper.add_argument(
         "--extended",
@@ -323,7 +402,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default="flexmm-run", help="output folder (default: %(default)s)")
     run.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
     run.add_argument("--model", default=None, help="URDF replacing the spec's model.urdf")
-    run.add_argument("--step", type=float, default=None, help="time step, s")
+    run.add_argument(
+        "--step",
+        type=_positive_seconds,
+        default=None,
+        help="time step, s (default: the spec's; checked against the run's length and the "
+        "model's modes, docs/reliability.md)",
+    )
     run.add_argument(
         "--reference", action="store_true", help="also run the nonlinear rigid ABA reference"
     )
@@ -346,9 +431,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--magnification",
-        type=float,
+        type=_magnification,
         default=None,
-        help="deformation magnification in the playback (default: automatic)",
+        help=f"deformation magnification in the playback, 1 to {MAX_MAGNIFICATION:g} "
+        "(default: automatic)",
     )
     run.set_defaults(func=_cmd_run)
 
@@ -358,7 +444,9 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="regenerate the reproduction report")
     report.add_argument("--out", default="docs/reproduction", help="folder (default: %(default)s)")
     report.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
-    report.add_argument("--step", type=float, default=None, help="time step, s")
+    report.add_argument(
+        "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
+    )
     report.add_argument("--quiet", action="store_true", help="no progress output")
     report.set_defaults(func=_cmd_report)
 
@@ -384,9 +472,14 @@ def _parser() -> argparse.ArgumentParser:
 #: Exit codes of `main`.
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_NUMERICAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
-# Numerical failures that are not flexmm's own DivergenceError (a singular matrix met outside
-# the integrator, an overflow): a computation failed, the input may well be valid.
-_NUMERICAL = (DivergenceError, np.linalg.LinAlgError, FloatingPointError, OverflowError)
+
+def _numerical() -> tuple[type[BaseException], ...]:
+    """Numerical failures that are not flexmm's own DivergenceError (a singular matrix met
+    outside the integrator, an overflow): a computation failed, the input may well be
+    valid."""
+    import numpy as np
+
+    return (DivergenceError, np.linalg.LinAlgError, FloatingPointError, OverflowError)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -405,13 +498,25 @@ def _arguments(argv: list[str] | None) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (see the module docstring)."""
+    """Run the command line; returns the exit code (see the module docstring). Ctrl-C at
+    any moment, the heavy imports included, ends with "flexmm: interrupted" and 130."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        if "--debug" in (sys.argv[1:] if argv is None else argv):
+            raise
+        print("flexmm: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(_arguments(argv))
+    numerical = _numerical()
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
             return args.func(args)
-        except _NUMERICAL as exc:
+        except numerical as exc:
             if args.debug:
                 raise
             print(f"flexmm: numerical failure: {exc}", file=sys.stderr)
@@ -430,12 +535,7 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return EXIT_NUMERICAL
-        except KeyboardInterrupt:
-            if args.debug:
-                raise
-            print("flexmm: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        except Exception as exc:
+        except Exception as exc:  # KeyboardInterrupt is not one: `main` answers it
             if args.debug:
                 raise
             print(
@@ -446,5 +546,18 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_INTERNAL
 
 
+def run() -> None:
+    """The ``flexmm`` program: `main`, then exit with its code. After an interrupt the
+    process ends at once (``os._exit``): its output is already written or removed, and a
+    second Ctrl-C during the interpreter's shutdown would otherwise print a traceback and
+    end the process by the signal instead of with 130."""
+    code = main()
+    if code == EXIT_INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

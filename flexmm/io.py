@@ -6,15 +6,20 @@ fsync'ed, then renamed onto ``path``. `write_temporary` and `fsync_directory` ar
 halves, for writers (results folders) that commit several files in one rename order.
 Temporary names carry the host and process id (``.<file>.<host>.<pid>.<random>.tmp``) so
 that `remove_stale_temporaries` can delete a killed writer's leftovers and nothing else.
+`staged_folder(out)` is the same for a command's whole output: everything is written into a
+hidden folder first and moved into ``out`` at the end, so that a case folder appears only
+complete.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import re
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -22,6 +27,8 @@ __all__ = [
     "TEMP_SUFFIX",
     "fsync_directory",
     "remove_stale_temporaries",
+    "staged_folder",
+    "writable_folder",
     "write_file_atomically",
     "write_temporary",
 ]
@@ -104,6 +111,57 @@ def fsync_directory(folder: Path) -> None:
         pass
     finally:
         os.close(descriptor)
+
+
+def writable_folder(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a folder flexmm can write into (created with its parents if missing).
+
+    Raises:
+        OSError: with a message that names ``path``: it is a file, or the folder cannot be
+            created or written.
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder} exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OSError(f"cannot create the folder {folder} ({exc.strerror or exc})") from None
+    probe = None
+    try:
+        descriptor, probe = tempfile.mkstemp(dir=folder, prefix=_temp_prefix("probe"))
+        os.close(descriptor)
+    except OSError as exc:
+        raise PermissionError(f"{folder} is not writable ({exc.strerror or exc})") from None
+    finally:
+        if probe is not None:
+            Path(probe).unlink(missing_ok=True)
+    return folder
+
+
+@contextlib.contextmanager
+def staged_folder(out: str | os.PathLike[str]) -> Iterator[Path]:
+    """A hidden folder inside ``out`` to write a command's whole output into; on a normal
+    exit each of its entries replaces the entry of the same name in ``out`` (files first,
+    then folders, each by a rename), and on an error or an interrupt it is removed, leaving
+    ``out`` as it was. A folder (a case's results) therefore appears only complete."""
+    out = writable_folder(out)
+    stage = Path(tempfile.mkdtemp(dir=out, prefix=_temp_prefix("stage")))
+    try:
+        yield stage
+        entries = sorted(stage.iterdir(), key=lambda p: (p.is_dir(), p.name))
+        for entry in entries:
+            target = out / entry.name
+            old = None
+            if target.is_dir() and not target.is_symlink():
+                old = out / f".{entry.name}.{_host()}.{os.getpid()}.old"
+                os.replace(target, old)
+            os.replace(entry, target)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        fsync_directory(out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def _host() -> str:
