@@ -9,12 +9,38 @@ that have changed since).
 from __future__ import annotations
 
 __all__ = [
+    "MISSING",
     "DivergenceError",
     "FlexmmError",
     "FlexmmWarning",
     "ModelError",
     "SpecError",
+    "shorten",
 ]
+
+
+#: Longest echo of a bad value in a message, characters: a 1 MB value must not print 1 MB.
+MAX_ECHO = 200
+
+
+def shorten(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` cut to about ``limit`` characters, saying how long it was."""
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit - 20]}… ({len(text)} characters)"
+
+
+class _Missing:
+    """The `SpecError` value of a key that is not there."""
+
+    def __repr__(self) -> str:
+        return "MISSING"
+
+    def __reduce__(self) -> str:
+        return "MISSING"  # one object, also across processes
+
+
+MISSING = _Missing()
 
 
 class FlexmmError(Exception):
@@ -32,7 +58,8 @@ class SpecError(FlexmmError, ValueError):
         file: the spec file (or ``"<spec>"`` for an in-memory value).
         key: dotted key path inside the file, e.g. ``"vehicle.suspension.damping_ratio"``.
         expected: what would have been accepted.
-        got: what was found (``None`` when the key is missing).
+        got: what was found: `MISSING` when the key is not there, None when there is no
+            value to show (e.g. a file too big to read).
     """
 
     def __init__(self, file: str, key: str, expected: str, got: object = None):
@@ -40,8 +67,13 @@ class SpecError(FlexmmError, ValueError):
         self.key = key
         self.expected = expected
         self.got = got
-        found = "missing" if got is None else f"got {got!r}"
-        super().__init__(f"{self.file}: key '{key}': expected {expected} ({found})")
+        if got is MISSING:
+            found = " (missing)"
+        elif got is None:
+            found = ""
+        else:
+            found = f" (got {shorten(repr(got))})"
+        super().__init__(f"{self.file}: key '{key}': expected {expected}{found}")
 
     def __reduce__(self):
         # rebuilt from its fields, so that it survives pickling (process pools, sweeps)

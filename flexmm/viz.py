@@ -145,7 +145,7 @@ def read_urdf_visuals(
         ModelError: the URDF, or one of its meshes, is not one flexmm reads.
     """
     path = Path(urdf)
-    robot = read_urdf(path, text)
+    robot = read_urdf(path, text, warn=False)  # checked, with its warnings, when first read
     named_colors = {
         m.name: tuple(float(c) for c in m.color.rgba)
         for m in (robot.materials or [])

@@ -112,4 +112,4 @@ def spec_pd(plant: Plant) -> PDController:
     fixed-base rigid inertia at ``control.design_pose``, feed-forward from the rigid models
     as simulated (gravity off when the run has none)."""
     spec = plant.spec
-    return design_pd(spec.control, plant.rigid_models, spec.pose(spec.control.design_pose))
+    return design_pd(spec.control, plant.rigid_models, plant.pose(spec.control.design_pose))

@@ -21,6 +21,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from flexmm.dynamics.controller import Controller
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
 from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
@@ -28,6 +30,7 @@ from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.suspension_design import SuspensionDesign, design_suspension
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
+from flexmm.errors import MISSING, SpecError
 from flexmm.model.joint_limits import check_joint_limits
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
@@ -164,6 +167,17 @@ class Plant:
         """The command whose rigid forward kinematics is the tip's target."""
         return self.trajectory if self.reference is None else self.reference
 
+    def pose(self, name: str) -> np.ndarray:
+        """Pose "A" or "B" (rad): the sidecar's, else the command's start or end."""
+        return _pose(self.spec, self.trajectory, name)
+
+
+def _pose(spec: RobotSpec, trajectory: JointTrajectory, name: str) -> np.ndarray:
+    value = spec.motion.pose_a if name == "A" else spec.motion.pose_b
+    if value is not None:
+        return np.array(value)
+    return np.asarray(trajectory(0.0 if name == "A" else trajectory.duration)[0], dtype=float)
+
 
 #: Makes a controller for a plant (the plant's nominal motion and equations are there to be
 #: read, e.g. for Jacobians along the path); `close_loop` calls it once.
@@ -254,17 +268,25 @@ def build_plant(
     models = rigid_models if flexible is None else flexible.models
     if trajectory is None:
         m = spec.motion
-        trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+        start, end = tuple(spec.pose("A")), tuple(spec.pose("B"))
+        trajectory = PointToPoint(start, end, m.duration, m.profile)
     t_end = trajectory.duration + spec.motion.settle
     check_joint_limits(hardware, trajectory, t_end, source=str(spec.file), key="motion")
     design = None
     vehicle_pose = None
     vehicle_path = None
     if not locked:
+        susp = spec.suspension
+        if susp.model == "targets" and not susp.corners:
+            raise SpecError(
+                str(spec.file),
+                "vehicle.suspension.corners",
+                "corner points [x, y, z] (m) for a run on the suspension (the sidecar's "
+                "vehicle is locked and gives none)",
+                MISSING,
+            )
         # The suspension is hardware: designed with gravity on, whatever the case simulates.
-        design = design_suspension(
-            spec.suspension, hardware, spec.pose(spec.suspension.design_pose)
-        )
+        design = design_suspension(susp, hardware, _pose(spec, trajectory, susp.design_pose))
         vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
         if options.vehicle_nominal == "quasi_static":
             vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)

@@ -101,7 +101,7 @@ def flexible_urdf(
     """The URDF text (of the file ``urdf``, or ``text``) with elastic joints for ``links``
     and each link's interface geometry."""
     urdf = Path(urdf)
-    robot = read_urdf(urdf, text)
+    robot = read_urdf(urdf, text, warn=False)  # checked, with its warnings, when first read
     names = {link.name for link in robot.links}
     interfaces = []
     for link in links:

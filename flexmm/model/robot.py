@@ -126,9 +126,9 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
     urdf = str(spec.model.urdf)
     if urdf_text is None and spec.model.urdf_text is not None:
         urdf_text = spec.model.urdf_text  # an arm mounted in memory: checked as parsed
-        check_urdf(spec.model.urdf, text=urdf_text)
+        check_urdf(spec.model.urdf, text=urdf_text, warn=False)
     elif urdf_text is None:
-        check_urdf(spec.model.urdf)
+        check_urdf(spec.model.urdf, warn=False)  # its warnings were given as the spec was read
     else:
         elastic = {f"{f.link}__elastic" for f in spec.flexible}
         check_urdf(
@@ -137,6 +137,7 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
             extra_joint_types=("floating",),
             check_meshes=False,  # checked in the original file; the text is flexmm's edit
             massless_bodies=elastic,
+            warn=False,
         )
     try:
         if urdf_text is None:

@@ -8,16 +8,17 @@ expected. Units are SI except angles of poses, given in degrees (key suffix ``_d
 
 from __future__ import annotations
 
+import difflib
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from flexmm.errors import ModelError, SpecError
+from flexmm.errors import MISSING, ModelError, SpecError, shorten
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.urdf_check import check_urdf
 
@@ -154,14 +155,15 @@ class MotionSpec:
     """The commanded point-to-point motion A → B.
 
     Attributes:
-        pose_a, pose_b: joint angles of the arm joints, rad.
+        pose_a, pose_b: joint angles of the arm joints, rad (None when the sidecar gives
+            none: the run must then be given its own command).
         duration: time of the motion, s.
         profile: "quintic" (minimum jerk), "cycloidal" or "cubic".
         settle: time simulated after the motion ends, s.
     """
 
-    pose_a: tuple[float, ...]
-    pose_b: tuple[float, ...]
+    pose_a: tuple[float, ...] | None
+    pose_b: tuple[float, ...] | None
     duration: float = 2.5
     profile: str = "quintic"
     settle: float = 0.5
@@ -233,8 +235,26 @@ class RobotSpec:
     flexible: tuple[FlexibleLinkSpec, ...] = ()
 
     def pose(self, name: str) -> np.ndarray:
-        """Joint angles of pose "A" or "B", rad."""
-        return np.array(self.motion.pose_a if name == "A" else self.motion.pose_b)
+        """Joint angles of pose "A" or "B", rad.
+
+        Raises:
+            SpecError: the sidecar gives no such pose (``motion.pose_a_deg`` /
+                ``pose_b_deg``).
+        """
+        value = self.motion.pose_a if name == "A" else self.motion.pose_b
+        if value is None:
+            key = "motion.pose_a_deg" if name == "A" else "motion.pose_b_deg"
+            raise SpecError(
+                str(self.file),
+                key,
+                f"pose {name} (the A → B command or a design pose uses it)",
+                MISSING,
+            )
+        return np.array(value)
+
+    @property
+    def has_poses(self) -> bool:
+        return self.motion.pose_a is not None and self.motion.pose_b is not None
 
 
 class _Table:
@@ -259,15 +279,23 @@ class _Table:
         self.used.add(name)
         if name not in self.data:
             if default is ...:
-                raise self.fail(name, "a value (the key is required)")
+                raise self.fail(name, "a value (the key is required)", MISSING)
             return default
         return self.data[name]
 
     def table(self, name: str, required: bool = True) -> _Table:
-        value = self.raw(name, ... if required else {})
+        if required and name not in self.data:
+            raise self.fail(name, f"a [{self.key(name)}] table{self._near(name)}", MISSING)
+        value = self.raw(name, {})
         if not isinstance(value, Mapping):
             raise self.fail(name, "a table", value)
         return _Table(self.file, value, f"{self.key(name)}.")
+
+    def _near(self, name: str, known: Iterable[str] | None = None) -> str:
+        """ ", did you mean 'x'?" for the closest key (present ones, or ``known``)."""
+        pool = [str(k) for k in (self.data if known is None else known) if str(k) != name]
+        close = difflib.get_close_matches(name, pool, n=1, cutoff=0.75)
+        return f"; '{self.key(close[0])}' is there: a typo?" if close else ""
 
     def number(
         self,
@@ -372,14 +400,19 @@ class _Table:
         return tuple(value)
 
     def finish(self) -> None:
-        """Refuse keys nobody asked for: a typo must not be silently ignored."""
+        """Refuse keys nobody asked for: a typo must not be silently ignored; the nearest
+        known key is suggested."""
         unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
+            name = str(unknown[0])
+            close = difflib.get_close_matches(name, sorted(self.used), n=1, cutoff=0.6)
+            hint = f"did you mean '{self.key(close[0])}'? " if close else ""
+            value = self.data[unknown[0]]
             raise SpecError(
                 self.file,
-                self.key(str(unknown[0])),
-                "no such key (known: " + ", ".join(sorted(self.used)) + ")",
-                self.data[unknown[0]],
+                self.key(name),
+                f"no such key ({hint}known: " + ", ".join(sorted(self.used)) + ")",
+                "a table" if isinstance(value, Mapping) else value,
             )
 
 
@@ -404,9 +437,21 @@ def _effort_limits(c: _Table, n: int) -> tuple[float, ...] | None:
     return values
 
 
-def _suspension(t: _Table) -> SuspensionSpec:
-    locked = t.boolean("locked", False)
+def _suspension(t: _Table, vehicle_locked: bool | None) -> SuspensionSpec:
+    """``[vehicle.suspension]``; a locked vehicle (``vehicle.locked`` or its own ``locked``)
+    needs no corners, targets or matrices: a run that unlocks it must give them."""
+    locked = t.boolean("locked", False if vehicle_locked is None else vehicle_locked)
+    if vehicle_locked is not None and locked != vehicle_locked:
+        raise t.fail("locked", f"the same as vehicle.locked ({vehicle_locked}), or absent", locked)
     model = t.string("model", "targets", ("targets", "matrices"))
+    if locked and not any(t.has(k) for k in ("corners", "stiffness", "damping")):
+        for key in ("frequency_x", "frequency_y", "frequency_z", "damping_ratio", "design_pose"):
+            t.raw(key, None)
+        t.used.update({"corners", "stiffness", "damping", "nonlinear"})
+        if t.has("nonlinear"):
+            raise t.fail("nonlinear", "no nonlinear suspension on a locked vehicle", "a table")
+        t.finish()
+        return SuspensionSpec(locked=True, model=model)
     damping_ratio = t.number("damping_ratio", 0.65, low=0.0, high=5.0)
     design_pose = t.string("design_pose", "A", ("A", "B"))
     if model == "targets":
@@ -530,7 +575,8 @@ def _urdf_names(
     `flexmm.model.urdf_check.check_urdf` (ModelError naming the file and element at fault)."""
     if not urdf.is_file():
         raise SpecError(file, "model.urdf", "an existing URDF file", str(urdf))
-    summary = check_urdf(urdf, text=text)
+    # a mounted text's links were checked, with their warnings, as the arm's file was read
+    summary = check_urdf(urdf, text=text, warn=text is None)
     return set(summary.links), summary.joint_types, summary.root
 
 
@@ -583,6 +629,14 @@ def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> tuple[
     inertia = b.numbers("inertia", length=3)
     if min(inertia) <= 0:
         raise b.fail("inertia", "3 positive principal inertias (kg·m²)", list(inertia))
+    low, mid, high = sorted(inertia)
+    if low + mid < high * (1 - 1e-9):
+        raise b.fail(
+            "inertia",
+            "3 principal inertias of a real body (each at most the sum of the other two: "
+            "I1 + I2 ≥ I3, kg·m²)",
+            list(inertia),
+        )
     size = b.numbers("size", length=3)
     if min(size) <= 0:
         raise b.fail("size", "3 positive box dimensions (m)", list(size))
@@ -598,12 +652,37 @@ def _arm_urdf(m: _Table, top: _Table, arm: str, base: Path, file: str) -> tuple[
     return path, mounted_urdf(path, body)
 
 
+#: Deepest nesting of tables and arrays a sidecar may have (the deepest key flexmm reads,
+#: vehicle.suspension.corners[i][j], is 5 levels down).
+MAX_NESTING = 16
+
+
+def _check_nesting(data: Mapping[str, Any], file: str) -> None:
+    """Refuse tables or arrays nested deeper than `MAX_NESTING` (walked without recursion:
+    a 1000-deep table header must give a SpecError, not a RecursionError)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, path, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise SpecError(
+                file,
+                shorten(path.lstrip("."), 120),
+                f"tables and arrays nested at most {MAX_NESTING} deep",
+                f"more than {MAX_NESTING} levels",
+            )
+        if isinstance(value, Mapping):
+            stack.extend((v, f"{path}.{k}", depth + 1) for k, v in value.items())
+        elif isinstance(value, (list, tuple)):
+            stack.extend((v, f"{path}[{i}]", depth + 1) for i, v in enumerate(value))
+
+
 def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpec:
     """Build a `RobotSpec` from already-parsed TOML data; relative paths are taken from
     the folder of ``file``."""
     file = str(file)
     if not isinstance(data, Mapping):
         raise SpecError(file, "<file>", "a TOML document (a table of tables)", type(data).__name__)
+    _check_nesting(data, file)
     base = Path(file).parent if file != "<spec>" else Path.cwd()
     top = _Table(file, data)
     m = top.table("model")
@@ -656,26 +735,28 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
             )
     n = len(model.arm_joints)
 
-    vehicle = top.table("vehicle")
+    vehicle = top.table("vehicle", required=False)
     vehicle.used.add("body")  # read with model.arm (`_arm_urdf`)
     if arm is None and vehicle.has("body"):
         raise vehicle.fail(
             "body", "no vehicle.body unless model.arm names an arm to mount", "a table"
         )
-    suspension = _suspension(vehicle.table("suspension"))
-    locked = vehicle.boolean("locked", suspension.locked)
-    if locked != suspension.locked:
-        if locked and suspension.nonlinear is not None:
-            raise vehicle.fail(
-                "locked",
-                "false with a [vehicle.suspension.nonlinear] table (a locked vehicle has no "
-                "suspension for the law to act on)",
-                locked,
-            )
-        suspension = replace(suspension, locked=locked)
+    vehicle_locked = vehicle.boolean("locked") if vehicle.has("locked") else None
+    vehicle.used.add("locked")
+    sus = vehicle.data.get("suspension")
+    if vehicle_locked and isinstance(sus, Mapping) and isinstance(sus.get("nonlinear"), Mapping):
+        raise vehicle.fail(
+            "locked",
+            "false with a [vehicle.suspension.nonlinear] table (a locked vehicle has no "
+            "suspension for the law to act on)",
+            vehicle_locked,
+        )
+    suspension = _suspension(
+        vehicle.table("suspension", required=not vehicle_locked), vehicle_locked
+    )
     vehicle.finish()
 
-    c = top.table("control")
+    c = top.table("control", required=False)  # every key has a default
     control = ControlSpec(
         bandwidth=c.number("bandwidth", 10.0, low=MIN_FREQUENCY, high=1000.0, low_open=True),
         damping_ratio=c.number("damping_ratio", 0.707, low=0.0, high=10.0, low_open=True),
@@ -685,14 +766,17 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     )
     c.finish()
 
-    mo = top.table("motion")
+    mo = top.table("motion", required=False)  # poses only for the A → B command
+
+    def pose(key: str) -> tuple[float, ...] | None:
+        if not mo.has(key):
+            mo.used.add(key)
+            return None
+        return tuple(math.radians(v) for v in mo.numbers(key, length=n, bound=MAX_POSE_DEG))
+
     motion = MotionSpec(
-        pose_a=tuple(
-            math.radians(v) for v in mo.numbers("pose_a_deg", length=n, bound=MAX_POSE_DEG)
-        ),
-        pose_b=tuple(
-            math.radians(v) for v in mo.numbers("pose_b_deg", length=n, bound=MAX_POSE_DEG)
-        ),
+        pose_a=pose("pose_a_deg"),
+        pose_b=pose("pose_b_deg"),
         duration=mo.number("duration", 2.5, low=0.0, high=3600.0, low_open=True),
         profile=mo.string("profile", "quintic", PROFILES),
         settle=mo.number("settle", 0.5, low=0.0, high=3600.0),

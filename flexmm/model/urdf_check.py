@@ -119,6 +119,7 @@ def check_urdf(
     extra_joint_types: Iterable[str] = (),
     check_meshes: bool = True,
     massless_bodies: Iterable[str] = (),
+    warn: bool = True,
 ) -> UrdfSummary:
     """Validate the URDF file ``urdf`` (or ``text``, a URDF whose meshes and messages refer
     to ``urdf``) and return its summary; raise `ModelError` naming file and element at fault.
@@ -131,6 +132,9 @@ def check_urdf(
         check_meshes: check that mesh files exist inside the model's folder.
         massless_bodies: joints whose moved body may have no mass or inertia (flexmm's elastic
             joints: their body is part of the flexible link's FE model).
+        warn: issue the `FlexmmWarning`s (non-physical inertias); False for a re-check of a
+            URDF whose warnings were given when it was first read, so that each is given
+            once.
     """
     path = Path(urdf)
     source = str(urdf)
@@ -150,7 +154,7 @@ def check_urdf(
         seen.add(joint.name)
     tree_root = _tree(source, links, joints)
     inertials = {
-        link_name: _inertial(element.find("inertial"), source, link_name)
+        link_name: _inertial(element.find("inertial"), source, link_name, warn)
         for link_name, element in links.items()
     }
     origins = {
@@ -423,7 +427,9 @@ def _pose(element: etree._Element | None, where: str) -> tuple[np.ndarray, np.nd
     return _rotation(rpy), xyz
 
 
-def _inertial(element: etree._Element | None, source: str, link: str) -> _Inertial:
+def _inertial(
+    element: etree._Element | None, source: str, link: str, warn: bool = True
+) -> _Inertial:
     """A link's <inertial>, checked: finite, mass ≥ 0, inertia positive semi-definite."""
     if element is None:
         return _NO_INERTIAL
@@ -460,7 +466,7 @@ def _inertial(element: etree._Element | None, source: str, link: str) -> _Inerti
             f"{_moments(moments)} kg·m²): no body has a negative moment of inertia"
         )
     smallest, middle, largest = np.sort(moments)
-    if smallest + middle < largest * (1 - _TRIANGLE_TOL):
+    if warn and smallest + middle < largest * (1 - _TRIANGLE_TOL):
         # Common in CAD-exported URDFs and harmless to Pinocchio, hence a warning.
         warnings.warn(
             f"{where}: inertia tensor is not physical: principal moments "

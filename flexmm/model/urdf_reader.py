@@ -15,12 +15,12 @@ from flexmm.model.urdf_check import check_urdf
 __all__ = ["read_urdf"]
 
 
-def read_urdf(path: str | Path, text: str | None = None) -> yourdfpy.Robot:
+def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -> yourdfpy.Robot:
     """The checked URDF at ``path`` (or ``text``, a URDF whose meshes are resolved from
     ``path``'s folder, e.g. an arm mounted in memory) as a yourdfpy robot, meshes not
-    loaded."""
+    loaded; ``warn``: as `check_urdf`'s."""
     path = Path(path)
-    check_urdf(path, text=text)
+    check_urdf(path, text=text, warn=warn)
     source = str(path) if text is None else io.BytesIO(text.encode())
     try:
         model = yourdfpy.URDF.load(

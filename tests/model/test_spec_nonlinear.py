@@ -113,6 +113,7 @@ def test_refused_for_a_locked_vehicle(raw, where):
         data["vehicle"]["locked"] = True
         key = "vehicle.locked"
     else:
+        del data["vehicle"]["locked"]  # the suspension's own key says it
         data["vehicle"]["suspension"]["locked"] = True
         key = "vehicle.suspension.nonlinear"
     with pytest.raises(SpecError) as info:
