@@ -10,7 +10,7 @@ new one.
 from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -78,6 +78,7 @@ class FEBody:
     elements: tuple[Element, ...] = ()
     lumped_masses: tuple[LumpedMass, ...] = ()
     name: str = "body"
+    _node_index: dict[Hashable, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         labels = tuple(self.node_labels)
@@ -189,7 +190,7 @@ class FEBody:
     def beam_geometry(self) -> BeamGeometry:
         """Vectorised lengths, frames and properties of the beams."""
         indices = [i for i, e in enumerate(self.elements) if isinstance(e, Beam)]
-        beams = [self.elements[i] for i in indices]
+        beams = [e for e in self.elements if isinstance(e, Beam)]
         if not beams:
             return BeamGeometry(
                 np.zeros(0, dtype=int),

@@ -10,11 +10,14 @@ part: exact and cheap, unlike a numerical rank test of the stiffness itself).
 from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Mapping
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from flexmm.errors import ModelError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 __all__ = [
     "FixedDofs",
@@ -32,18 +35,21 @@ _RANK_TOLERANCE = 1e-8  # relative singular value below which a rigid motion cou
 class LinearStructure(Protocol):
     """What modal, static and buckling analyses need of a model."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """For messages."""
+        ...
 
     @property
     def n_dof(self) -> int:
         """Number of coordinates."""
         ...
 
-    def mass_matrix(self):
+    def mass_matrix(self) -> sp.spmatrix | np.ndarray:
         """Mass matrix (sparse or dense), ``(n_dof, n_dof)``."""
         ...
 
-    def stiffness_matrix(self):
+    def stiffness_matrix(self) -> sp.spmatrix | np.ndarray:
         """Stiffness matrix (sparse or dense), ``(n_dof, n_dof)``."""
         ...
 

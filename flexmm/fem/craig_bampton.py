@@ -338,7 +338,10 @@ def craig_bampton_diagnostics(
         reduced.dof_indices(label)  # a clamped node must be a boundary node of the reduction
     free_reduced = reduced.n_dof - sum(len(reduced.dof_indices(label)) for label in clamped)
     count = min(10, free_reduced) if n_frequencies is None else n_frequencies
-    fixed = {label: [c.dof for c in reduced.layout if c.node == label] for label in clamped}
+    fixed = {
+        label: [c.dof for c in reduced.layout if c.node == label and c.dof is not None]
+        for label in clamped
+    }
     full = natural_modes(reduced.body, count, fixed=fixed)
     red = natural_modes(reduced, count, fixed=fixed)
     errors = np.zeros(count)

@@ -10,7 +10,7 @@ DOFs go to dense LAPACK (`scipy.linalg.eigh`), faster there and exact in its sub
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import scipy.linalg as la
@@ -178,7 +178,9 @@ def submatrix(matrix: sp.spmatrix | np.ndarray, rows: np.ndarray, cols: np.ndarr
 
 
 def _dense(matrix: sp.spmatrix | np.ndarray) -> np.ndarray:
-    return matrix.toarray() if sp.issparse(matrix) else np.asarray(matrix, dtype=float)
+    if sp.issparse(matrix):
+        return cast("sp.spmatrix", matrix).toarray()
+    return np.asarray(matrix, dtype=float)
 
 
 def _singular_message(description: str, detail: str) -> str:

@@ -88,6 +88,7 @@ class Spring:
 
     def damping_matrix(self, start: ArrayLike, end: ArrayLike) -> np.ndarray:
         """12x12 body-frame damping for node positions ``start``, ``end`` (m)."""
+        assert self.damping is not None  # __post_init__ sets zeros for "no dashpot"
         return spring_matrix(self.damping, start, end, self.axes, self.location)
 
 

@@ -146,7 +146,7 @@ def tune_mass_properties(
     nonstructural_mass = (added_mass - com_mass) / total_length
 
     lumps = list(body.lumped_masses)
-    if com_mass:
+    if com_mass and com_position is not None:
         lumps.append(_lump_at(body, com_position, com_mass, np.zeros((3, 3))))
     with_mass = body.with_items(
         elements=_add_to_beams(body, nonstructural_mass, 0.0), lumped_masses=lumps
