@@ -22,6 +22,7 @@ import os
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 # Only the standard library and flexmm's exception tree at import time: numpy, Pinocchio and
 # the rest load inside `main`, where an interrupt is answered with exit code 130. Before it
@@ -145,7 +146,7 @@ def _cmd_paper(args) -> int:
         if control is not None:
             figures.extend(out / p.name for p in _save_control_study(control, stage))
     if args.json:
-        table = [dataclasses.asdict(r) for r in rows]
+        table: list[dict[str, Any]] | dict[str, Any] = [dataclasses.asdict(r) for r in rows]
         if control is not None:
             table = {"paper": table, "control": control.as_dicts()}
         print(json.dumps(table, indent=2))

@@ -137,7 +137,7 @@ class CompensationReport:
 class CompensatedCommand:
     """What `compensated_command` plans: the corrected command and how well it converged."""
 
-    trajectory: CorrectedTrajectory
+    trajectory: JointTrajectory  # a CorrectedTrajectory (the reference after no pass)
     report: CompensationReport
 
 

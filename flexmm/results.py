@@ -287,9 +287,8 @@ class SimulationResult:
         folder.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(folder)
 
-        npz_temp = write_temporary(
-            folder / RESULTS_FILE, lambda stream: np.savez(stream, **self.arrays())
-        )
+        arrays: dict[str, Any] = self.arrays()  # (Any: savez's own keywords are not arrays)
+        npz_temp = write_temporary(folder / RESULTS_FILE, lambda stream: np.savez(stream, **arrays))
         try:
             digest = _sha256_of_file(npz_temp)
             name = f"results-{digest[:16]}.npz"
@@ -371,7 +370,7 @@ class SimulationResult:
         try:
             return cls(
                 **{name: arrays[name] for name in ARRAY_FIELDS},
-                joint_names=joint_names,
+                joint_names=tuple(joint_names),
                 extra={name: arrays[name] for name in extra_names},
                 metadata=metadata,
             )

@@ -44,7 +44,7 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -97,7 +97,8 @@ GHOST_SCALE = 0.6
 TIP_PATH_COLOR = 0xE0201B
 COMMANDED_PATH_COLOR = 0x1F5FBF
 
-_DEFAULT_RGBA = (0.6, 0.6, 0.65, 1.0)  # a URDF visual without a colour
+_Rgba = tuple[float, float, float, float]
+_DEFAULT_RGBA: _Rgba = (0.6, 0.6, 0.65, 1.0)  # a URDF visual without a colour
 _DEFAULT_TUBE_RADIUS = 0.02  # m, a flexible link without a known section
 _ROOT = "flexmm"
 _GRID_COLOR = 0x9DB4CF  # ground lines: a blue-grey, told apart from the grey links
@@ -174,7 +175,7 @@ def _visual_shape(urdf: Path, link: str, index: int, visual, named_colors) -> Vi
     material = visual.material
     if material is not None:
         if material.color is not None:
-            rgba = tuple(float(c) for c in material.color.rgba)
+            rgba = cast(_Rgba, tuple(float(c) for c in material.color.rgba))
         elif material.name in named_colors:
             rgba = named_colors[material.name]
     name = visual.name or f"visual{index}"
@@ -193,7 +194,7 @@ def _visual_shape(urdf: Path, link: str, index: int, visual, named_colors) -> Vi
         if scale is None:
             scale = (1.0, 1.0, 1.0)
         elif np.isscalar(scale):
-            scale = (float(scale),) * 3
+            scale = (float(cast(float, scale)),) * 3
         return VisualShape(link, name, "mesh", origin, tuple(float(s) for s in scale), rgba, file)
     return None
 
@@ -657,7 +658,7 @@ def _positive(value: object) -> bool:
         isinstance(value, numbers.Real)
         and not isinstance(value, bool)
         and math.isfinite(value)
-        and value > 0
+        and float(value) > 0
     )
 
 
@@ -710,7 +711,7 @@ def _mesh_geometry(file: Path | None):
     import trimesh
 
     mesh = trimesh.load(str(file), force="mesh")
-    return mg.StlMeshGeometry.from_stream(io.BytesIO(mesh.export(file_type="stl")))
+    return mg.StlMeshGeometry.from_stream(io.BytesIO(mesh.export(file_obj=None, file_type="stl")))
 
 
 def _trail(points: np.ndarray, color: int, size: float = 0.012) -> _SceneObject:

@@ -83,6 +83,7 @@ class SensorModel:
         if self.ideal:
             return _Channel(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0), cy=1.0, dyd=1.0)
         if self.delay == 0.0:
+            assert self.bandwidth is not None  # not ideal
             w = 2 * np.pi * self.bandwidth
             return _Channel(
                 a1=np.array([[math.sqrt(2) * w]]),

@@ -252,10 +252,13 @@ def run_control_study(
     rows, results = [], {}
     for variant in variants:
         start = time.perf_counter()
-        if variant.corrected and corrected is None:
-            command = compensated_command(build, reference).trajectory
-            corrected = _s5_plant(spec, command, reference)
-        plant = corrected if variant.corrected else plain
+        if variant.corrected:
+            if corrected is None:
+                command = compensated_command(build, reference).trajectory
+                corrected = _s5_plant(spec, command, reference)
+            plant = corrected
+        else:
+            plant = plain
         system = _closed(plant, variant)
         result = simulate(system, step=variant.step, progress=progress(variant.name), name="S5")
         spectrum = closed_loop_spectrum(system, spacing=0.02)

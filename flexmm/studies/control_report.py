@@ -191,6 +191,7 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         )
     if "end-point, sensor" in rows and "end-point" in rows:
         limited = rows["end-point, sensor"]
+        assert END_POINT_SENSOR.range is not None  # a sensor with a finite range
         lines.append(
             f"* **The end-point sensor's range** ({1e3 * END_POINT_SENSOR.range:g} mm): with "
             f"an ideal sensor the loop leaves {mm('end-point')}, beyond the range, so the real "

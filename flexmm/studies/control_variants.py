@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from flexmm.control.end_point import EndPointFeedbackPD
 from flexmm.control.sensor import SensorModel
@@ -79,7 +80,7 @@ def _vehicle(damping: float = 5e-3, sensor: SensorModel | None = None):
 def _end_point(sensor: SensorModel | None = None, vehicle: bool = False):
     def make(scale: float = 1.0) -> ControllerFactory:
         """``scale`` multiplies the tip spring and damper (the end-point loop's gain)."""
-        options = {
+        options: dict[str, Any] = {
             "law": "transpose",
             "tip_stiffness": scale * TIP_STIFFNESS,
             "tip_damping": scale * TIP_DAMPING_TIME * TIP_STIFFNESS,

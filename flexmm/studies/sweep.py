@@ -44,7 +44,7 @@ def apply_variant(spec: RobotSpec, variant: Variant) -> RobotSpec:
     return spec
 
 
-def _replace(obj, keys, value, path):
+def _replace(obj: Any, keys: list[str], value: object, path: str) -> Any:
     head, rest = keys[0], keys[1:]
     if head == "flexible" and isinstance(obj, RobotSpec):
         if len(rest) < 2:
@@ -59,7 +59,11 @@ def _replace(obj, keys, value, path):
         if not found:
             raise SpecError("<variant>", path, "a flexible link of the spec", rest[0])
         return dataclasses.replace(obj, flexible=tuple(links))
-    if not dataclasses.is_dataclass(obj) or head not in {f.name for f in dataclasses.fields(obj)}:
+    if (
+        not dataclasses.is_dataclass(obj)
+        or isinstance(obj, type)
+        or head not in {f.name for f in dataclasses.fields(obj)}
+    ):
         raise SpecError("<variant>", path, f"a field of {type(obj).__name__}", head)
     if not rest:
         return dataclasses.replace(obj, **{head: value})
@@ -161,7 +165,7 @@ def run_sweep(
         else:
             todo.append(variant)
     own = executor is None
-    if own:
+    if executor is None:
         executor = concurrent.futures.ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
     bar = _Bar(len(variants), len(outcomes)) if progress else None
     try:
