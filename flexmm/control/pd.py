@@ -13,6 +13,7 @@ choice), none, or the full inverse dynamics RNEA(q_cmd, qd_cmd, qdd_cmd).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -79,10 +80,13 @@ class PDController(Controller):
         return np.broadcast_to(g_q, (count, *g_q.shape)), np.broadcast_to(g_v, (count, *g_v.shape))
 
     def torque(self, t: float, command: JointCommand, state: MeasuredState) -> np.ndarray:
-        return (
-            self.feedforward(t, command)
-            + self.kp * (command.q - state.q)
-            + self.kd * (command.qd - state.qd)
+        return cast(
+            np.ndarray,
+            (
+                self.feedforward(t, command)
+                + self.kp * (command.q - state.q)
+                + self.kd * (command.qd - state.qd)
+            ),
         )
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -136,7 +137,7 @@ class SensorModel:
             return np.zeros((len(times), channels))
         index = np.floor(times * self.noise_rate + 1e-9).astype(int)
         draws = np.random.default_rng(self.seed).standard_normal((int(index.max()) + 1, channels))
-        return draws[index] * sigma
+        return cast(np.ndarray, draws[index] * sigma)
 
 
 @dataclass(frozen=True)
@@ -254,7 +255,7 @@ class SaturationForce:
         """(N,) True where the signal was beyond the range, for states x (N, ≥ n)."""
         n = self.measurement.shape[2]
         y = np.einsum("nmk,nk->nm", self.measurement, x[:, :n]) + self.signal
-        return np.linalg.norm(y, axis=1) > self.radius
+        return cast(np.ndarray, np.linalg.norm(y, axis=1) > self.radius)
 
     def report(self, times: np.ndarray, x: np.ndarray) -> tuple[dict, dict]:
         """What a run records of the range: ``sensor_out_of_range`` (N,) and, in the

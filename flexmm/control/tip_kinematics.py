@@ -10,6 +10,7 @@ modal coordinates do not move the distal interfaces, so they have no column).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -60,4 +61,4 @@ def damped_inverse(jacobian: np.ndarray, damping: float) -> np.ndarray:
     """Damped least-squares inverse Jᵀ(J Jᵀ + λ² I)⁻¹ of a stack (N, 3, joints) -> (N,
     joints, 3); λ² = ``damping`` (m²) keeps it bounded at singular poses."""
     jjt = jacobian @ jacobian.transpose(0, 2, 1) + damping * np.eye(jacobian.shape[1])
-    return jacobian.transpose(0, 2, 1) @ np.linalg.inv(jjt)
+    return cast(np.ndarray, jacobian.transpose(0, 2, 1) @ np.linalg.inv(jjt))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -130,10 +131,13 @@ class VehicleFeedbackPD(PDController):
         correction = self._corrections(np.array([t]))[0]
         offset = correction @ state.vehicle_deviation
         rate = correction @ state.vehicle_twist
-        return (
-            self.feedforward(t, command)
-            + self.kp * (command.q + offset - state.q)
-            + self.kd * (command.qd + rate - state.qd)
+        return cast(
+            np.ndarray,
+            (
+                self.feedforward(t, command)
+                + self.kp * (command.q + offset - state.q)
+                + self.kd * (command.qd + rate - state.qd)
+            ),
         )
 
     @classmethod

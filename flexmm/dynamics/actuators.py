@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class ActuatorCheck:
     @property
     def ratio(self) -> np.ndarray:
         """peak / limit per joint (above 1: the actuator saturates)."""
-        return self.peak / self.limit
+        return cast(np.ndarray, self.peak / self.limit)
 
     @property
     def exceeded(self) -> tuple[str, ...]:

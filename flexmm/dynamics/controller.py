@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -139,4 +139,4 @@ class Controller(ABC):
         g_q, g_v = self.gains(t, layout)
         x = np.concatenate([state.vehicle_deviation, state.q - command.q])
         xd = np.concatenate([state.vehicle_twist, state.qd - command.qd])
-        return self.feedforward(t, command) - g_q @ x - g_v @ xd
+        return cast(np.ndarray, self.feedforward(t, command) - g_q @ x - g_v @ xd)

@@ -12,6 +12,8 @@ the controller's.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import pinocchio as pin
 
@@ -47,9 +49,9 @@ def vehicle_equilibrium(
         # Converged relative to the weight carried, whatever the first guess was.
         scale = max(scale, float(np.abs(gravity).max()))
         if np.abs(residual).max() <= tol * scale:
-            return q
+            return cast(np.ndarray, q)
         if step_size < 1e-13:  # the last step was at round-off: as converged as it can be
-            return q
+            return cast(np.ndarray, q)
         dg_dq = pin.computeGeneralizedGravityDerivatives(model, data, q)
         tangent = np.asarray(dg_dq)[:6, :6] + suspension.stiffness_at(placement)
         try:
@@ -124,7 +126,7 @@ def controlled_equilibrium(
         residual = gravity - generalized
         scale = max(scale, float(np.abs(gravity).max()))
         if np.abs(residual).max() <= tol * scale:
-            return q
+            return cast(np.ndarray, q)
         q = pin.integrate(model, q, -np.linalg.solve(tangent, residual))
     raise DivergenceError(
         0.0,

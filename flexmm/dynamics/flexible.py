@@ -31,6 +31,7 @@ link clamped at its joint).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -102,7 +103,7 @@ class FlexibleLink:
 
     @property
     def n_coordinates(self) -> int:
-        return self.psi.shape[1]
+        return cast(int, self.psi.shape[1])
 
     @property
     def n_modes(self) -> int:
@@ -302,7 +303,7 @@ def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     gravity = kin.gravity @ s[:, :3].T
     load = (gravity - accel) @ link.mass_full  # M̄ is symmetric
     load[:, link.end_dofs] += kin.interface_wrench
-    return load @ link.axial_map.T
+    return cast(np.ndarray, load @ link.axial_map.T)
 
 
 def flexible_link_terms(

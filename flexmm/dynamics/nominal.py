@@ -16,6 +16,7 @@ the perturbation coordinates, and its time derivative Ḃ_i along the nominal mo
 from __future__ import annotations
 
 import itertools
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -82,7 +83,7 @@ class QuasiStaticVehiclePath:
 
     def pose(self, t: float) -> np.ndarray:
         """Equilibrium configuration (7: xyz + quaternion) at time t."""
-        return self.poses(np.array([t]))[0]
+        return cast(np.ndarray, self.poses(np.array([t]))[0])
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pose 7, twist 6, acceleration 6) at time t, vehicle frame."""
@@ -153,7 +154,7 @@ class NominalMotion:
 
     @property
     def nv(self) -> int:
-        return self.model.nv
+        return cast(int, self.model.nv)
 
     def command(self, t: float) -> JointCommand:
         q, qd, qdd = self.trajectory(t)
@@ -213,7 +214,7 @@ class NominalMotion:
         """Nominal vehicle twist in its own frame at time t (m/s, rad/s)."""
         if self.vehicle_path is None:
             return np.zeros(6)
-        return self.vehicle_path(t)[1]
+        return cast(np.ndarray, self.vehicle_path(t)[1])
 
     def compatibility(self, t: float, joint_id: int) -> tuple[np.ndarray, np.ndarray]:
         """(B_i, Ḃ_i) of the body moved by Pinocchio joint ``joint_id`` at time t.

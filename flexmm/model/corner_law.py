@@ -79,10 +79,10 @@ class CornerLaw:
     exact_geometry: bool = False
 
     def __post_init__(self) -> None:
-        def fail(name, expected, got):
+        def fail(name: str, expected: str, got: object) -> SpecError:
             return SpecError("<spec>", f"{SPEC_KEY}.{name}", expected, got)
 
-        def finite(name, value):
+        def finite(name: str, value: object) -> float:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise fail(name, "a number", value)
             if not math.isfinite(value):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def dh_fixed_part(row: DHRow) -> np.ndarray:
 
 def dh_transform(row: DHRow, theta: float) -> np.ndarray:
     """T_i(θ) of one DH row, a 4x4 homogeneous transform from frame i-1 to frame i."""
-    return _rot_z(theta + row.theta_offset) @ dh_fixed_part(row)
+    return cast(np.ndarray, _rot_z(theta + row.theta_offset) @ dh_fixed_part(row))
 
 
 def dh_chain(rows: Sequence[DHRow], thetas: Sequence[float]) -> list[np.ndarray]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import yourdfpy
@@ -119,4 +120,4 @@ def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
         load_meshes=False,
         filename_handler=yourdfpy.filename_handler_null,
     )
-    return etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode")
+    return cast(str, etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode"))

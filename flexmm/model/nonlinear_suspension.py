@@ -17,6 +17,7 @@ Rᵀ D_c δd_c + (Rᵀ Δf_c)~ δθ, D_c = ∂Δf_c/∂d_c — the same geometry
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -56,41 +57,62 @@ class NonlinearCorners:
             raise ValueError("a nonlinear corner law needs the corner-spring suspension")
 
     @property
+    def _corners(self) -> np.ndarray:
+        corners = self.suspension.corners
+        assert corners is not None  # checked in __post_init__
+        return corners
+
+    @property
+    def _corner_stiffness(self) -> np.ndarray:
+        stiffness = self.suspension.corner_stiffness
+        assert stiffness is not None  # a corner-spring suspension
+        return stiffness
+
+    @property
     def names(self) -> tuple[str, ...]:
-        return corner_names(self.suspension.corners)
+        return corner_names(self._corners)
 
     def displacements(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """World displacements d_c (N, corners, 3), m, of poses (N, 3, 3), (N, 3)."""
-        corners = self.suspension.corners
-        return positions[:, None, :] + np.einsum("nij,cj->nci", rotations, corners) - corners
+        corners = self._corners
+        return cast(
+            np.ndarray,
+            positions[:, None, :] + np.einsum("nij,cj->nci", rotations, corners) - corners,
+        )
 
     def normal_forces_many(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """Vertical ground force of the law at each corner (N, corners), N (≥ 0 with
         lift-off)."""
         d = self.displacements(rotations, positions)
-        return self.law.normal_force(-d[..., 2], self.suspension.corner_stiffness[2])[0]
+        return self.law.normal_force(-d[..., 2], self._corner_stiffness[2])[0]
 
     def wrench(self, placement: pin.SE3, twist: np.ndarray) -> np.ndarray:
         """The whole suspension wrench with the law (force, moment; vehicle frame): the
         linear springs' and dampers' `Suspension.wrench` plus ΔW; a drop-in for
         `Suspension.wrench` (e.g. in the nonlinear ABA reference)."""
         rot, pos = placement.rotation[None], placement.translation[None]
-        return self.suspension.wrench(placement, twist) + self.correction_many(rot, pos)[0][0]
+        return cast(
+            np.ndarray,
+            self.suspension.wrench(placement, twist) + self.correction_many(rot, pos)[0][0],
+        )
 
     def stiffness_at(self, placement: pin.SE3) -> np.ndarray:
         """Tangent stiffness −∂wrench/∂ξ with the law (M' = M exp(ξ)); a drop-in for
         `Suspension.stiffness_at`."""
         rot, pos = placement.rotation[None], placement.translation[None]
-        return self.suspension.stiffness_at(placement) - self.correction_many(rot, pos)[1][0]
+        return cast(
+            np.ndarray,
+            self.suspension.stiffness_at(placement) - self.correction_many(rot, pos)[1][0],
+        )
 
     def correction_many(
         self, rotations: np.ndarray, positions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ΔW (N, 6), ∂ΔW/∂ξ (N, 6, 6), normal forces (N, corners)) at a stack of poses."""
         count = len(rotations)
-        corners = self.suspension.corners
+        corners = self._corners
         d = self.displacements(rotations, positions)
-        df_world, d_world, normal = self.law.correction_world(d, self.suspension.corner_stiffness)
+        df_world, d_world, normal = self.law.correction_world(d, self._corner_stiffness)
         f_local = np.einsum("nji,ncj->nci", rotations, df_world)  # Rᵀ Δf
         skews = np.array([skew(r) for r in corners])  # (corners, 3, 3)
         wrench = np.zeros((count, 6))

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -299,7 +299,7 @@ class _Table:
             high is not None and value > high
         ):
             raise self.fail(name, "a number " + " and ".join(bound), value)
-        return value
+        return cast(float, value)
 
     def integer(self, name: str, default: Any = ..., *, low: int = 0, high: int = 10**6) -> int:
         value = self.raw(name, default)

@@ -19,6 +19,7 @@ Damping in both: −C V with V the vehicle twist in its own frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -54,11 +55,14 @@ class Suspension:
 
     def wrench(self, placement: pin.SE3, twist: np.ndarray) -> np.ndarray:
         """Generalised force on the vehicle coordinates (force, moment; vehicle frame)."""
-        return self.wrench_many(
-            placement.rotation[None],
-            placement.translation[None],
-            np.asarray(twist, dtype=float)[None],
-        )[0]
+        return cast(
+            np.ndarray,
+            self.wrench_many(
+                placement.rotation[None],
+                placement.translation[None],
+                np.asarray(twist, dtype=float)[None],
+            )[0],
+        )
 
     def wrench_many(
         self, rotations: np.ndarray, positions: np.ndarray, twists: np.ndarray
@@ -69,26 +73,42 @@ class Suspension:
             xi = np.array(
                 [pin.log6(pin.SE3(r, p)).vector for r, p in zip(rotations, positions, strict=True)]
             )
-            return out - xi @ self.stiffness.T
+            return cast(np.ndarray, out - xi @ self._matrix_stiffness.T)
         f_local = self._corner_forces(rotations, positions)  # (N, corners, 3)
         out[:, :3] += f_local.sum(axis=1)
         out[:, 3:] += np.einsum("cij,ncj->ni", self._corner_skews, f_local)
-        return out
+        return cast(np.ndarray, out)
 
-    def _corner_forces(self, rotations, positions) -> np.ndarray:
+    def _corner_forces(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """Spring forces at the corners, vehicle axes: (N, corners, 3)."""
-        corners = self.corners
+        corners, stiffness = self._corner_springs
         moved = positions[:, None, :] + np.einsum("nij,cj->nci", rotations, corners) - corners
-        return np.einsum("nji,ncj->nci", rotations, -self.corner_stiffness * moved)
+        forces: np.ndarray = np.einsum("nji,ncj->nci", rotations, -stiffness * moved)
+        return forces
+
+    @property
+    def _corner_springs(self) -> tuple[np.ndarray, np.ndarray]:
+        """(corners, corner_stiffness) of the corner law."""
+        assert self.corners is not None and self.corner_stiffness is not None  # corner law
+        return self.corners, self.corner_stiffness
+
+    @property
+    def _matrix_stiffness(self) -> np.ndarray:
+        """``stiffness`` of the matrix law."""
+        assert self.stiffness is not None  # matrix law (no corners)
+        return self.stiffness
 
     @property
     def _corner_skews(self) -> np.ndarray:
-        return np.array([skew(r) for r in self.corners])
+        return np.array([skew(r) for r in self._corner_springs[0]])
 
     def stiffness_at(self, placement: pin.SE3) -> np.ndarray:
         """Tangent stiffness K = −∂wrench/∂ξ at ``placement`` (ξ a twist in the vehicle frame,
         M' = M exp(ξ)), including the preload term of the corner springs."""
-        return self.stiffness_many(placement.rotation[None], placement.translation[None])[0]
+        return cast(
+            np.ndarray,
+            self.stiffness_many(placement.rotation[None], placement.translation[None])[0],
+        )
 
     def stiffness_many(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """`stiffness_at` for a stack of poses -> (N, 6, 6)."""
@@ -96,12 +116,12 @@ class Suspension:
         if self.corners is None:
             return np.array(
                 [
-                    self.stiffness @ pin.Jlog6(pin.SE3(r, p))
+                    self._matrix_stiffness @ pin.Jlog6(pin.SE3(r, p))
                     for r, p in zip(rotations, positions, strict=True)
                 ]
             )
         k_local = np.einsum(
-            "nji,j,njk->nik", rotations, self.corner_stiffness, rotations
+            "nji,j,njk->nik", rotations, self._corner_springs[1], rotations
         )  # Rᵀ diag(k) R
         f_local = self._corner_forces(rotations, positions)
         skews = self._corner_skews  # (corners, 3, 3)

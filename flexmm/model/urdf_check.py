@@ -26,6 +26,7 @@ import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from lxml import etree
@@ -276,7 +277,7 @@ def _links(root: etree._Element, source: str) -> dict[str, etree._Element]:
 
 
 def _joints(root: etree._Element) -> list[etree._Element]:
-    return root.findall("joint")
+    return cast("list[Any]", root.findall("joint"))
 
 
 def _joint(

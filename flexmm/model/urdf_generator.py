@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import yourdfpy
@@ -192,7 +193,7 @@ def arm_urdf_string(arm: ArmDescription) -> str:
     text = etree.tostring(
         urdf.write_xml(), pretty_print=True, xml_declaration=True, encoding="utf-8"
     ).decode()
-    return text if text.endswith("\n") else text + "\n"
+    return cast(str, text if text.endswith("\n") else text + "\n")
 
 
 def write_arm_urdf(arm: ArmDescription, path: str | os.PathLike) -> Path:
