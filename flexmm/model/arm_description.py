@@ -7,7 +7,9 @@ the tip) so the rest of flexmm sees an ordinary URDF.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -49,13 +51,16 @@ class MassProperties:
 
     @classmethod
     def principal(
-        cls, mass: float, ixx: float, iyy: float, izz: float, com=(0.0, 0.0, 0.0)
+        cls, mass: float, ixx: float, iyy: float, izz: float, com: Iterable[float] = (0.0, 0.0, 0.0)
     ) -> MassProperties:
         """Body whose principal axes are the owning frame's axes."""
-        return cls(mass, tuple(float(c) for c in com), ((ixx, 0, 0), (0, iyy, 0), (0, 0, izz)))
+        centre = cast("tuple[float, float, float]", tuple(float(c) for c in com))
+        return cls(mass, centre, ((ixx, 0, 0), (0, iyy, 0), (0, 0, izz)))
 
 
-def solid_sphere(mass: float, radius: float, com=(0.0, 0.0, 0.0)) -> MassProperties:
+def solid_sphere(
+    mass: float, radius: float, com: Iterable[float] = (0.0, 0.0, 0.0)
+) -> MassProperties:
     """Solid sphere: I = 2/5 m r² about every axis through its centre."""
     i = 0.4 * mass * radius**2
     return MassProperties.principal(mass, i, i, i, com)

@@ -74,7 +74,8 @@ def _interfaces(robot: yourdfpy.Robot, link: str, urdf: Path, tip_link: str) -> 
         raise ModelError(
             f"{urdf}: flexible link '{link}' has zero length (distal interface at its joint)"
         )
-    at_tip, elsewhere = [], []
+    at_tip: list[yourdfpy.Joint] = []
+    elsewhere: list[yourdfpy.Joint] = []
     for j in children:
         pos = np.asarray(j.origin, dtype=float)[:3, 3]
         (at_tip if np.linalg.norm(pos - distal) < 1e-9 else elsewhere).append(j)
@@ -88,7 +89,7 @@ def _interfaces(robot: yourdfpy.Robot, link: str, urdf: Path, tip_link: str) -> 
     return FlexibleInterface(link, parents[0].name, distal, tuple(j.name for j in at_tip))
 
 
-def _inertial(robot, link):
+def _inertial(robot: yourdfpy.URDF, link: str) -> yourdfpy.Inertial | None:
     for item in robot.links:
         if item.name == link:
             return item.inertial

@@ -12,6 +12,7 @@ from typing import cast
 import numpy as np
 import yourdfpy
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_reader import read_urdf
@@ -60,7 +61,7 @@ def arm_urdf_path(arm: str, base: Path) -> Path:
     return path
 
 
-def _origin(xyz, rpy) -> np.ndarray:
+def _origin(xyz: ArrayLike, rpy: ArrayLike) -> np.ndarray:
     cr, cp, cy = np.cos(rpy)
     sr, sp, sy = np.sin(rpy)
     out = np.eye(4)

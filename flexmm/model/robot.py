@@ -13,10 +13,14 @@ Two models are built from the same URDF:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
 from flexmm.model.spec import RobotSpec
@@ -64,7 +68,7 @@ class RobotModels:
     def arm_v(self, locked: bool) -> np.ndarray:
         return self.arm_v_fixed if locked else self.arm_v_floating
 
-    def with_gravity(self, gravity) -> RobotModels:
+    def with_gravity(self, gravity: ArrayLike) -> RobotModels:
         """The same robot with the gravity vector ``gravity`` (m/s², world frame): copies
         of the two models, not a new URDF parse."""
         copies = []
@@ -74,7 +78,9 @@ class RobotModels:
             copies.append(copy)
         return dataclasses.replace(self, floating=copies[0], fixed=copies[1])
 
-    def configuration(self, locked: bool, joints: np.ndarray, base: np.ndarray | None = None):
+    def configuration(
+        self, locked: bool, joints: np.ndarray, base: np.ndarray | None = None
+    ) -> np.ndarray:
         """Pinocchio configuration with the arm at ``joints`` (rad) and, for the floating
         model, the vehicle at ``base`` (7-vector xyz + quaternion; reference pose if None)."""
         model = self.model(locked)
@@ -82,10 +88,12 @@ class RobotModels:
         if not locked and base is not None:
             q[:7] = base
         q[self.arm_q(locked)] = joints
-        return q
+        return cast(np.ndarray, q)
 
 
-def _indices(model: pin.Model, names, urdf) -> tuple[np.ndarray, np.ndarray]:
+def _indices(
+    model: pin.Model, names: Sequence[str], urdf: str | Path
+) -> tuple[np.ndarray, np.ndarray]:
     q_idx, v_idx = [], []
     for name in names:
         if not model.existJointName(name):
@@ -98,7 +106,7 @@ def _indices(model: pin.Model, names, urdf) -> tuple[np.ndarray, np.ndarray]:
     return np.array(q_idx), np.array(v_idx)
 
 
-def _check_actuated(model: pin.Model, names, urdf, n_base: int) -> None:
+def _check_actuated(model: pin.Model, names: Sequence[str], urdf: str | Path, n_base: int) -> None:
     extra = [
         model.names[j]
         for j in range(1, model.njoints)

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -281,7 +281,9 @@ class _Table:
         value = self.raw(name, default)
         return self._check_number(name, value, low, high, low_open)
 
-    def _check_number(self, name, value, low, high, low_open) -> float:
+    def _check_number(
+        self, name: str, value: object, low: float | None, high: float | None, low_open: bool
+    ) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(name, "a number", value)
         try:
@@ -299,7 +301,7 @@ class _Table:
             high is not None and value > high
         ):
             raise self.fail(name, "a number " + " and ".join(bound), value)
-        return cast(float, value)
+        return value
 
     def integer(self, name: str, default: Any = ..., *, low: int = 0, high: int = 10**6) -> int:
         value = self.raw(name, default)
@@ -330,7 +332,7 @@ class _Table:
         *,
         length: int | None = None,
         bound: float | None = None,
-    ) -> tuple:
+    ) -> tuple[Any, ...]:  # Any: callers know the length they asked for
         """A list of numbers; ``bound`` limits each one's magnitude."""
         value = self.raw(name, default)
         if not isinstance(value, (list, tuple)):
@@ -502,7 +504,8 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
             raise t.fail("boundary_dofs", "names from ux, uy, uz, rx, ry, rz", name)
     for key in ("tube_start", "tube_end"):
         if t.has(key):
-            out = replace(out, **{key: t.numbers(key, length=3)})
+            change: dict[str, Any] = {key: t.numbers(key, length=3)}
+            out = replace(out, **change)
         else:
             t.used.add(key)
     if t.has("joint_stiffness"):

@@ -489,9 +489,9 @@ def _check_bodies(
     links fixed to it, as Pinocchio merges them — must have a positive mass and a positive
     definite inertia about its centre of mass, or its equations of motion are singular."""
     children: dict[str, list[UrdfJoint]] = {name: [] for name in links}
-    for joint in joints:
-        children[joint.parent].append(joint)
-    heads = [(root, None)] + [
+    for j in joints:
+        children[j.parent].append(j)
+    heads: list[tuple[str, UrdfJoint | None]] = [(root, None)] + [
         (j.child, j) for j in joints if j.type != "fixed" and j.name not in massless
     ]
     for head, joint in heads:

@@ -20,6 +20,7 @@ from typing import cast
 import numpy as np
 import yourdfpy
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from flexmm.model.arm_description import ArmDescription, MassProperties
 from flexmm.model.dh import dh_fixed_part
@@ -33,7 +34,7 @@ _ORANGE = yourdfpy.Material(
 _BLUE = yourdfpy.Material(name="blue", color=yourdfpy.Color(rgba=np.array([0.2, 0.4, 0.8, 1.0])))
 
 
-def _translation(xyz) -> np.ndarray:
+def _translation(xyz: ArrayLike) -> np.ndarray:
     out = np.eye(4)
     out[:3, 3] = xyz
     return out
@@ -64,7 +65,14 @@ def _inertial(props: MassProperties, frame_in_link: np.ndarray) -> yourdfpy.Iner
     )
 
 
-def _tube_visual(name: str, frame_in_link, props, axis, length, radius) -> yourdfpy.Visual:
+def _tube_visual(
+    name: str,
+    frame_in_link: np.ndarray,
+    props: MassProperties,
+    axis: ArrayLike,
+    length: float,
+    radius: float,
+) -> yourdfpy.Visual:
     axis = np.asarray(axis, dtype=float)
     # A URDF cylinder lies along its own z axis: rotate z onto the tube axis.
     z = np.array([0.0, 0.0, 1.0])
@@ -85,7 +93,9 @@ def _tube_visual(name: str, frame_in_link, props, axis, length, radius) -> yourd
     )
 
 
-def _sphere_visual(name, origin, radius, material) -> yourdfpy.Visual:
+def _sphere_visual(
+    name: str, origin: np.ndarray, radius: float, material: yourdfpy.Material
+) -> yourdfpy.Visual:
     return yourdfpy.Visual(
         name=f"{name}_shape",
         origin=_clean(origin),
@@ -196,7 +206,7 @@ def arm_urdf_string(arm: ArmDescription) -> str:
     return cast(str, text if text.endswith("\n") else text + "\n")
 
 
-def write_arm_urdf(arm: ArmDescription, path: str | os.PathLike) -> Path:
+def write_arm_urdf(arm: ArmDescription, path: str | os.PathLike[str]) -> Path:
     """Write the URDF of ``arm`` to ``path`` atomically; returns the path."""
     from flexmm.io import write_file_atomically
 
