@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -28,7 +29,9 @@ import pinocchio as pin
 from flexmm.control.pd import PDController, spec_pd
 from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
 from flexmm.control.tip_kinematics import damped_inverse, nominal_tip
-from flexmm.dynamics.controller import JointCommand, MeasuredState
+from flexmm.dynamics.controller import JointCommand, MeasuredState, SensorFeedback
+from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.dynamics.nominal import NominalMotion
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.system import ControllerFactory, Plant
 from flexmm.dynamics.trajectory import JointTrajectory
@@ -57,8 +60,8 @@ class EndPointFeedbackPD(PDController):
             `VehicleFeedbackPD` with an ideal sensor), so that both loops act together.
     """
 
-    nominal: object = field(default=None, repr=False, compare=False)
-    target: object = field(default=None, repr=False, compare=False)
+    nominal: NominalMotion | None = field(default=None, repr=False, compare=False)
+    target: JointTrajectory | None = field(default=None, repr=False, compare=False)
     law: str = "dls"
     gain: float = 0.0
     tip_stiffness: float = 0.0
@@ -80,16 +83,21 @@ class EndPointFeedbackPD(PDController):
         if self.inner is not None and getattr(self.inner, "sensor", None) is not None:
             raise ValueError("the inner controller of an end-point loop must read ideal sensors")
 
-    def gains(self, t, layout):
+    def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         return super().gains(t, layout) if self.inner is None else self.inner.gains(t, layout)
 
-    def gains_many(self, times, layout):
+    def gains_many(
+        self, times: np.ndarray, layout: CoordinateLayout
+    ) -> tuple[np.ndarray, np.ndarray]:
         if self.inner is None:
             return super().gains_many(times, layout)
         return self.inner.gains_many(times, layout)
 
-    def _signals(self, perturbation, times):
+    def _signals(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(S, e₀, ė₀, G_u, G_u') at ``times``."""
+        assert self.target is not None  # checked in __post_init__
         tip = nominal_tip(perturbation, times)
         target, target_rate = _target_tip(perturbation, self._pd(), self.target, times)
         if self.law == "dls":
@@ -102,17 +110,19 @@ class EndPointFeedbackPD(PDController):
             rate_gain = self.tip_damping * transpose
         return tip.jacobian, tip.position - target, tip.velocity - target_rate, gain, rate_gain
 
-    def sensor_terms(self, perturbation, times):
+    def sensor_terms(self, perturbation: PerturbationModel, times: np.ndarray) -> SensorFeedback:
         s, e0, e0_rate, gain, rate_gain = self._signals(perturbation, times)
         return sensor_feedback(self.sensor, s, e0, e0_rate, gain, rate_gain, "tip_sensor")
 
-    def sensor_noise(self, times, n_coordinates: int):
+    def sensor_noise(self, times: np.ndarray, n_coordinates: int) -> np.ndarray | None:
         noise = self.sensor.noise_samples(times, 3)
         if not noise.any():
             return None
-        return noise @ self.sensor.input_matrix(3).T
+        return cast(np.ndarray, noise @ self.sensor.input_matrix(3).T)
 
-    def nonlinear_force(self, perturbation: PerturbationModel, times: np.ndarray):
+    def nonlinear_force(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> SaturationForce | None:
         if self.sensor.range is None:
             return None
         pert = perturbation
@@ -135,13 +145,15 @@ class EndPointFeedbackPD(PDController):
         return PDController(**{k: v for k, v in fields.items() if k != "_data"})
 
     @classmethod
-    def from_pd(cls, pd: PDController, nominal, target, **options) -> EndPointFeedbackPD:
+    def from_pd(
+        cls, pd: PDController, nominal: NominalMotion, target: JointTrajectory, **options: Any
+    ) -> EndPointFeedbackPD:
         """The end-point controller on ``pd``'s gains and feed-forward."""
         fields = {f.name: getattr(pd, f.name) for f in dataclasses.fields(pd) if f.init}
         return cls(**fields, nominal=nominal, target=target, **options)
 
     @classmethod
-    def factory(cls, target: JointTrajectory | None = None, **options) -> ControllerFactory:
+    def factory(cls, target: JointTrajectory | None = None, **options: Any) -> ControllerFactory:
         """A `ControllerFactory`: the end-point loop on the plant's sidecar PD (`spec_pd`),
         its target ``target`` (default: the plant's tip reference, the uncorrected command);
         ``options``: the loop's fields (law, gain, tip_stiffness, sensor, inner...). An
@@ -158,7 +170,9 @@ class EndPointFeedbackPD(PDController):
         return make
 
 
-def _target_tip(perturbation, pd: PDController, target, times):
+def _target_tip(
+    perturbation: PerturbationModel, pd: PDController, target: JointTrajectory, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The target tip (world, m) and its velocity (m/s): rigid forward kinematics of the
     target command, elastic joints at rest, the vehicle where it sits at t = 0 under the
     joint PD (its nominal pose ⊕ the static vehicle deviation of K(0) x₀ = F(0)), which is

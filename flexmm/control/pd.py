@@ -74,7 +74,9 @@ class PDController(Controller):
         g_v[np.arange(n), layout.joints] = self.kd
         return g_q, g_v
 
-    def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+    def gains_many(
+        self, times: np.ndarray, layout: CoordinateLayout
+    ) -> tuple[np.ndarray, np.ndarray]:
         g_q, g_v = self.gains(0.0, layout)  # constant gains
         count = len(times)
         return np.broadcast_to(g_q, (count, *g_q.shape)), np.broadcast_to(g_v, (count, *g_v.shape))

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -236,7 +236,9 @@ class SaturationForce:
     radius: float
     size: int
 
-    def force(self, k: int, x: np.ndarray, v: np.ndarray):
+    def force(
+        self, k: int, x: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         s_k = self.measurement[k]
         n = s_k.shape[1]
         y = s_k @ x[:n] + self.signal[k]
@@ -257,7 +259,9 @@ class SaturationForce:
         y = np.einsum("nmk,nk->nm", self.measurement, x[:, :n]) + self.signal
         return cast(np.ndarray, np.linalg.norm(y, axis=1) > self.radius)
 
-    def report(self, times: np.ndarray, x: np.ndarray) -> tuple[dict, dict]:
+    def report(
+        self, times: np.ndarray, x: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """What a run records of the range: ``sensor_out_of_range`` (N,) and, in the
         metadata, the range, the time spent beyond it and its first and last instants."""
         out = self.saturated(x)

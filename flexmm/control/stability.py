@@ -22,6 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexmm.dynamics.system import RobotSystem
+from flexmm.results import SimulationResult
+
 __all__ = ["ClosedLoopSpectrum", "closed_loop_spectrum", "critical_value", "modal_growth_rate"]
 
 
@@ -56,7 +59,9 @@ class ClosedLoopSpectrum:
         return abs(self.worst_eigenvalue.imag) / (2 * np.pi)
 
 
-def closed_loop_spectrum(system, times: np.ndarray | None = None, spacing: float = 0.05):
+def closed_loop_spectrum(
+    system: RobotSystem, times: np.ndarray | None = None, spacing: float = 0.05
+) -> ClosedLoopSpectrum:
     """`ClosedLoopSpectrum` of ``system`` (a `RobotSystem` with a controller) at ``times``
     (default: every ``spacing`` s over the run, the end included)."""
     if system.controller is None:
@@ -80,7 +85,7 @@ def closed_loop_spectrum(system, times: np.ndarray | None = None, spacing: float
 
 
 def critical_value(
-    build: Callable[[float], object],
+    build: Callable[[float], RobotSystem],
     low: float,
     high: float,
     *,
@@ -111,7 +116,9 @@ def critical_value(
     return 0.5 * (low + high)
 
 
-def modal_growth_rate(system, result, window: float = 1.5) -> tuple[float, float]:
+def modal_growth_rate(
+    system: RobotSystem, result: SimulationResult, window: float = 1.5
+) -> tuple[float, float]:
     """Growth rate (s⁻¹) of the least stable closed-loop mode in a run's settle phase, where
     the equations are constant: the state's departure from rest z = (x − x_s, ẋ) projected
     on that mode's left eigenvector w, |w·z(t)| ∝ e^{Re λ t}, its logarithm fitted over the

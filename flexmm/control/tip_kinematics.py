@@ -15,6 +15,8 @@ from typing import cast
 import numpy as np
 import pinocchio as pin
 
+from flexmm.dynamics.perturbation import PerturbationModel
+
 __all__ = ["NominalTip", "damped_inverse", "nominal_tip"]
 
 
@@ -34,7 +36,7 @@ class NominalTip:
     arm_jacobian: np.ndarray
 
 
-def nominal_tip(perturbation, times: np.ndarray) -> NominalTip:
+def nominal_tip(perturbation: PerturbationModel, times: np.ndarray) -> NominalTip:
     """`NominalTip` of ``perturbation``'s nominal motion at ``times`` (s)."""
     nominal = perturbation.nominal
     model = perturbation.model

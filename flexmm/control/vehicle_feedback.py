@@ -21,8 +21,9 @@ import pinocchio as pin
 from flexmm.control.pd import PDController, spec_pd
 from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
 from flexmm.control.tip_kinematics import damped_inverse
-from flexmm.dynamics.controller import JointCommand, MeasuredState
+from flexmm.dynamics.controller import JointCommand, MeasuredState, SensorFeedback
 from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.dynamics.nominal import NominalMotion
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.system import ControllerFactory, Plant
 from flexmm.errors import FlexmmError
@@ -47,7 +48,7 @@ class VehicleFeedbackPD(PDController):
             the perturbation coordinates (`flexmm.control.sensor`).
     """
 
-    nominal: object = field(default=None, repr=False, compare=False)
+    nominal: NominalMotion | None = field(default=None, repr=False, compare=False)
     gain: float = 1.0
     # m²: λ² of the damped least squares. Pose B (the straight arm) is singular, and the
     # smaller λ² the larger the IK gains near it: with 1e-3 m² S5's closed loop is unstable
@@ -56,11 +57,13 @@ class VehicleFeedbackPD(PDController):
     damping: float = 5e-3
     sensor: SensorModel | None = None
 
-    def _corrections(self, times) -> np.ndarray:
+    def _corrections(self, times: np.ndarray) -> np.ndarray:
         """(N, joints, 6) ∂Δθ/∂ξ = −g J_θ⁺ J_ξ at ``times``, the rigid tip Jacobians at the
         nominal configuration (damped least squares: pose B, the straight arm, is
         singular)."""
         nominal = self.nominal
+        if nominal is None:
+            raise FlexmmError("VehicleFeedbackPD needs the nominal motion (use from_pd)")
         model = nominal.model
         data = model.createData()
         tip = nominal.models.tip_frame(nominal.locked)
@@ -71,13 +74,15 @@ class VehicleFeedbackPD(PDController):
             pin.updateFramePlacements(model, data)
             jacobians[k] = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
         inverse = damped_inverse(jacobians[:, :, nominal.arm_v], self.damping)
-        return -self.gain * inverse @ jacobians[:, :, :6]
+        return cast(np.ndarray, -self.gain * inverse @ jacobians[:, :, :6])
 
     def gains(self, t: float, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
         g_q, g_v = self.gains_many(np.array([t]), layout)
         return g_q[0], g_v[0]
 
-    def gains_many(self, times, layout: CoordinateLayout) -> tuple[np.ndarray, np.ndarray]:
+    def gains_many(
+        self, times: np.ndarray, layout: CoordinateLayout
+    ) -> tuple[np.ndarray, np.ndarray]:
         pd_q, pd_v = PDController.gains(self, 0.0, layout)  # the PD's, constant
         g_q = np.repeat(pd_q[None], len(times), axis=0)
         g_v = np.repeat(pd_v[None], len(times), axis=0)
@@ -87,7 +92,9 @@ class VehicleFeedbackPD(PDController):
             g_v[:, :, layout.vehicle] -= self.kd[None, :, None] * correction
         return g_q, g_v
 
-    def _sensor_inputs(self, perturbation, times):
+    def _sensor_inputs(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(S, G_u, G_u') of the vehicle deviation ξ = S x read by the sensor."""
         layout = perturbation.layout
         correction = self._corrections(times)
@@ -95,22 +102,26 @@ class VehicleFeedbackPD(PDController):
         selection[:, np.arange(6), layout.vehicle] = 1.0
         return selection, -self.kp[None, :, None] * correction, -self.kd[None, :, None] * correction
 
-    def sensor_terms(self, perturbation, times):
+    def sensor_terms(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> SensorFeedback | None:
         if self.sensor is None or len(perturbation.layout.vehicle) != 6:
             return None
         selection, gain, rate_gain = self._sensor_inputs(perturbation, times)
         zero = np.zeros((len(times), 6))
         return sensor_feedback(self.sensor, selection, zero, zero, gain, rate_gain, "imu")
 
-    def sensor_noise(self, times, n_coordinates: int):
+    def sensor_noise(self, times: np.ndarray, n_coordinates: int) -> np.ndarray | None:
         if self.sensor is None:
             return None
         noise = self.sensor.noise_samples(times, 6)
         if not noise.any():
             return None
-        return noise @ self.sensor.input_matrix(6).T
+        return cast(np.ndarray, noise @ self.sensor.input_matrix(6).T)
 
-    def nonlinear_force(self, perturbation: PerturbationModel, times: np.ndarray):
+    def nonlinear_force(
+        self, perturbation: PerturbationModel, times: np.ndarray
+    ) -> SaturationForce | None:
         if self.sensor is None or self.sensor.range is None or perturbation.nominal.locked:
             return None
         pert = perturbation
@@ -144,7 +155,7 @@ class VehicleFeedbackPD(PDController):
     def from_pd(
         cls,
         pd: PDController,
-        nominal,
+        nominal: NominalMotion,
         gain: float = 1.0,
         damping: float = 5e-3,
         sensor: SensorModel | None = None,
