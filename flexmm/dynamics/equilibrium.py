@@ -12,15 +12,13 @@ the controller's.
 
 from __future__ import annotations
 
-from typing import cast
-
 import numpy as np
 import pinocchio as pin
 
 from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.errors import DivergenceError
 from flexmm.model.robot import RobotModels
-from flexmm.model.suspension import Suspension
+from flexmm.model.suspension import Suspension, SuspensionForce
 
 __all__ = ["controlled_equilibrium", "vehicle_equilibrium"]
 
@@ -49,9 +47,9 @@ def vehicle_equilibrium(
         # Converged relative to the weight carried, whatever the first guess was.
         scale = max(scale, float(np.abs(gravity).max()))
         if np.abs(residual).max() <= tol * scale:
-            return cast(np.ndarray, q)
+            return q
         if step_size < 1e-13:  # the last step was at round-off: as converged as it can be
-            return cast(np.ndarray, q)
+            return q
         dg_dq = pin.computeGeneralizedGravityDerivatives(model, data, q)
         tangent = np.asarray(dg_dq)[:6, :6] + suspension.stiffness_at(placement)
         try:
@@ -83,7 +81,7 @@ def vehicle_equilibrium(
 def controlled_equilibrium(
     models: RobotModels,
     locked: bool,
-    suspension: Suspension | None,
+    suspension: SuspensionForce | None,
     controller: Controller,
     command: JointCommand,
     q_start: np.ndarray,
@@ -104,6 +102,7 @@ def controlled_equilibrium(
         tangent = np.array(pin.computeGeneralizedGravityDerivatives(model, data, q))
         gravity = pin.computeGeneralizedGravity(model, data, q)
         if not locked:
+            assert suspension is not None  # the floating vehicle sits on its suspension
             placement = pin.XYZQUATToSE3(q[:7])
             generalized[:6] = suspension.wrench(placement, np.zeros(6))
             tangent[:6, :6] += suspension.stiffness_at(placement)
@@ -126,7 +125,7 @@ def controlled_equilibrium(
         residual = gravity - generalized
         scale = max(scale, float(np.abs(gravity).max()))
         if np.abs(residual).max() <= tol * scale:
-            return cast(np.ndarray, q)
+            return q
         q = pin.integrate(model, q, -np.linalg.solve(tangent, residual))
     raise DivergenceError(
         0.0,

@@ -51,6 +51,7 @@ from flexmm.fem import (
     tune_mass_properties,
 )
 from flexmm.fem import MassProperties as FEMassProperties
+from flexmm.fem.craig_bampton import CraigBamptonBody
 from flexmm.fem.tuning import MassTuningReport
 from flexmm.model.flexible_urdf import FlexibleInterface
 from flexmm.model.spec import FlexibleLinkSpec
@@ -84,7 +85,7 @@ class FlexibleLink:
     interface: FlexibleInterface
     body: FEBody
     tuning: MassTuningReport
-    reduced: object
+    reduced: CraigBamptonBody
     psi: np.ndarray
     boundary_dofs: tuple[str, ...]
     mass: np.ndarray

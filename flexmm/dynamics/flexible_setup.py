@@ -101,16 +101,17 @@ def flexible_setup(spec: RobotSpec, locked: bool) -> FlexibleSetup:
             if c.kind == "boundary":
                 eta.append(base + DOF_NAMES.index(c.dof))
             else:
+                assert c.mode is not None  # a modal coordinate
                 eta.append(modal_start + n_modal)
                 names.append(f"{link.name}.mode{c.mode + 1}")
                 n_modal += 1
         attachments.append(FlexibleAttachment(link, joint_id, elastic_id, np.array(eta)))
     kept += list(range(nv, nv + n_modal))
-    kept = np.array(kept)
-    kept_names = tuple(names[i] for i in kept)
-    position = {full: reduced for reduced, full in enumerate(kept)}
+    kept_dofs = np.array(kept)
+    kept_names = tuple(names[i] for i in kept_dofs)
+    position = {full: reduced for reduced, full in enumerate(kept_dofs)}
     joints = np.array([position[model.joints[model.getJointId(n)].idx_v] for n in order])
     vehicle = np.arange(6) if not locked else np.zeros(0, dtype=int)
     elastic = np.array([i for i, n in enumerate(kept_names) if "." in n], dtype=int)
     layout = CoordinateLayout(kept_names, vehicle, joints, elastic)
-    return FlexibleSetup(models, tuple(attachments), layout, kept, nv + n_modal)
+    return FlexibleSetup(models, tuple(attachments), layout, kept_dofs, nv + n_modal)

@@ -20,6 +20,7 @@ from typing import cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from flexmm.dynamics.controller import JointCommand
 from flexmm.dynamics.trajectory import JointTrajectory
@@ -174,7 +175,7 @@ class NominalMotion:
             q[:, :7] = self.vehicle_path.poses(times)
         return q
 
-    def states(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def states(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nominal (q, v, a) at every time: arrays (N, nq), (N, nv), (N, nv)."""
         times = np.asarray(times, dtype=float)
         cmd_q, cmd_qd, cmd_qdd = self.trajectory.many(times)

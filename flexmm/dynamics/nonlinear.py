@@ -39,7 +39,7 @@ damping (the modal 6x6 has no corner attribution) — a limitation of this model
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol, cast, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
@@ -154,7 +154,9 @@ class SuspensionForce:
         ``corner_normal_force`` (steps, corners; N) and the metadata ``corner_contact``
         (each corner's normal-force range and lift-off events)."""
         normal = self.normal_forces(x)
-        contact = corner_contact(times, normal, self.corners.suspension.corners)
+        corners = self.corners.suspension.corners
+        assert corners is not None  # a NonlinearCorners has corner springs
+        contact = corner_contact(times, normal, corners)
         return {"corner_normal_force": normal}, {"corner_contact": list(contact)}
 
     def normal_forces(self, x: np.ndarray) -> np.ndarray:
@@ -254,7 +256,7 @@ def corner_contact(
             CornerContact(
                 c,
                 name,
-                tuple(float(v) for v in corners[c]),
+                cast("tuple[float, float, float]", tuple(float(v) for v in corners[c])),
                 float(normal[:, c].max()),
                 float(normal[:, c].min()),
                 tuple(events),

@@ -171,7 +171,7 @@ class PerturbationModel:
         damping = np.zeros((count, n, n))
         stiffness = np.zeros((count, n, n))
         force = np.zeros((count, n))
-        links = [
+        links: list[dict[str, list[np.ndarray]]] = [
             {name: [] for name in ("jac", "tw", "ac", "vdq", "adq", "adv", "g", "f")}
             for _ in self.flexible
         ]

@@ -23,6 +23,7 @@ from flexmm.dynamics.simulate import measured_state, result_from_configurations,
 from flexmm.dynamics.system import RobotSystem
 from flexmm.errors import DivergenceError, FlexmmError
 from flexmm.model.nonlinear_suspension import NonlinearCorners
+from flexmm.model.suspension import SuspensionForce
 from flexmm.results import SimulationResult
 
 __all__ = ["simulate_reference"]
@@ -46,10 +47,11 @@ def simulate_reference(
     data = model.createData()
     models = system.models
     arm_v = models.arm_v(system.locked)
-    suspension = system.suspension
+    linear = system.suspension
     law = system.spec.suspension.nonlinear
-    if suspension is not None and law is not None:  # the corner law, exact, as in simulate
-        suspension = NonlinearCorners(suspension, law)
+    suspension: SuspensionForce | None = linear
+    if linear is not None and law is not None:  # the corner law, exact, as in simulate
+        suspension = NonlinearCorners(linear, law)
     controller = system.controller
     trajectory = system.trajectory
 

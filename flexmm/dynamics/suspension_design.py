@@ -94,6 +94,7 @@ def design_suspension(
     """Suspension meeting ``spec`` for the robot with the arm at ``design_joints`` (rad)."""
 
     if spec.model == "matrices":
+        assert spec.damping is not None  # given with the matrices (checked by the spec)
         placeholder = Suspension(damping=spec.damping, stiffness=spec.stiffness)
         q_eq = vehicle_equilibrium(models, placeholder, design_joints)
         freqs, modes, mass, _ = rigid_vehicle_modes(models, placeholder, q_eq)

@@ -19,14 +19,23 @@ Damping in both: −C V with V the vehicle twist in its own frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import cast
+from typing import Protocol, cast
 
 import numpy as np
 import pinocchio as pin
 
 from flexmm.spatial import skew, skew_many
 
-__all__ = ["Suspension"]
+__all__ = ["Suspension", "SuspensionForce"]
+
+
+class SuspensionForce(Protocol):
+    """What the equilibrium and the nonlinear reference need of a suspension: its wrench
+    and tangent stiffness (a `Suspension` or a `NonlinearCorners` drop-in)."""
+
+    def wrench(self, placement: pin.SE3, twist: np.ndarray) -> np.ndarray: ...
+
+    def stiffness_at(self, placement: pin.SE3) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
