@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -83,6 +84,7 @@ class SensorModel:
         if self.ideal:
             return _Channel(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0), cy=1.0, dyd=1.0)
         if self.delay == 0.0:
+            assert self.bandwidth is not None  # not ideal
             w = 2 * np.pi * self.bandwidth
             return _Channel(
                 a1=np.array([[math.sqrt(2) * w]]),
@@ -135,7 +137,7 @@ class SensorModel:
             return np.zeros((len(times), channels))
         index = np.floor(times * self.noise_rate + 1e-9).astype(int)
         draws = np.random.default_rng(self.seed).standard_normal((int(index.max()) + 1, channels))
-        return draws[index] * sigma
+        return cast(np.ndarray, draws[index] * sigma)
 
 
 @dataclass(frozen=True)
@@ -234,7 +236,9 @@ class SaturationForce:
     radius: float
     size: int
 
-    def force(self, k: int, x: np.ndarray, v: np.ndarray):
+    def force(
+        self, k: int, x: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         s_k = self.measurement[k]
         n = s_k.shape[1]
         y = s_k @ x[:n] + self.signal[k]
@@ -253,9 +257,11 @@ class SaturationForce:
         """(N,) True where the signal was beyond the range, for states x (N, ≥ n)."""
         n = self.measurement.shape[2]
         y = np.einsum("nmk,nk->nm", self.measurement, x[:, :n]) + self.signal
-        return np.linalg.norm(y, axis=1) > self.radius
+        return cast(np.ndarray, np.linalg.norm(y, axis=1) > self.radius)
 
-    def report(self, times: np.ndarray, x: np.ndarray) -> tuple[dict, dict]:
+    def report(
+        self, times: np.ndarray, x: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """What a run records of the range: ``sensor_out_of_range`` (N,) and, in the
         metadata, the range, the time spent beyond it and its first and last instants."""
         out = self.saturated(x)

@@ -18,7 +18,7 @@ import pinocchio as pin
 from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.errors import DivergenceError
 from flexmm.model.robot import RobotModels
-from flexmm.model.suspension import Suspension
+from flexmm.model.suspension import Suspension, SuspensionForce
 
 __all__ = ["controlled_equilibrium", "vehicle_equilibrium"]
 
@@ -81,7 +81,7 @@ def vehicle_equilibrium(
 def controlled_equilibrium(
     models: RobotModels,
     locked: bool,
-    suspension: Suspension | None,
+    suspension: SuspensionForce | None,
     controller: Controller,
     command: JointCommand,
     q_start: np.ndarray,
@@ -102,6 +102,7 @@ def controlled_equilibrium(
         tangent = np.array(pin.computeGeneralizedGravityDerivatives(model, data, q))
         gravity = pin.computeGeneralizedGravity(model, data, q)
         if not locked:
+            assert suspension is not None  # the floating vehicle sits on its suspension
             placement = pin.XYZQUATToSE3(q[:7])
             generalized[:6] = suspension.wrench(placement, np.zeros(6))
             tangent[:6, :6] += suspension.stiffness_at(placement)

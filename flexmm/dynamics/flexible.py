@@ -31,6 +31,7 @@ link clamped at its joint).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -50,6 +51,7 @@ from flexmm.fem import (
     tune_mass_properties,
 )
 from flexmm.fem import MassProperties as FEMassProperties
+from flexmm.fem.craig_bampton import CraigBamptonBody
 from flexmm.fem.tuning import MassTuningReport
 from flexmm.model.flexible_urdf import FlexibleInterface
 from flexmm.model.spec import FlexibleLinkSpec
@@ -83,7 +85,7 @@ class FlexibleLink:
     interface: FlexibleInterface
     body: FEBody
     tuning: MassTuningReport
-    reduced: object
+    reduced: CraigBamptonBody
     psi: np.ndarray
     boundary_dofs: tuple[str, ...]
     mass: np.ndarray
@@ -102,7 +104,7 @@ class FlexibleLink:
 
     @property
     def n_coordinates(self) -> int:
-        return self.psi.shape[1]
+        return cast(int, self.psi.shape[1])
 
     @property
     def n_modes(self) -> int:
@@ -302,7 +304,7 @@ def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     gravity = kin.gravity @ s[:, :3].T
     load = (gravity - accel) @ link.mass_full  # M̄ is symmetric
     load[:, link.end_dofs] += kin.interface_wrench
-    return load @ link.axial_map.T
+    return cast(np.ndarray, load @ link.axial_map.T)
 
 
 def flexible_link_terms(

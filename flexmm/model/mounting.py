@@ -7,10 +7,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import yourdfpy
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_reader import read_urdf
@@ -59,7 +61,7 @@ def arm_urdf_path(arm: str, base: Path) -> Path:
     return path
 
 
-def _origin(xyz, rpy) -> np.ndarray:
+def _origin(xyz: ArrayLike, rpy: ArrayLike) -> np.ndarray:
     cr, cp, cy = np.cos(rpy)
     sr, sp, sy = np.sin(rpy)
     out = np.eye(4)
@@ -119,4 +121,4 @@ def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
         load_meshes=False,
         filename_handler=yourdfpy.filename_handler_null,
     )
-    return etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode")
+    return cast(str, etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode"))

@@ -309,7 +309,9 @@ class _Table:
         value = self.raw(name, default)
         return self._check_number(name, value, low, high, low_open)
 
-    def _check_number(self, name, value, low, high, low_open) -> float:
+    def _check_number(
+        self, name: str, value: object, low: float | None, high: float | None, low_open: bool
+    ) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(name, "a number", value)
         try:
@@ -358,7 +360,7 @@ class _Table:
         *,
         length: int | None = None,
         bound: float | None = None,
-    ) -> tuple:
+    ) -> tuple[Any, ...]:  # Any: callers know the length they asked for
         """A list of numbers; ``bound`` limits each one's magnitude."""
         value = self.raw(name, default)
         if not isinstance(value, (list, tuple)):
@@ -547,7 +549,8 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
             raise t.fail("boundary_dofs", "names from ux, uy, uz, rx, ry, rz", name)
     for key in ("tube_start", "tube_end"):
         if t.has(key):
-            out = replace(out, **{key: t.numbers(key, length=3)})
+            change: dict[str, Any] = {key: t.numbers(key, length=3)}
+            out = replace(out, **change)
         else:
             t.used.add(key)
     if t.has("joint_stiffness"):

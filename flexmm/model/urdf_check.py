@@ -26,6 +26,7 @@ import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 from lxml import etree
@@ -280,7 +281,7 @@ def _links(root: etree._Element, source: str) -> dict[str, etree._Element]:
 
 
 def _joints(root: etree._Element) -> list[etree._Element]:
-    return root.findall("joint")
+    return cast("list[Any]", root.findall("joint"))
 
 
 def _joint(
@@ -494,9 +495,9 @@ def _check_bodies(
     links fixed to it, as Pinocchio merges them — must have a positive mass and a positive
     definite inertia about its centre of mass, or its equations of motion are singular."""
     children: dict[str, list[UrdfJoint]] = {name: [] for name in links}
-    for joint in joints:
-        children[joint.parent].append(joint)
-    heads = [(root, None)] + [
+    for j in joints:
+        children[j.parent].append(j)
+    heads: list[tuple[str, UrdfJoint | None]] = [(root, None)] + [
         (j.child, j) for j in joints if j.type != "fixed" and j.name not in massless
     ]
     for head, joint in heads:
