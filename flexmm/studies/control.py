@@ -199,7 +199,7 @@ def _s5(spec: RobotSpec, calibration: str):
     ``build(trajectory) -> RobotSystem`` (the sidecar's PD, for the planner)."""
     spec = calibrated_spec(spec, calibration)
     m = spec.motion
-    reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
+    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
 
     def build(trajectory: JointTrajectory) -> RobotSystem:
         return close_loop(_s5_plant(spec, trajectory, reference), spec_pd)
