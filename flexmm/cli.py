@@ -203,6 +203,15 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _default_calibration(spec) -> str:
+    """reported_errors for the paper's own sidecar, as_specified for any other: a user's
+    tubes are run as the user wrote them."""
+    from flexmm.model.paper_arm import paper_spec_path
+
+    paper = Path(spec.file).resolve() == paper_spec_path().resolve()
+    return "reported_errors" if paper else "as_specified"
+
+
 def _cmd_modes(args) -> int:
     from flexmm.control.system import build_system
     from flexmm.dynamics.modes import natural_frequencies
@@ -211,8 +220,9 @@ def _cmd_modes(args) -> int:
     from flexmm.studies.cases import calibrated_spec
 
     spec = _load(args.spec, args.model)
+    calibration = args.calibration or _default_calibration(spec)
     if spec.flexible and not args.rigid:
-        spec = calibrated_spec(spec, args.calibration)
+        spec = calibrated_spec(spec, calibration)
     held = tuple(spec.pose(args.pose))
     system = build_system(
         spec,
@@ -224,7 +234,7 @@ def _cmd_modes(args) -> int:
     modes = natural_frequencies(system, joints=args.joints)
     print(
         f"natural frequencies at pose {args.pose}, joints {args.joints}, base {args.base}"
-        + ("" if args.rigid else f", calibration {args.calibration}")
+        + ("" if args.rigid else f", calibration {calibration}")
         + ":"
     )
     for k, (f, name) in enumerate(zip(modes.frequencies_hz, modes.dominant, strict=True)):
@@ -256,7 +266,6 @@ def _cmd_run(args) -> int:
     from flexmm.dynamics.step_rule import check_step
     from flexmm.dynamics.system import SystemOptions
     from flexmm.io import staged_folder
-    from flexmm.model.paper_arm import paper_spec_path
     from flexmm.studies.cases import CASES, case_system, compare_with_paper
 
     out = _out(args.out)
@@ -264,11 +273,7 @@ def _cmd_run(args) -> int:
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
     case = CASES[args.case]
-    calibration = args.calibration or (
-        "reported_errors"
-        if Path(spec.file).resolve() == paper_spec_path().resolve()
-        else "as_specified"
-    )
+    calibration = args.calibration or _default_calibration(spec)
     step = args.step
     if args.controller is None:
         system = case_system(case.name, spec, calibration)
@@ -456,7 +461,11 @@ def _parser() -> argparse.ArgumentParser:
     modes.add_argument("--joints", choices=("clamped", "controlled"), default="clamped")
     modes.add_argument("--base", choices=("locked", "suspension"), default="locked")
     modes.add_argument(
-        "--calibration", choices=("design_rule", "reported_errors"), default="reported_errors"
+        "--calibration",
+        choices=("design_rule", "reported_errors", "as_specified"),
+        default=None,
+        help="of the flexible links (default: reported_errors for the paper's robot, "
+        "as_specified for another spec)",
     )
     modes.add_argument("--rigid", action="store_true", help="rigid links")
     modes.add_argument("--count", type=int, default=10, help="how many to print")

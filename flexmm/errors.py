@@ -15,6 +15,7 @@ __all__ = [
     "FlexmmWarning",
     "ModelError",
     "SpecError",
+    "ValidityError",
     "shorten",
 ]
 
@@ -85,6 +86,11 @@ class ModelError(FlexmmError, ValueError):
 
     The message names the file, link, joint, node or quantity at fault.
     """
+
+
+class ValidityError(FlexmmError, RuntimeError):
+    """A run left the small-perturbation range where its linear equations hold
+    (`flexmm.dynamics.validity`); the message names the quantity, where and when."""
 
 
 class DivergenceError(FlexmmError, RuntimeError):

@@ -1,0 +1,244 @@
+"""Did a run stay where its linear perturbation equations hold? Measured on every run.
+
+The perturbation equations are linear in the perturbation q: a rotation enters as its first
+order θ, a beam as linear elasticity. That is a result only while q is small, so each run
+measures, over its whole history:
+
+* ``elastic_rotation_rad``: the largest rotation of any FE node of a flexible link, rad;
+  warn 0.15, error 0.46. The elastica of an end-loaded cantilever: the linear tip deflection
+  is 1 % too large at a tip rotation of 0.15 rad, 10 % at 0.46 rad.
+* ``deflection_over_length``: the largest node displacement of a flexible link over the
+  link's length; warn 0.10, error 0.30. The same elastica: 1 % at δ/L = 0.10, 10 % at 0.30.
+* ``vehicle_rotation_rad``: the largest rotation of the vehicle from its nominal path, rad;
+  warn 0.245, error 0.775. sin θ ≈ θ (gravity's and the springs' moments): the relative
+  error θ²/6 is 1 % at 0.245 rad, 10 % at 0.775 rad.
+* ``joint_deviation_rad``: the largest joint deviation from the command, rad; the same
+  first-order rotation, the same thresholds.
+
+(The elastica numbers: ``docs/reliability.md``, "The linearisation's validity".)
+
+The vehicle's translation from its nominal path (``vehicle_translation_m``) is reported but
+not thresholded: it enters the linear springs exactly; only its rotation is linearised.
+
+`linearisation_validity` measures; `check_validity` warns (`FlexmmWarning`) beyond a warn
+threshold and raises `ValidityError` beyond an error threshold, naming the quantity, where
+and when. Studies that explore beyond the thresholds on purpose pass ``validity="warn"`` or
+``"off"`` to `flexmm.simulate`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexmm.dynamics.system import RobotSystem
+from flexmm.errors import FlexmmWarning, ValidityError
+
+__all__ = [
+    "RUNAWAY_FACTOR",
+    "THRESHOLDS",
+    "VALIDITY_MODES",
+    "Measure",
+    "ValidityReport",
+    "check_validity",
+    "first_runaway",
+    "linearisation_validity",
+]
+
+#: (warn, error) of each measured quantity (module docstring for the reasons).
+THRESHOLDS: Mapping[str, tuple[float, float]] = {
+    "elastic_rotation_rad": (0.15, 0.46),
+    "deflection_over_length": (0.10, 0.30),
+    "vehicle_rotation_rad": (0.245, 0.775),
+    "joint_deviation_rad": (0.245, 0.775),
+}
+
+#: What `check_validity` does beyond the thresholds: "error" (warn, then raise), "warn"
+#: (warn only) or "off" (measure and record only).
+VALIDITY_MODES = ("error", "warn", "off")
+
+
+@dataclass(frozen=True)
+class Measure:
+    """One measured quantity: its largest value, where (a link, joint or "vehicle") and
+    when (s)."""
+
+    value: float
+    where: str
+    time: float
+
+    @property
+    def as_dict(self) -> dict[str, float | str]:
+        return {"value": self.value, "where": self.where, "time_s": self.time}
+
+
+@dataclass(frozen=True)
+class ValidityReport:
+    """The measures of one run (`THRESHOLDS` keys, plus ``vehicle_translation_m``)."""
+
+    measures: Mapping[str, Measure] = field(default_factory=dict)
+
+    def level(self, name: str) -> str:
+        """ "ok", "warn" or "error" for ``name``."""
+        if name not in THRESHOLDS or name not in self.measures:
+            return "ok"
+        warn, error = THRESHOLDS[name]
+        value = self.measures[name].value
+        return "error" if value > error else "warn" if value > warn else "ok"
+
+    @property
+    def worst(self) -> str:
+        levels = [self.level(name) for name in self.measures]
+        return "error" if "error" in levels else "warn" if "warn" in levels else "ok"
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready, for the run's metadata."""
+        return {
+            "level": self.worst,
+            **{
+                name: {
+                    **m.as_dict,
+                    "warn": THRESHOLDS.get(name, (None, None))[0],
+                    "error": THRESHOLDS.get(name, (None, None))[1],
+                    "level": self.level(name),
+                }
+                for name, m in self.measures.items()
+            },
+        }
+
+    def lines(self) -> list[str]:
+        """One line per quantity, for a run's summary."""
+        out = []
+        for name, m in self.measures.items():
+            bound = THRESHOLDS.get(name)
+            limits = "" if bound is None else f" (warn {bound[0]:g}, error {bound[1]:g})"
+            out.append(
+                f"{name} {m.value:.3g}{limits} at {m.where}, t = {m.time:.3f} s: {self.level(name)}"
+            )
+        return out
+
+
+#: A run whose measure passes this multiple of its error threshold has run away: it is
+#: stopped at that step as diverged (`first_runaway`), not carried on to absurd numbers.
+RUNAWAY_FACTOR = 10.0
+
+
+def _histories(
+    system: RobotSystem, coordinates: np.ndarray
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each quantity's value at every step (steps,) and where it is largest at that step."""
+    pert = system.perturbation
+    x = np.asarray(coordinates, dtype=float)[:, : pert.size]
+    steps = len(x)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    layout = pert.layout
+    if len(layout.vehicle) == 6:
+        xi = x[:, layout.vehicle]
+        vehicle = np.full(steps, "vehicle", dtype=object)
+        out["vehicle_rotation_rad"] = (np.linalg.norm(xi[:, 3:], axis=1), vehicle)
+        out["vehicle_translation_m"] = (np.linalg.norm(xi[:, :3], axis=1), vehicle)
+    if len(layout.joints):
+        deviation = np.abs(x[:, layout.joints])
+        worst = np.argmax(deviation, axis=1)
+        names = np.array(system.models.joint_names, dtype=object)
+        out["joint_deviation_rad"] = (deviation[np.arange(steps), worst], names[worst])
+    if pert.flexible:
+        full = np.zeros((steps, pert.n_full))
+        full[:, pert.kept] = x
+        rotations, deflections, names = [], [], []
+        for item in pert.flexible:
+            link = item.link
+            nodes = (full[:, item.eta] @ link.psi.T).reshape(steps, -1, 6)  # nodal displacements
+            positions = link.body.node_positions()
+            length = float(
+                np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2).max()
+            )
+            rotations.append(np.linalg.norm(nodes[:, :, 3:], axis=2).max(axis=1))
+            deflections.append(
+                np.linalg.norm(nodes[:, :, :3], axis=2).max(axis=1) / max(length, 1e-300)
+            )
+            names.append(link.name)
+        labels = np.array(names, dtype=object)
+        for key, values in (
+            ("elastic_rotation_rad", rotations),
+            ("deflection_over_length", deflections),
+        ):
+            stack = np.column_stack(values)
+            worst = np.argmax(stack, axis=1)
+            out[key] = (stack[np.arange(steps), worst], labels[worst])
+    return out
+
+
+def linearisation_validity(
+    system: RobotSystem, times: np.ndarray, coordinates: np.ndarray
+) -> ValidityReport:
+    """The measures of a run of ``system``: ``coordinates`` (steps, ≥ n) the perturbation
+    coordinates at ``times`` (s), any sensor states after them."""
+    t = np.asarray(times, dtype=float)
+    measures = {}
+    for name, (values, where) in _histories(system, coordinates).items():
+        k = int(np.argmax(values)) if values.size else 0
+        measures[name] = Measure(
+            float(values[k]) if values.size else 0.0,
+            str(where[k]) if values.size else "",
+            float(t[k]) if values.size else 0.0,
+        )
+    return ValidityReport(measures)
+
+
+def first_runaway(
+    system: RobotSystem, coordinates: np.ndarray
+) -> tuple[int, str, str, float] | None:
+    """The first step at which a measure passes `RUNAWAY_FACTOR` × its error threshold, as
+    (step index in ``coordinates``, quantity, where, value); None if none does."""
+    first = None
+    for name, (values, where) in _histories(system, coordinates).items():
+        if name not in THRESHOLDS:
+            continue
+        beyond = np.flatnonzero(~(values <= RUNAWAY_FACTOR * THRESHOLDS[name][1]))  # NaN too
+        if beyond.size and (first is None or beyond[0] < first[0]):
+            k = int(beyond[0])
+            first = (k, name, str(where[k]), float(values[k]))
+    return first
+
+
+def check_validity(report: ValidityReport, mode: str = "error", *, source: str = "run") -> None:
+    """Act on ``report`` as ``mode`` says (`VALIDITY_MODES`).
+
+    Warns:
+        FlexmmWarning: a quantity beyond its warn threshold (modes "error" and "warn").
+
+    Raises:
+        ValidityError: a quantity beyond its error threshold (mode "error").
+        ValueError: an unknown ``mode``.
+    """
+    if mode not in VALIDITY_MODES:
+        raise ValueError(f"validity must be one of {VALIDITY_MODES}, got {mode!r}")
+    if mode == "off":
+        return
+    errors = []
+    for name, m in report.measures.items():
+        level = report.level(name)
+        if level == "ok":
+            continue
+        warn, error = THRESHOLDS[name]
+        text = (
+            f"{source}: {name} reached {m.value:.3g} at {m.where} (t = {m.time:.3f} s), beyond "
+            f"the linear model's {'error' if level == 'error' else 'warning'} threshold "
+            f"{error if level == 'error' else warn:g}"
+        )
+        if level == "error" and mode == "error":
+            errors.append(text)
+        else:
+            warnings.warn(text + " (flexmm.dynamics.validity)", FlexmmWarning, stacklevel=3)
+    if errors:
+        raise ValidityError(
+            "; ".join(errors)
+            + ": the perturbation equations are linear in small deflections, and this run "
+            "left them, so its numbers are not a result (stiffer links, a slower motion or "
+            "a stiffer suspension bring it back; simulate(..., validity='warn') to study it "
+            "anyway)"
+        )
