@@ -10,6 +10,7 @@ the nonlinear kinematics of the perturbed configuration q_n(t) ⊕ x(t).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import sys
@@ -25,8 +26,8 @@ import pinocchio as pin
 import scipy.linalg
 
 from flexmm.control.base import MeasuredState
-from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.nonlinear import nonlinear_forces
+from flexmm.dynamics.streaming import TermStream, march
 from flexmm.dynamics.system import RobotSystem
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.spec import MAX_STEPS
@@ -80,6 +81,7 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+@functools.cache
 def _version(name: str) -> str:
     try:
         return importlib_metadata.version(name)
@@ -181,49 +183,81 @@ def result_from_configurations(
     vehicle at its initial (t = 0) pose; ``tip_error_vehicle_frame`` (in ``extra``) uses the
     vehicle's actual pose at each instant instead, i.e. the arm's own error.
     """
-    models = system.models
-    locked = system.locked
-    model = models.model(locked)
-    data = model.createData()
-    tip = models.tip_frame(locked)
-    arm_q = models.arm_q(locked)
-    n = len(times)
-    tip_actual = np.zeros((n, 3))
-    tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
-    q_cmd = system.trajectory.many(times)[0]
-    q_target = q_cmd if system.reference is None else system.reference.many(times)[0]
-    q_ref = models.configuration(locked, q_target[0])  # vehicle at its reference pose
-    for k in range(n):
-        pin.forwardKinematics(model, data, configurations[k])
-        tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
-        # rigid forward kinematics of the (reference) command: elastic joints at rest
-        q_ref[arm_q] = q_target[k]
-        pin.forwardKinematics(model, data, q_ref)
-        tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
-    if locked:
-        vehicle_pose = np.zeros((n, 6))
-        tip_vehicle = tip_cmd = tip_local_cmd
-    else:
-        rotations = _rotations(configurations[:, 3:7])
-        positions = configurations[:, :3]
-        vehicle_pose = np.hstack([positions, _rotation_vectors(configurations[:, 3:7])])
-        tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
-        tip_cmd = tip_local_cmd @ rotations[0].T + positions[0]
-    all_extra = {"tip_error_vehicle_frame": np.linalg.norm(tip_actual - tip_vehicle, axis=1)}
-    all_extra.update(extra or {})
-    return SimulationResult(
-        t=times,
-        q_cmd=q_cmd,
-        q=configurations[:, arm_q],
-        tip_position=tip_actual,
-        tip_position_cmd=tip_cmd,
-        tip_error=np.linalg.norm(tip_actual - tip_cmd, axis=1),
-        joint_torque=joint_torque,
-        vehicle_pose=vehicle_pose,
-        joint_names=models.joint_names,
-        extra=all_extra,
-        metadata=metadata,
-    )
+    outputs = _Outputs(system, times)
+    outputs.add(0, configurations)
+    return outputs.result(joint_torque, metadata, extra)
+
+
+class _Outputs:
+    """The kinematic outputs of a run, filled block by block (`add`): the actual tip (forward
+    kinematics of the actual configuration), the commanded one (rigid forward kinematics of
+    the (reference) command, elastic joints at rest, vehicle at its reference pose) and the
+    vehicle's pose."""
+
+    def __init__(self, system: RobotSystem, times: np.ndarray):
+        self.system = system
+        models = system.models
+        locked = system.locked
+        self.model = models.model(locked)
+        self.data = self.model.createData()
+        self.tip = models.tip_frame(locked)
+        self.arm_q = models.arm_q(locked)
+        self.times = times
+        n = len(times)
+        self.q_cmd = system.trajectory.many(times)[0]
+        self.q_target = (
+            self.q_cmd if system.reference is None else system.reference.many(times)[0]
+        )
+        self.q_ref = models.configuration(locked, self.q_target[0])  # vehicle at reference
+        self.tip_actual = np.zeros((n, 3))
+        self.tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
+        self.arm = np.zeros((n, len(self.arm_q)))
+        self.base = None if locked else np.zeros((n, 7))
+
+    def add(self, start: int, configurations: np.ndarray) -> None:
+        """The outputs at steps start .. start + len(configurations) − 1."""
+        model, data, tip = self.model, self.data, self.tip
+        q_ref = self.q_ref
+        for j, q in enumerate(configurations):
+            k = start + j
+            pin.forwardKinematics(model, data, q)
+            self.tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
+            # rigid forward kinematics of the (reference) command: elastic joints at rest
+            q_ref[self.arm_q] = self.q_target[k]
+            pin.forwardKinematics(model, data, q_ref)
+            self.tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
+        stop = start + len(configurations)
+        self.arm[start:stop] = configurations[:, self.arm_q]
+        if self.base is not None:
+            self.base[start:stop] = configurations[:, :7]
+
+    def result(self, joint_torque, metadata, extra=None) -> SimulationResult:
+        tip_actual, tip_local_cmd = self.tip_actual, self.tip_local_cmd
+        n = len(self.times)
+        if self.base is None:
+            vehicle_pose = np.zeros((n, 6))
+            tip_vehicle = tip_cmd = tip_local_cmd
+        else:
+            rotations = _rotations(self.base[:, 3:7])
+            positions = self.base[:, :3]
+            vehicle_pose = np.hstack([positions, _rotation_vectors(self.base[:, 3:7])])
+            tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
+            tip_cmd = tip_local_cmd @ rotations[0].T + positions[0]
+        all_extra = {"tip_error_vehicle_frame": np.linalg.norm(tip_actual - tip_vehicle, axis=1)}
+        all_extra.update(extra or {})
+        return SimulationResult(
+            t=self.times,
+            q_cmd=self.q_cmd,
+            q=self.arm,
+            tip_position=tip_actual,
+            tip_position_cmd=tip_cmd,
+            tip_error=np.linalg.norm(tip_actual - tip_cmd, axis=1),
+            joint_torque=joint_torque,
+            vehicle_pose=vehicle_pose,
+            joint_names=self.system.models.joint_names,
+            extra=all_extra,
+            metadata=metadata,
+        )
 
 
 def initial_perturbation(system: RobotSystem) -> np.ndarray:
@@ -267,54 +301,108 @@ def simulate(
     pert = system.perturbation
     layout = pert.layout
     times = np.arange(max(1, round(system.t_end / step)) + 1) * step
-    history = _with_sensor_noise(_term_history(system, times, step), system)
     _check_sensor_step(system, step)
+    first = pert.history(times[:1])
+    noise = None
+    if system.controller is not None:
+        noise = system.controller.sensor_noise(times, first.F.shape[1])
+    stream = TermStream(
+        pert.history,
+        times,
+        system.spec.simulation.term_step,
+        system.trajectory.duration,
+        noise=noise,
+    )
+    if noise is not None:
+        first = _with_noise(first, noise[:1])
     nonlinear = nonlinear_forces(system, times)
-    x0 = _static_equilibrium(history, system, nonlinear)
+    x0 = _static_equilibrium(first, system, nonlinear)
     prescribed = layout.joints if system.controller is None else None
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
-    run = integrate_history(
-        history,
+    sink = _RunSink(system, times, len(x0))
+    term_step = system.spec.simulation.term_step
+    march(
+        stream.blocks(),
         x0,
         np.zeros_like(x0),
+        sink,
+        step,
         prescribed=prescribed,
         names=names,
         progress=progress,
+        total_steps=len(times) - 1,
         nonlinear=nonlinear,
+        group=max(1, round(term_step / step)),
     )
-    if system.controller is None:
-        torques = run.constraint_force[:, layout.joints]
-    else:
-        torques = (
-            history.feedforward
-            - np.einsum("njc,nc->nj", history.gain_q, run.x)
-            - np.einsum("njc,nc->nj", history.gain_v, run.v)
-        )
-    nominal_q = system.nominal.configurations(times)
-    full = np.zeros((len(times), pert.n_full))
-    full[:, pert.kept] = run.x[:, :n]
-    model = pert.model
-    configurations = np.array(
-        [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(times))]
-    )
+    if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
+        progress(1.0)
     meta = run_metadata(system, "perturbation", step, case=name)
-    extra = {"coordinates": run.x[:, :n], "coordinate_rates": run.v[:, :n]}
-    if run.x.shape[1] > n:  # the controller's sensor states
-        extra.update(sensor_states=run.x[:, n:], sensor_state_rates=run.v[:, n:])
+    extra = {"coordinates": sink.x[:, :n], "coordinate_rates": sink.v[:, :n]}
+    if sink.x.shape[1] > n:  # the controller's sensor states
+        extra.update(sensor_states=sink.x[:, n:], sensor_state_rates=sink.v[:, n:])
     if nonlinear:
         meta["newton"] = {
             "terms": [type(term).__name__ for term in nonlinear],
-            "max_iterations": int(run.newton_iterations.max()),
-            "total_iterations": int(run.newton_iterations.sum()),
+            "max_iterations": int(sink.iterations.max()),
+            "total_iterations": int(sink.iterations.sum()),
         }
     for term in nonlinear:
         report = getattr(term, "report", None)
         if callable(report):  # what the term records of the run, e.g. the corner contact
-            arrays, info = report(times, run.x)
+            arrays, info = report(times, sink.x)
             extra.update(arrays)
             meta.update(_jsonable(info))
-    return result_from_configurations(system, times, configurations, torques, meta, extra=extra)
+    return sink.outputs.result(sink.torques, meta, extra=extra)
+
+
+class _RunSink:
+    """Writes each integrated block of `flexmm.dynamics.streaming.march` into the run's
+    arrays as it comes: coordinates and rates, joint torques (the prescribed joints'
+    holding forces, or the controller's τ_ff − G_q x − G_v v) and the kinematic outputs
+    (forward kinematics of q_n(t) ⊕ x(t)); the block's terms are then dropped."""
+
+    def __init__(self, system: RobotSystem, times: np.ndarray, size: int):
+        self.system = system
+        self.pert = system.perturbation
+        count = len(times)
+        self.x = np.zeros((count, size))
+        self.v = np.zeros((count, size))
+        self.torques = np.zeros((count, len(self.pert.layout.joints)))
+        self.iterations = np.zeros(count, dtype=int)
+        self.outputs = _Outputs(system, times)
+
+    def __call__(self, block) -> None:
+        start = block.start
+        stop = start + len(block.terms.t)
+        self.x[start:stop] = block.x
+        self.v[start:stop] = block.v
+        terms = block.terms
+        if self.system.controller is None:
+            self.torques[start:stop] = block.reaction[:, self.pert.layout.joints]
+        else:
+            self.torques[start:stop] = (
+                terms.feedforward
+                - np.einsum("njc,nc->nj", terms.gain_q, block.x)
+                - np.einsum("njc,nc->nj", terms.gain_v, block.v)
+            )
+        if block.newton_iterations is not None:
+            self.iterations[start:stop] = block.newton_iterations
+        pert = self.pert
+        model = pert.model
+        nominal_q = self.system.nominal.configurations(terms.t)
+        full = np.zeros((len(terms.t), pert.n_full))
+        full[:, pert.kept] = block.x[:, : pert.size]
+        configurations = np.array(
+            [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(full))]
+        )
+        self.outputs.add(start, configurations)
+
+
+def _with_noise(history, noise):
+    force = np.array(history.F)
+    force[:, force.shape[1] - noise.shape[1] :] += noise
+    return dataclasses.replace(history, F=force)
 
 
 def _with_sensor_noise(history, system: RobotSystem):

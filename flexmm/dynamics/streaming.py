@@ -1,0 +1,529 @@
+"""Streaming integration of ``M(t) x'' + C(t) x' + K(t) x = F(t)``: memory flat in
+simulated time.
+
+The terms are formed at the term samples (every ``simulation.term_step``) a window at a
+time, interpolated to the steps of a block of the integration grid, the block integrated,
+its outputs handed to a sink, and the block dropped. Nothing of size "steps x n²" ever
+exists for the whole run.
+
+Interpolation. The samples are those of `flexmm.dynamics.simulate` (a piece from the start
+to the end of the motion, one after it): each piece is interpolated by the C² cubic spline
+through its samples (scipy's not-a-knot ``CubicSpline``). A window of samples is fitted
+around the intervals it serves, with ``pad`` samples beyond them on each side; a C² cubic
+spline's dependence on a sample decays by 2 − √3 ≈ 0.268 a knot, so a window's spline equals
+the spline through the whole piece to 0.268^pad (3.7e-12 relative for pad = 20), and is
+that spline when the window holds the whole piece.
+
+Integration. Newmark's average-acceleration method (β = 1/4, γ = 1/2): each step solves
+
+    E_{k+1} a_{k+1} = F_{k+1} − C_{k+1} ṽ − K_{k+1} x̃,   E = M + γ h C + β h² K,
+    x̃ = x_k + h v_k + (1/2 − β) h² a_k,   ṽ = v_k + (1 − γ) h a_k,
+    v_{k+1} = ṽ + γ h a_{k+1},   x_{k+1} = x̃ + β h² a_{k+1}.
+
+Two exactly equivalent ways of solving it:
+
+* ``direct`` (small systems): E_k⁻¹ for every step of a block at once (batched, with a
+  condition check), and the step as one product with its transition matrix,
+  z_{k+1} = T_k z_k + b_k on z = (x, v, a);
+* ``refined`` (large systems, n above ``DIRECT_MAX``): E factored (inverted) once per term
+  interval, at its middle step E_j, and each step's acceleration found by the iteration
+  a ← a + E_j⁻¹ (r − E_k a) from the previous step's, to ‖Δa‖∞ ≤ 1e-13 ‖a‖∞ (E_k differs
+  from E_j by the change of the terms over half a term interval, so each iteration gains
+  one to two digits); a step that does not converge in ``MAX_REFINE`` iterations is solved
+  directly. Cost per step O(n²) instead of O(n³).
+
+With nonlinear terms f(x, v) each step is Newton-iterated as in
+`flexmm.dynamics.integrator` (its module docstring), block by block.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from flexmm.dynamics.integrator import _check_divergence, _inverse, _sum_forces, _worst
+from flexmm.dynamics.nonlinear import NonlinearForce
+from flexmm.dynamics.perturbation import TermHistory
+from flexmm.errors import DivergenceError
+
+__all__ = ["DIRECT_MAX", "Block", "TermStream", "march"]
+
+#: Largest system solved by the batched per-step inverse; above it, the refined scheme.
+DIRECT_MAX = 48
+#: Iterations of the refined solve before a step is solved directly.
+MAX_REFINE = 40
+_FIELDS = ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v")
+
+
+@dataclass(frozen=True)
+class Block:
+    """Integrated grid steps ``start`` .. ``start + len(t) − 1`` and their terms.
+
+    Attributes:
+        start: index of the first step on the integration grid.
+        terms: the terms at these steps (``terms.t`` their times).
+        x, v, a: (steps, n) coordinates, rates, accelerations.
+        reaction: (steps, n) forces holding the prescribed coordinates (zero elsewhere).
+        nonlinear_force: (steps, n) Σ f (None without nonlinear terms).
+        newton_iterations: (steps,) (None without nonlinear terms).
+    """
+
+    start: int
+    terms: TermHistory
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    reaction: np.ndarray
+    nonlinear_force: np.ndarray | None = None
+    newton_iterations: np.ndarray | None = None
+
+
+class TermStream:
+    """The terms on consecutive blocks of the integration grid ``times``.
+
+    Args:
+        history: ``history(times) -> TermHistory`` (e.g. `PerturbationModel.history`).
+        times: the uniform integration grid, s.
+        term_step: the term samples' spacing, s (≤ the step: formed at every step).
+        duration: end of the commanded motion, s (a break of the interpolation).
+        noise: (steps, s) forcing added to the last s rows of F (sensor noise), or None.
+        budget: bytes a window of samples or a block of steps may take (about).
+        pad: samples beyond a window's intervals on each side.
+    """
+
+    def __init__(
+        self,
+        history: Callable[[np.ndarray], TermHistory],
+        times: np.ndarray,
+        term_step: float,
+        duration: float,
+        *,
+        noise: np.ndarray | None = None,
+        budget: float = 32e6,
+        pad: int = 20,
+    ):
+        self.history = history
+        self.times = np.asarray(times, dtype=float)
+        self.step = float(self.times[1] - self.times[0])
+        self.term_step = float(term_step)
+        self.duration = float(duration)
+        self.noise = noise
+        self.budget = float(budget)
+        self.pad = int(pad)
+        self._per_sample = None  # bytes of one instant's terms, known after the first
+
+    def _sample_bytes(self) -> float:
+        if self._per_sample is None:
+            first = self.history(self.times[:1])
+            self._per_sample = sum(getattr(first, f).nbytes for f in _FIELDS)
+        return float(self._per_sample)
+
+    def _max_steps(self) -> int:
+        return int(max(16, min(4096, self.budget // self._sample_bytes())))
+
+    def blocks(self) -> Iterator[tuple[int, TermHistory]]:
+        """(first grid index, terms) of consecutive blocks covering the whole grid."""
+        n = len(self.times)
+        if self.term_step <= self.step:
+            size = self._max_steps()
+            for start in range(0, n, size):
+                yield start, self._noisy(start, self.history(self.times[start : start + size]))
+            return
+        t_end = self.times[-1]
+        edges = [0.0, *([self.duration] if 0 < self.duration < t_end else []), t_end]
+        pieces = list(itertools.pairwise(edges))
+        for p, (lo, hi) in enumerate(pieces):
+            knots = np.linspace(lo, hi, max(4, int(np.ceil((hi - lo) / self.term_step)) + 1))
+            # the grid times of this piece: a break belongs to the later piece
+            first = int(np.searchsorted(self.times, lo - 1e-12, side="left"))
+            if p + 1 < len(pieces):
+                stop = int(np.searchsorted(self.times, hi - 1e-12, side="left"))
+            else:
+                stop = n
+            yield from self._piece(knots, first, stop)
+
+    def _piece(self, knots: np.ndarray, first: int, stop: int):
+        m = len(knots) - 1  # intervals
+        per_sample = self._sample_bytes()
+        window = int(max(4 * self.pad, self.budget // per_sample))
+        if window >= m + 1:  # the whole piece at once: the spline through all its samples
+            core = [(0, m)]
+        else:
+            width = max(1, window - 2 * self.pad - 1)
+            core = [(i, min(i + width, m)) for i in range(0, m, width)]
+        max_steps = self._max_steps()
+        cache: dict[int, TermHistory] = {}  # sample index -> terms, for the overlaps
+        for i0, i1 in core:
+            j0, j1 = max(0, i0 - self.pad), min(m, i1 + self.pad)
+            missing = [j for j in range(j0, j1 + 1) if j not in cache]
+            if missing:
+                fresh = self.history(knots[missing])
+                for r, j in enumerate(missing):
+                    cache[j] = _row(fresh, r)
+            for j in [j for j in cache if j < j0]:
+                del cache[j]
+            samples = _stack([cache[j] for j in range(j0, j1 + 1)], knots[j0 : j1 + 1])
+            lo = first if i0 == 0 else int(np.searchsorted(self.times, knots[i0] - 1e-12))
+            hi = stop if i1 == m else int(np.searchsorted(self.times, knots[i1] - 1e-12))
+            hi = min(hi, stop)
+            interpolate = _Interpolant(samples)
+            for start in range(lo, hi, max_steps):
+                end = min(start + max_steps, hi)
+                yield start, self._noisy(start, interpolate(self.times[start:end]))
+
+    def _noisy(self, start: int, terms: TermHistory) -> TermHistory:
+        if self.noise is None:
+            return terms
+        noise = self.noise[start : start + len(terms.t)]
+        force = np.array(terms.F)
+        force[:, force.shape[1] - noise.shape[1] :] += noise
+        return TermHistory(terms.t, terms.M, terms.C, terms.K, force, *_rest(terms))
+
+
+def _rest(terms: TermHistory):
+    return terms.feedforward, terms.gain_q, terms.gain_v
+
+
+def _row(history: TermHistory, r: int) -> TermHistory:
+    return TermHistory(
+        history.t[r : r + 1], *(getattr(history, f)[r : r + 1].copy() for f in _FIELDS)
+    )
+
+
+def _stack(rows: Sequence[TermHistory], times: np.ndarray) -> TermHistory:
+    return TermHistory(
+        times, *(np.concatenate([getattr(row, f) for row in rows]) for f in _FIELDS)
+    )
+
+
+class _Interpolant:
+    """The C² cubic spline (not-a-knot) through a window of samples, all varying fields
+    fitted together (as `TermHistory.resampled` does for a piece); a field constant over
+    the window is broadcast."""
+
+    def __init__(self, samples: TermHistory):
+        self.count = len(samples.t)
+        self.constant, self.varying = {}, []
+        for name in _FIELDS:
+            values = getattr(samples, name)
+            if np.all(values == values[:1]):
+                self.constant[name] = values[:1]
+            else:
+                self.varying.append(name)
+        self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
+        self.spline = None
+        if self.varying:
+            stacked = np.concatenate(
+                [getattr(samples, n).reshape(self.count, -1) for n in self.varying], axis=1
+            )
+            self.spline = CubicSpline(samples.t, stacked, axis=0)
+
+    def __call__(self, times: np.ndarray) -> TermHistory:
+        fields = {
+            name: np.broadcast_to(value, (len(times), *self.shapes[name]))
+            for name, value in self.constant.items()
+        }
+        if self.spline is not None:
+            out = self._evaluate(times)
+            start = 0
+            for name in self.varying:
+                size = int(np.prod(self.shapes[name]))
+                fields[name] = out[:, start : start + size].reshape(len(times), *self.shapes[name])
+                start += size
+        return TermHistory(times, **fields)
+
+    def _evaluate(self, times: np.ndarray) -> np.ndarray:
+        """The spline's pieces c₀ d³ + c₁ d² + c₂ d + c₃ (d = t − t_i) at sorted ``times``,
+        one small product per interval for its steps."""
+        knots, coef = self.spline.x, self.spline.c  # coef (4, intervals, columns)
+        index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
+        d = times - knots[index]
+        powers = np.stack([d**3, d**2, d, np.ones_like(d)], axis=1)
+        out = np.empty((len(times), coef.shape[2]))
+        bounds = np.flatnonzero(np.diff(index)) + 1
+        for lo, hi in itertools.pairwise([0, *bounds.tolist(), len(times)]):
+            out[lo:hi] = powers[lo:hi] @ coef[:, index[lo]]
+        return out
+
+
+def march(
+    blocks: Iterator[tuple[int, TermHistory]],
+    x0: np.ndarray,
+    v0: np.ndarray,
+    sink: Callable[[Block], None],
+    step: float,
+    *,
+    prescribed: np.ndarray | None = None,
+    bound: float = 1e6,
+    names: tuple[str, ...] | None = None,
+    progress: Callable[[float], None] | None = None,
+    total_steps: int | None = None,
+    nonlinear: Sequence[NonlinearForce] = (),
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    solver: str = "auto",
+    group: int = 1,
+) -> None:
+    """Integrate block by block with the fixed ``step`` h (module docstring), handing each
+    integrated `Block` to ``sink``; the first block starts at t = 0 with
+    M(0) a₀ = F − C v₀ − K x₀ (+ Σ f).
+
+    Args:
+        solver: "direct", "refined" or "auto" (direct up to `DIRECT_MAX` free coordinates).
+        group: steps per term interval (the refined solver's factorisation interval).
+        total_steps: grid steps of the run, for ``progress``.
+
+    Raises:
+        DivergenceError: as `flexmm.dynamics.integrator.integrate_history`.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    h = float(step)
+    n = len(x0)
+    fixed = np.zeros(n, dtype=bool)
+    if prescribed is not None:
+        fixed[np.asarray(prescribed, dtype=int)] = True
+    free = np.flatnonzero(~fixed)
+    nonlinear = tuple(nonlinear)
+    if solver == "auto":
+        solver = "direct" if free.size <= DIRECT_MAX else "refined"
+    if solver not in ("direct", "refined"):
+        raise ValueError(f"solver must be 'direct', 'refined' or 'auto', got {solver!r}")
+    state = None  # (x, v, a) of the free coordinates at the last integrated step
+    for start, terms in blocks:
+        count = len(terms.t)
+        x, v, a = np.zeros((count, n)), np.zeros((count, n)), np.zeros((count, n))
+        forces = iterations = None
+        if nonlinear:
+            forces = np.zeros((count, n))
+            iterations = np.zeros(count, dtype=int)
+        if free.size:
+            if free.size == n:  # no copies
+                m, c, k, f = terms.M, terms.C, terms.K, terms.F
+            else:
+                m = terms.M[:, free[:, None], free]
+                c = terms.C[:, free[:, None], free]
+                k = terms.K[:, free[:, None], free]
+                f = terms.F[:, free]
+            first = 0
+            if state is None:  # t = 0
+                xf, vf = x0[free], v0[free]
+                total = np.zeros(n)
+                if nonlinear:
+                    full_x, full_v = np.zeros(n), np.zeros(n)
+                    full_x[free], full_v[free] = xf, vf
+                    total, _, _ = _sum_forces(nonlinear, 0, full_x, full_v)
+                    forces[0] = total
+                inv0 = _inverse(m[:1], terms.t[:1])[0]  # the first block starts at 0
+                a0 = inv0 @ (f[0] + total[free] - c[0] @ vf - k[0] @ xf)
+                x[0, free], v[0, free], a[0, free] = xf, vf, a0
+                state = (xf.copy(), vf.copy(), a0)
+                first = 1
+            if first < count:
+                span = slice(first, count)
+                matrices = (m[span], c[span], k[span], f[span])
+                times = terms.t[span]
+                if nonlinear:
+                    xs, vs, accs, forces[span], iterations[span] = _newton(
+                        matrices,
+                        state,
+                        free,
+                        n,
+                        nonlinear,
+                        times,
+                        start + first,
+                        h,
+                        (tol, max_iter, names),
+                    )
+                elif solver == "direct":
+                    xs, vs, accs = _on_grid(start + first, _direct, matrices, state, times, h)
+                else:
+                    xs, vs, accs = _on_grid(
+                        start + first, _refined, matrices, state, times, h, max(1, int(group))
+                    )
+                x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
+                state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
+            _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
+        reaction = np.zeros((count, n))
+        if fixed.any():
+            rows = np.flatnonzero(fixed)
+            reaction[:, rows] = (
+                np.einsum("nij,nj->ni", terms.M[:, rows], a)
+                + np.einsum("nij,nj->ni", terms.C[:, rows], v)
+                + np.einsum("nij,nj->ni", terms.K[:, rows], x)
+                - terms.F[:, rows]
+            )
+            if forces is not None:
+                reaction[:, rows] -= forces[:, rows]
+        sink(Block(start, terms, x, v, a, reaction, forces, iterations))
+        if progress is not None and total_steps:
+            progress(min(1.0, (start + count - 1) / total_steps))
+
+
+def _on_grid(offset: int, function, *args):
+    """``function(*args)``, a `DivergenceError`'s step counted on the integration grid (the
+    block's steps start at ``offset``)."""
+    try:
+        return function(*args)
+    except DivergenceError as error:
+        raise DivergenceError(
+            error.time, error.step + offset, error.coordinate, error.norm, error.hint, error.what
+        ) from None
+
+
+def _coefficients(h: float):
+    beta, gamma = 0.25, 0.5
+    return gamma * h, beta * h * h, (0.5 - beta) * h * h, (1 - gamma) * h
+
+
+def _direct(matrices, state, times, h, sub: int = 128):
+    """Batched E_k⁻¹ and the transition z_{k+1} = T_k z_k + b_k on z = (x, v, a):
+    a_{k+1} = E⁻¹F − E⁻¹K x − E⁻¹(hK + C) v − E⁻¹((½ − β)h²K + (1 − γ)hC) a, then
+    v_{k+1} = v + (1 − γ)h a + γh a_{k+1}, x_{k+1} = x + h v + (½ − β)h² a + βh² a_{k+1};
+    ``sub`` steps at a time (cache-sized)."""
+    m, c, k, f = matrices
+    gh, bh2, c1, c2 = _coefficients(h)
+    steps, nf = f.shape
+    eye = np.eye(nf)
+    base = np.zeros((3 * nf, 3 * nf))  # T without the new acceleration's share
+    base[:nf, :nf], base[:nf, nf : 2 * nf], base[:nf, 2 * nf :] = eye, h * eye, c1 * eye
+    base[nf : 2 * nf, nf : 2 * nf], base[nf : 2 * nf, 2 * nf :] = eye, c2 * eye
+    out = np.empty((steps, 3 * nf))
+    z = np.concatenate(state)
+    for lo in range(0, steps, sub):
+        hi = min(lo + sub, steps)
+        inverse = _inverse(m[lo:hi] + gh * c[lo:hi] + bh2 * k[lo:hi], times[lo:hi])
+        s_c = inverse @ c[lo:hi]
+        s_k = inverse @ k[lo:hi]
+        s_f = np.einsum("kij,kj->ki", inverse, f[lo:hi])
+        new = np.empty((hi - lo, nf, 3 * nf))  # a_{k+1} = s_f + new @ z
+        np.negative(s_k, out=new[:, :, :nf])
+        new[:, :, nf : 2 * nf] = -(h * s_k + s_c)
+        new[:, :, 2 * nf :] = -(c1 * s_k + c2 * s_c)
+        transition = np.empty((hi - lo, 3 * nf, 3 * nf))
+        transition[:, :nf] = base[:nf] + bh2 * new
+        transition[:, nf : 2 * nf] = base[nf : 2 * nf] + gh * new
+        transition[:, 2 * nf :] = new
+        offset = np.concatenate([bh2 * s_f, gh * s_f, s_f], axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is located later
+            for j in range(hi - lo):
+                z = transition[j] @ z
+                z += offset[j]
+                out[lo + j] = z
+    return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf :]
+
+
+def _refined(matrices, state, times, h, group):
+    """E inverted once per term interval (its middle step), each step's acceleration by
+    a ← a + E_j⁻¹ (r − E_k a) (module docstring)."""
+    m, c, k, f = matrices
+    gh, bh2, c1, c2 = _coefficients(h)
+    steps, nf = f.shape
+    effective = m + gh * c + bh2 * k
+    middle = np.arange(group // 2, steps, group)
+    if middle.size == 0:
+        middle = np.array([steps // 2])
+    inverses = _inverse(effective[middle], times[middle])
+    owner = np.minimum(np.arange(steps) // group, len(middle) - 1)
+    xs = np.empty((steps, nf))
+    vs = np.empty((steps, nf))
+    accs = np.empty((steps, nf))
+    x, v, a = (s.copy() for s in state)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j in range(steps):
+            x_pred = x + h * v + c1 * a
+            v_pred = v + c2 * a
+            r = f[j] - c[j] @ v_pred - k[j] @ x_pred
+            p = inverses[owner[j]]
+            e = effective[j]
+            for _ in range(MAX_REFINE):
+                delta = p @ (r - e @ a)
+                a = a + delta
+                if not np.abs(delta).max() > 1e-13 * np.abs(a).max():
+                    break
+            else:
+                a = np.linalg.solve(e, r)
+            v = v_pred + gh * a
+            x = x_pred + bh2 * a
+            xs[j], vs[j], accs[j] = x, v, a
+    return xs, vs, accs
+
+
+def _newton(matrices, state, free, n, nonlinear, times, first_step, h, options):
+    """Newton-Newmark over a block (as `flexmm.dynamics.integrator._march_newton`)."""
+    m, c, k, f = matrices
+    tol, max_iter, names = options
+    gh, bh2, c1, c2 = _coefficients(h)
+    steps = len(times)
+    effective = m + gh * c + bh2 * k
+    inverse = _inverse(effective, times)
+    block = np.ix_(free, free)
+    xs, vs, accs = (np.empty((steps, len(free))) for _ in range(3))
+    forces = np.zeros((steps, n))
+    iterations = np.zeros(steps, dtype=int)
+    x_old, v_old, a_old = state
+    full_x, full_v = np.zeros(n), np.zeros(n)
+    for j in range(steps):
+        step = first_step + j
+        x_pred = x_old + h * v_old + c1 * a_old
+        v_pred = v_old + c2 * a_old
+        a = a_old.copy()
+        for it in range(max_iter + 1):
+            xf = x_pred + bh2 * a
+            vf = v_pred + gh * a
+            full_x[free], full_v[free] = xf, vf
+            total, d_x, d_v = _sum_forces(nonlinear, step, full_x, full_v)
+            parts = (m[j] @ a, c[j] @ vf, k[j] @ xf, f[j], total[free])
+            residual = parts[0] + parts[1] + parts[2] - parts[3] - parts[4]
+            scale = max(float(np.abs(p).max()) for p in parts)
+            error = float(np.abs(residual).max())
+            if not np.isfinite(error):
+                raise DivergenceError(
+                    float(times[j]),
+                    step,
+                    _worst(residual, free, names),
+                    error,
+                    "the state or a nonlinear force became non-finite",
+                    what="Newton-Newmark",
+                )
+            if error <= tol * max(scale, 1e-300):
+                break
+            if it == max_iter:
+                raise DivergenceError(
+                    float(times[j]),
+                    step,
+                    _worst(residual, free, names),
+                    error,
+                    f"Newton's method did not converge in {max_iter} iterations (residual "
+                    f"{error:.3g} against a force scale of {scale:.3g}); a smaller step may help",
+                    what="Newton-Newmark",
+                )
+            if d_x is None and d_v is None:
+                delta = inverse[j] @ residual
+            else:
+                jacobian = effective[j].copy()
+                if d_x is not None:
+                    jacobian -= bh2 * d_x[block]
+                if d_v is not None:
+                    jacobian -= gh * d_v[block]
+                try:
+                    delta = np.linalg.solve(jacobian, residual)
+                except np.linalg.LinAlgError:
+                    raise DivergenceError(
+                        float(times[j]),
+                        step,
+                        _worst(residual, free, names),
+                        error,
+                        "the Newton Jacobian M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) is singular",
+                        what="Newton-Newmark",
+                    ) from None
+            a = a - delta
+        iterations[j] = it
+        xs[j], vs[j], accs[j] = xf, vf, a
+        forces[j] = total
+        x_old, v_old, a_old = xf, vf, a
+    return xs, vs, accs, forces, iterations
