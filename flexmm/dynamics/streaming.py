@@ -103,7 +103,7 @@ class TermStream:
         duration: float,
         *,
         noise: np.ndarray | None = None,
-        budget: float = 32e6,
+        budget: float = 24e6,
         pad: int = 20,
     ):
         self.history = history
@@ -123,7 +123,8 @@ class TermStream:
         return float(self._per_sample)
 
     def _max_steps(self) -> int:
-        return int(max(16, min(4096, self.budget // self._sample_bytes())))
+        # a block's terms, their interpolation and the solver's copies: ~4 instants' worth
+        return int(max(16, min(4096, self.budget // (4 * self._sample_bytes()))))
 
     def blocks(self) -> Iterator[tuple[int, TermHistory]]:
         """(first grid index, terms) of consecutive blocks covering the whole grid."""
@@ -149,7 +150,8 @@ class TermStream:
     def _piece(self, knots: np.ndarray, first: int, stop: int):
         m = len(knots) - 1  # intervals
         per_sample = self._sample_bytes()
-        window = int(max(4 * self.pad, self.budget // per_sample))
+        # the samples, their stack and the spline's four coefficients: ~6 instants' worth
+        window = int(max(4 * self.pad, self.budget // (6 * per_sample)))
         if window >= m + 1:  # the whole piece at once: the spline through all its samples
             core = [(0, m)]
         else:

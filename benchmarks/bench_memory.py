@@ -1,0 +1,45 @@
+"""Peak memory and wall time of one long S5 run (the streaming engine keeps only a window of
+term samples and a block of steps; the outputs are what grows with simulated time).
+Run under /usr/bin/time -v for the peak resident set:
+
+    /usr/bin/time -v python benchmarks/bench_memory.py --settle 597.5   # 10 simulated minutes
+
+Not a timed test: it prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import resource
+import time
+
+from flexmm.dynamics.simulate import simulate
+from flexmm.model.paper_arm import paper_spec_path
+from flexmm.model.spec import load_spec
+from flexmm.scenarios import case_system
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--settle", type=float, default=597.5, help="settling time, s")
+    parser.add_argument("--case", default="S5")
+    args = parser.parse_args()
+    spec = load_spec(paper_spec_path())
+    spec = dataclasses.replace(spec, motion=dataclasses.replace(spec.motion, settle=args.settle))
+    start = time.perf_counter()
+    system = case_system(args.case, spec)
+    built = time.perf_counter()
+    result = simulate(system)
+    done = time.perf_counter()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(
+        f"{args.case}, {system.t_end:g} s simulated, {len(result.t) - 1} steps: build "
+        f"{built - start:.2f} s, simulate {done - built:.2f} s "
+        f"(real-time factor {system.t_end / (done - built):.1f}), peak RSS {peak:.0f} MB, "
+        f"max tip error {1e3 * result.tip_error.max():.2f} mm"
+    )
+
+
+if __name__ == "__main__":
+    main()
