@@ -1,0 +1,67 @@
+"""The streaming engine (flexmm.dynamics.streaming): windowed interpolation, block-by-block
+march and the refined solve give the same run as the whole-history path to round-off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexmm.dynamics.integrator import integrate_history
+from flexmm.dynamics.simulate import _static_equilibrium, _term_history, simulate
+from flexmm.dynamics.streaming import TermStream, march
+from flexmm.scenarios import case_system
+
+
+@pytest.fixture(scope="module")
+def s5():
+    return case_system("S5")
+
+
+def _run(system, *, budget=24e6, solver="auto"):
+    step = system.spec.simulation.step
+    times = np.arange(round(system.t_end / step) + 1) * step
+    pert = system.perturbation
+    stream = TermStream(
+        pert.history,
+        times,
+        system.spec.simulation.term_step,
+        system.trajectory.duration,
+        budget=budget,
+    )
+    x0 = _static_equilibrium(pert.history(times[:1]), system)
+    x = np.zeros((len(times), len(x0)))
+    starts = []
+
+    def sink(block):
+        starts.append(block.start)
+        x[block.start : block.start + len(block.terms.t)] = block.x
+
+    march(stream.blocks(), x0, np.zeros_like(x0), sink, step, solver=solver, group=10)
+    return times, x, starts
+
+
+def test_streamed_blocks_reproduce_the_whole_history_march(s5):
+    step = s5.spec.simulation.step
+    times = np.arange(round(s5.t_end / step) + 1) * step
+    history = _term_history(s5, times, step)
+    x0 = _static_equilibrium(history, s5)
+    whole = integrate_history(history, x0, np.zeros_like(x0))
+    # a small budget: windows of ~40 samples (spline windows, not the whole piece) and
+    # blocks of 16 steps
+    _, x, starts = _run(s5, budget=200e3)
+    assert len(starts) > 20
+    scale = np.abs(whole.x).max()
+    assert np.abs(x - whole.x).max() / scale < 1e-10
+
+
+def test_refined_solve_equals_the_direct_one(s5):
+    _, direct, _ = _run(s5, solver="direct")
+    _, refined, _ = _run(s5, solver="refined")
+    assert np.abs(refined - direct).max() / np.abs(direct).max() < 1e-10
+
+
+def test_simulate_is_reproducible_bit_for_bit(s5):
+    a, b = simulate(s5), simulate(s5)
+    assert np.array_equal(a.extra["coordinates"], b.extra["coordinates"])
+    assert np.array_equal(a.tip_error, b.tip_error)
+    assert np.array_equal(a.joint_torque, b.joint_torque)
