@@ -205,9 +205,7 @@ class _Outputs:
         self.times = times
         n = len(times)
         self.q_cmd = system.trajectory.many(times)[0]
-        self.q_target = (
-            self.q_cmd if system.reference is None else system.reference.many(times)[0]
-        )
+        self.q_target = self.q_cmd if system.reference is None else system.reference.many(times)[0]
         self.q_ref = models.configuration(locked, self.q_target[0])  # vehicle at reference
         self.tip_actual = np.zeros((n, 3))
         self.tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame

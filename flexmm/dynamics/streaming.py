@@ -197,9 +197,7 @@ def _row(history: TermHistory, r: int) -> TermHistory:
 
 
 def _stack(rows: Sequence[TermHistory], times: np.ndarray) -> TermHistory:
-    return TermHistory(
-        times, *(np.concatenate([getattr(row, f) for row in rows]) for f in _FIELDS)
-    )
+    return TermHistory(times, *(np.concatenate([getattr(row, f) for row in rows]) for f in _FIELDS))
 
 
 class _Interpolant:

@@ -128,7 +128,15 @@ def build_system(
         m = spec.motion
         trajectory = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
     t_end = trajectory.duration + spec.motion.settle
-    check_joint_limits(hardware, trajectory, t_end, source=str(spec.file), key="motion")
+    step = spec.simulation.step  # the limits are checked on the integration grid
+    check_joint_limits(
+        hardware,
+        trajectory,
+        t_end,
+        source=str(spec.file),
+        key="motion",
+        step=step if 0 < step <= t_end else None,
+    )
     start = trajectory(0.0)[0]
     design = None
     vehicle_pose = None

@@ -151,14 +151,27 @@ class CallableTrajectory(JointTrajectory):
     """Wrap a user function ``f(t) -> q`` or ``f(t) -> (q, qd, qdd)``.
 
     When only q is returned, the rates come from central differences with step ``h``
-    (s), accurate to O(h²).
+    (s), accurate to O(h²): q̇ ≈ (q(t+h) − q(t−h))/2h, q̈ ≈ (q(t+h) − 2q(t) + q(t−h))/h².
+
+    ``vectorised=True`` declares that ``f`` takes an array of times (N,) and returns arrays
+    (N, n_joints) (or a tuple of three such), so `many` calls it once (three times with the
+    differences) instead of once per instant.
     """
 
-    def __init__(self, function: Callable, duration: float, n_joints: int, h: float = 1e-5):
+    def __init__(
+        self,
+        function: Callable,
+        duration: float,
+        n_joints: int,
+        h: float = 1e-5,
+        *,
+        vectorised: bool = False,
+    ):
         self._f = function
         self.duration = float(duration)
         self.n_joints = int(n_joints)
         self._h = h
+        self.vectorised = bool(vectorised)
 
     def _q(self, t):
         out = self._f(t)
@@ -167,6 +180,9 @@ class CallableTrajectory(JointTrajectory):
         return np.asarray(out, dtype=float).reshape(self.n_joints)
 
     def __call__(self, t: float):
+        if self.vectorised:
+            q, qd, qdd = self.many(np.array([float(t)]))
+            return q[0], qd[0], qdd[0]
         out = self._f(t)
         if isinstance(out, tuple) and len(out) == 3:
             q, qd, qdd = (np.asarray(x, dtype=float).reshape(self.n_joints) for x in out)
@@ -177,5 +193,32 @@ class CallableTrajectory(JointTrajectory):
             qd = (qp - qm) / (2 * h)
             qdd = (qp - 2 * q + qm) / (h * h)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
+            raise SpecError("<trajectory>", "trajectory", f"finite joint values at t = {t} s")
+        return q, qd, qdd
+
+    def many(self, times: np.ndarray):
+        if not self.vectorised:
+            return super().many(times)
+        times = np.asarray(times, dtype=float)
+        shape = (times.size, self.n_joints)
+
+        def angles(at):
+            out = self._f(at)
+            return out, np.asarray(out[0] if isinstance(out, tuple) else out, dtype=float)
+
+        out, q = angles(times)
+        if isinstance(out, tuple) and len(out) == 3:
+            q, qd, qdd = (np.asarray(x, dtype=float).reshape(shape) for x in out)
+        else:
+            h = self._h
+            q = q.reshape(shape)
+            qp = angles(times + h)[1].reshape(shape)
+            qm = angles(times - h)[1].reshape(shape)
+            qd = (qp - qm) / (2 * h)
+            qdd = (qp - 2 * q + qm) / (h * h)
+        finite = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
+        finite &= np.isfinite(qdd).all(axis=1)
+        if not finite.all():
+            t = float(times[int(np.argmin(finite))])
             raise SpecError("<trajectory>", "trajectory", f"finite joint values at t = {t} s")
         return q, qd, qdd

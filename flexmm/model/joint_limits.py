@@ -65,7 +65,12 @@ class JointLimitViolation:
         )
 
 
-def _times(t_end: float, duration: float) -> np.ndarray:
+def _times(t_end: float, duration: float, step: float | None = None) -> np.ndarray:
+    if step is not None:  # the integration grid: what the run will see of the command
+        times = np.arange(max(1, round(t_end / step)) + 1) * step
+        if 0.0 < duration < t_end:
+            times = np.union1d(times, [duration])
+        return times
     count = min(max(math.ceil(t_end / _SAMPLE_STEP), 100), _MAX_SAMPLES)
     times = np.linspace(0.0, t_end, count + 1)
     if 0.0 < duration < t_end:
@@ -112,9 +117,11 @@ def check_joint_limits(
     velocity: bool = True,
     source: str = "<trajectory>",
     key: str = "trajectory",
+    step: float | None = None,
 ) -> tuple[JointLimitViolation, ...]:
-    """Sample ``trajectory`` (a `JointTrajectory`) on [0, ``t_end``] s every millisecond (at
-    most 100 001 samples, the end of the motion included) against the URDF limits in
+    """Sample ``trajectory`` (a `JointTrajectory`) on [0, ``t_end``] s on the integration
+    grid of ``step`` (s), or without it every millisecond (at most 100 001 samples), the end
+    of the motion included either way, against the URDF limits in
     ``models`` (Pinocchio's position limits and, if ``velocity``, velocity limits; a joint
     without a finite limit, or with a velocity limit of 0, is not checked).
 
@@ -143,7 +150,11 @@ def check_joint_limits(
         raise SpecError(
             source, key, f"a command of the {n} joints {list(models.joint_names)}", trajectory
         )
-    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)))
+    if step is not None and not (
+        isinstance(step, (int, float)) and math.isfinite(step) and 0 < step <= t_end
+    ):
+        raise SpecError(source, "step", f"a step in (0, {t_end}] s", step)
+    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)), step)
     q, qd = _sample(trajectory, times, n)
     bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
     if np.any(bad):

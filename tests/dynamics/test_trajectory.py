@@ -54,3 +54,39 @@ def test_callable_trajectory_differentiates_positions():
 def test_bad_duration_is_refused():
     with pytest.raises(SpecError, match="duration"):
         PointToPoint((0.0,), (1.0,), 0.0)
+
+
+def test_vectorised_callable_equals_the_scalar_one_and_calls_once():
+    calls = []
+
+    def wave(t):
+        calls.append(np.ndim(t))
+        t = np.asarray(t, dtype=float)
+        return np.stack([np.sin(t), 0.5 * np.cos(2 * t)], axis=-1)
+
+    times = np.linspace(0.0, 2.0, 41)
+    scalar = CallableTrajectory(wave, 2.0, 2)
+    vector = CallableTrajectory(wave, 2.0, 2, vectorised=True)
+    expected = scalar.many(times)
+    calls.clear()
+    got = vector.many(times)
+    assert calls == [1, 1, 1]  # q(t), q(t + h), q(t − h): one call each for all times
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    q, qd, _ = vector(1.0)
+    np.testing.assert_allclose(qd, [np.cos(1.0), -np.sin(2.0)], atol=1e-8)
+    np.testing.assert_allclose(q, wave(1.0), atol=0)
+
+
+def test_vectorised_callable_with_rates_and_a_non_finite_value():
+    def full(t):
+        t = np.asarray(t, dtype=float)[:, None]
+        return t**2, 2 * t, 2 + 0 * t
+
+    traj = CallableTrajectory(full, 1.0, 1, vectorised=True)
+    _, qd, qdd = traj.many(np.array([0.0, 0.5]))
+    np.testing.assert_array_equal(qd[:, 0], [0.0, 1.0])
+    np.testing.assert_array_equal(qdd[:, 0], [2.0, 2.0])
+    bad = CallableTrajectory(lambda t: np.where(t > 0, t, np.nan)[:, None], 1.0, 1, vectorised=True)
+    with pytest.raises(SpecError, match="finite joint values"):
+        bad.many(np.array([1.0, -1.0]))

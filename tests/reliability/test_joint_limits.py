@@ -129,3 +129,20 @@ def test_every_violation_is_reported_once_in_one_warning(paper_models):
     assert {(v.joint, v.kind) for v in found} == {
         (j, k) for j in ("joint1", "joint2", "joint3") for k in ("position", "velocity")
     }
+
+
+def test_the_check_samples_the_integration_grid_when_given_its_step(paper_models):
+    calls = []
+
+    def command(t):
+        calls.append(np.size(t))
+        t = np.asarray(t, dtype=float)
+        return np.stack([0.0 * t, 0.0 * t, 4.0 * np.clip(t / 2.5, 0, 1)], axis=-1)
+
+    trajectory = flexmm.CallableTrajectory(command, 2.5, 3, vectorised=True)
+    with pytest.warns(FlexmmWarning):
+        found = _check(paper_models, trajectory, step=2e-3)
+    assert calls == [1501] * 3  # 3 s on a 2 ms grid, one vectorised call (and two for rates)
+    assert found[0].time == pytest.approx(1.964, abs=1e-12)  # first grid time past 2.5 π/4
+    with pytest.raises(SpecError, match="step"):
+        _check(paper_models, trajectory, step=-1.0)
