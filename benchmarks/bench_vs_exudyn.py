@@ -1,0 +1,267 @@
+"""flexmm against Exudyn on the classic spin-up beam, both in this process. Not a timed
+test: it prints the difference of the two tip-deflection histories, both wall times and
+their ratio (``pip install -e .[bench]`` brings Exudyn).
+
+    python benchmarks/bench_vs_exudyn.py [--elements 8] [--modes 4] [--step 2.5e-3]
+
+The problem (Kane, Ryan & Banerjee 1987; Wu & Haug 1988): a uniform beam, L = 8 m,
+EI = 566.7 N m², EA = 5.03e6 N, ρA = 0.2019 kg/m, clamped to a hub of zero radius in the
+horizontal plane (no gravity) whose angle follows the spin-up
+
+    θ(t) = Ω_s/T_s (t²/2 + (T_s/2π)² (cos(2πt/T_s) − 1)),   t ≤ T_s,
+    θ(t) = Ω_s (t − T_s/2),                                  t > T_s,
+
+T_s = 15 s, Ω_s = 4 rad/s, simulated 30 s. Output: the tip's deflection transverse to the
+rotating beam axis, −sin θ x + cos θ y.
+
+* flexmm: the perturbation equations about the prescribed rigid spin (the hub joint driven
+  kinematically), the beam an FE body of ``--elements`` 3D Euler-Bernoulli elements reduced
+  by Craig-Bampton to its tip interface and ``--modes`` fixed-interface modes, the axial
+  load of the spin in K′ (geometric stiffening); Newmark average acceleration, ``--step``.
+* Exudyn: ``--elements`` geometrically exact 2D ANCF cable elements (ObjectANCFCable2D,
+  fully nonlinear), the root node clamped to the hub by prescribing its position and slope
+  (cos θ, sin θ) (set before each step to the step's end value); implicit trapezoidal rule
+  (generalized-α with ρ∞ = 1, i.e. Newmark average acceleration), the same step.
+
+flexmm's section is a tube (inner radius half the outer) with these EI, EA and ρA
+(R² + r² = 4 EI/EA, E = EA/A, ρ = ρA/A); torsion and out-of-plane bending are not excited.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+LENGTH, EI, EA, RHO_A = 8.0, 566.7, 5.03e6, 0.2019
+T_S, OMEGA_S, T_END = 15.0, 4.0, 30.0
+
+
+
+def spin(t):
+    """θ, θ̇, θ̈ of the spin-up, arrays like t."""
+    t = np.asarray(t, dtype=float)
+    w = 2 * np.pi / T_S
+    during = t <= T_S
+    theta = np.where(
+        during,
+        OMEGA_S / T_S * (t * t / 2 + (np.cos(w * t) - 1) / (w * w)),
+        OMEGA_S * (t - T_S / 2),
+    )
+    rate = np.where(during, OMEGA_S / T_S * (t - np.sin(w * t) / w), OMEGA_S)
+    accel = np.where(during, OMEGA_S / T_S * (1 - np.cos(w * t)), 0.0)
+    return theta, rate, accel
+
+
+def _section(ratio: float = 0.5):
+    """Outer and inner diameter, E and ρ of a tube (inner/outer radius ``ratio``) with the
+    beam's EI, EA and ρA: I/A = (R² + r²)/4 = EI/EA."""
+    outer = math.sqrt(4 * EI / EA / (1 + ratio**2))
+    area = math.pi * outer**2 * (1 - ratio**2)
+    return 2 * outer, 2 * ratio * outer, EA / area, RHO_A / area
+
+
+def flexmm_system(elements: int, modes: int, step: float, folder: Path):
+    """The spin-up beam as a flexmm `RobotSystem` (a URDF and sidecar written to folder)."""
+    from flexmm.dynamics.system import build_system
+    from flexmm.dynamics.trajectory import CallableTrajectory
+    from flexmm.fem import Material, circular_tube, straight_link
+    from flexmm.model.spec import load_spec
+
+    diameter, inner, youngs, density = _section()
+    material = Material.from_poisson_ratio(youngs, 0.3, density)
+    body = straight_link(
+        (0, 0, 0), (LENGTH, 0, 0), elements, circular_tube(diameter, inner, 0.3), material
+    )
+    props = body.mass_properties()
+    inertia = props.inertia
+    (folder / "spinup.urdf").write_text(f"""<?xml version="1.0"?>
+<robot name="spinup">
+  <link name="hub"><inertial><origin xyz="0 0 0"/><mass value="10"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="beam"><inertial><origin xyz="{float(props.center_of_mass[0])!r} 0 0"/>
+    <mass value="{float(props.mass)!r}"/>
+    <inertia ixx="{float(inertia[0][0])!r}" ixy="0" ixz="0" iyy="{float(inertia[1][1])!r}"
+             iyz="0" izz="{float(inertia[2][2])!r}"/></inertial></link>
+  <link name="tip"/>
+  <joint name="hub_joint" type="revolute"><parent link="hub"/><child link="beam"/>
+    <origin xyz="0 0 0"/><axis xyz="0 0 1"/>
+    <limit effort="1000" velocity="100" lower="-1000" upper="1000"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="beam"/><child link="tip"/>
+    <origin xyz="{LENGTH} 0 0"/></joint>
+</robot>
+""")
+    (folder / "spinup.toml").write_text(f"""
+[model]
+urdf = "spinup.urdf"
+vehicle_link = "hub"
+tip_link = "tip"
+arm_joints = ["hub_joint"]
+gravity = [0.0, 0.0, 0.0]
+[vehicle]
+locked = true
+[vehicle.suspension]
+corners = [[1, 1, 0], [-1, 1, 0], [0, -1, 0]]
+[control]
+[motion]
+pose_a_deg = [0.0]
+pose_b_deg = [0.0]
+settle = {T_END - T_S}
+[simulation]
+step = {step}
+[flexible.beam]
+elements = {elements}
+normal_modes = {modes}
+outer_diameter = {diameter!r}
+inner_diameter = {inner!r}
+youngs_modulus = {youngs!r}
+poisson_ratio = 0.3
+density = {density!r}
+damping_ratio = 0.0
+""")
+    spec = load_spec(folder / "spinup.toml")
+
+    def command(t):
+        theta, rate, accel = spin(t)
+        return theta[:, None], rate[:, None], accel[:, None]
+
+    trajectory = CallableTrajectory(command, T_S, 1, vectorised=True)
+    return build_system(spec, locked=True, flexible=True, trajectory=trajectory, prescribed=True)
+
+
+def run_flexmm(elements: int, modes: int, step: float):
+    from flexmm.dynamics.simulate import simulate
+
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        system = flexmm_system(elements, modes, step, Path(folder))
+        built = time.perf_counter()
+        result = simulate(system)
+        done = time.perf_counter()
+    theta = spin(result.t)[0]
+    x, y = result.tip_position[:, 0], result.tip_position[:, 1]
+    deflection = -np.sin(theta) * x + np.cos(theta) * y
+    return result.t, deflection, built - start, done - built, system.perturbation.size
+
+
+def run_exudyn(elements: int, step: float):
+    import exudyn as exu
+    from exudyn.itemInterface import (
+        CoordinateConstraint,
+        MarkerNodeCoordinate,
+        NodePoint2DSlope1,
+        NodePointGround,
+        ObjectANCFCable2D,
+        SensorNode,
+    )
+
+    start = time.perf_counter()
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    size = LENGTH / elements
+    nodes = [
+        mbs.AddNode(NodePoint2DSlope1(referenceCoordinates=[i * size, 0.0, 1.0, 0.0]))
+        for i in range(elements + 1)
+    ]
+    for i in range(elements):
+        mbs.AddObject(
+            ObjectANCFCable2D(
+                nodeNumbers=[nodes[i], nodes[i + 1]],
+                physicsLength=size,
+                physicsMassPerLength=RHO_A,
+                physicsBendingStiffness=EI,
+                physicsAxialStiffness=EA,
+            )
+        )
+    ground = mbs.AddNode(NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+    fixed = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+
+    # the clamp: root position fixed, root slope (cos θ, sin θ) (displacements from the
+    # reference (0, 0, 1, 0)); the slope's two offsets are set once a step, before it, to
+    # their values at the step's end (a per-iteration Python user function would be called
+    # ~10⁴ times a step by the numerical Jacobian)
+    slope = []
+    for coordinate in range(4):
+        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=coordinate))
+        item = mbs.AddObject(CoordinateConstraint(markerNumbers=[fixed, marker], offset=0.0))
+        if coordinate >= 2:
+            slope.append(item)
+
+    def pre_step(mbs, t):
+        theta = float(spin(t + step)[0])
+        mbs.SetObjectParameter(slope[0], "offset", math.cos(theta) - 1.0)
+        mbs.SetObjectParameter(slope[1], "offset", math.sin(theta))
+        return True
+
+    mbs.SetPreStepUserFunction(pre_step)
+    sensor = mbs.AddSensor(
+        SensorNode(
+            nodeNumber=nodes[-1],
+            storeInternal=True,
+            outputVariableType=exu.OutputVariableType.Position,
+        )
+    )
+    mbs.Assemble()
+    settings = exu.SimulationSettings()
+    steps = round(T_END / step)
+    settings.timeIntegration.numberOfSteps = steps
+    settings.timeIntegration.endTime = T_END
+    settings.timeIntegration.verboseMode = 0
+    settings.timeIntegration.generalizedAlpha.spectralRadius = 1.0  # trapezoidal (Newmark ½, ¼)
+    settings.timeIntegration.newton.useModifiedNewton = True
+    # Newton's absolute residual tolerance: the default 1e-10 is below the round-off of
+    # residuals of order EA = 5e6 N, so every step failed and was halved (~440 substeps a
+    # step); 1e-6 (relative 1e-8 as by default) converges in a few iterations a step
+    settings.timeIntegration.newton.absoluteTolerance = 1e-6
+    settings.solutionSettings.writeSolutionToFile = False
+    settings.solutionSettings.sensorsWritePeriod = step
+    built = time.perf_counter()
+    mbs.SolveDynamic(settings)
+    done = time.perf_counter()
+    data = mbs.GetSensorStoredData(sensor)
+    t, x, y = data[:, 0], data[:, 1], data[:, 2]
+    theta = spin(t)[0]
+    deflection = -np.sin(theta) * x + np.cos(theta) * y
+    return t, deflection, built - start, done - built, 4 * (elements + 1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--elements", type=int, default=8)
+    parser.add_argument("--modes", type=int, default=4)
+    parser.add_argument("--step", type=float, default=2.5e-3)
+    args = parser.parse_args()
+    t_f, d_f, build_f, wall_f, n_f = run_flexmm(args.elements, args.modes, args.step)
+    t_e, d_e, build_e, wall_e, n_e = run_exudyn(args.elements, args.step)
+    d_e_on_f = np.interp(t_f, t_e, d_e)
+    difference = np.abs(d_f - d_e_on_f)
+    peak = np.abs(d_e).max()
+    print(
+        f"spin-up beam (Kane, Ryan & Banerjee 1987): L = {LENGTH} m, T_s = {T_S} s, "
+        f"Ω_s = {OMEGA_S} rad/s, {T_END} s simulated, step {1e3 * args.step:g} ms "
+        f"({round(T_END / args.step)} steps)"
+    )
+    print(
+        f"  flexmm: {args.elements} beam elements, {args.modes} modes, {n_f} coordinates "
+        f"(linear perturbation, geometric stiffening)"
+    )
+    print(f"  Exudyn: {args.elements} ANCF cable elements, {n_e} coordinates (nonlinear)")
+    print(
+        f"  tip deflection: peak |Exudyn| {1e3 * peak:.2f} mm, max |flexmm − Exudyn| "
+        f"{1e3 * difference.max():.3f} mm ({100 * difference.max() / peak:.2f} % of the peak), "
+        f"at 15 s {1e3 * np.interp(T_S, t_f, d_f):.2f} vs {1e3 * np.interp(T_S, t_e, d_e):.2f} mm"
+    )
+    print(f"  flexmm   build {build_f:6.3f} s, simulate {wall_f:6.3f} s")
+    print(f"  Exudyn   build {build_e:6.3f} s, simulate {wall_e:6.3f} s")
+    print(
+        f"  ratio Exudyn / flexmm: simulate {wall_e / wall_f:5.2f}, "
+        f"build + simulate {(build_e + wall_e) / (build_f + wall_f):5.2f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
