@@ -39,6 +39,7 @@ import numpy as np
 
 LENGTH, EI, EA, RHO_A = 8.0, 566.7, 5.03e6, 0.2019
 T_S, OMEGA_S, T_END = 15.0, 4.0, 30.0
+ABSOLUTE_TOLERANCE = 1e-6  # N, Exudyn's Newton (below)
 
 
 
@@ -182,8 +183,9 @@ def run_exudyn(elements: int, step: float):
 
     # the clamp: root position fixed, root slope (cos θ, sin θ) (displacements from the
     # reference (0, 0, 1, 0)); the slope's two offsets are set once a step, before it, to
-    # their values at the step's end (a per-iteration Python user function would be called
-    # ~10⁴ times a step by the numerical Jacobian)
+    # their values at the time the step reaches (the time Exudyn passes the pre-step
+    # function: with θ(t + h) instead the tip lags by Ω h L, 80 mm at 2.5 ms); an offset user
+    # function would be called thousands of times a step by the numerical Jacobian
     slope = []
     for coordinate in range(4):
         marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=nodes[0], coordinate=coordinate))
@@ -192,7 +194,7 @@ def run_exudyn(elements: int, step: float):
             slope.append(item)
 
     def pre_step(mbs, t):
-        theta = float(spin(t + step)[0])
+        theta = float(spin(t)[0])
         mbs.SetObjectParameter(slope[0], "offset", math.cos(theta) - 1.0)
         mbs.SetObjectParameter(slope[1], "offset", math.sin(theta))
         return True
@@ -216,7 +218,7 @@ def run_exudyn(elements: int, step: float):
     # Newton's absolute residual tolerance: the default 1e-10 is below the round-off of
     # residuals of order EA = 5e6 N, so every step failed and was halved (~440 substeps a
     # step); 1e-6 (relative 1e-8 as by default) converges in a few iterations a step
-    settings.timeIntegration.newton.absoluteTolerance = 1e-6
+    settings.timeIntegration.newton.absoluteTolerance = ABSOLUTE_TOLERANCE
     settings.solutionSettings.writeSolutionToFile = False
     settings.solutionSettings.sensorsWritePeriod = step
     built = time.perf_counter()

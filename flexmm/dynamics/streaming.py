@@ -158,21 +158,21 @@ class TermStream:
             width = max(1, window - 2 * self.pad - 1)
             core = [(i, min(i + width, m)) for i in range(0, m, width)]
         max_steps = self._max_steps()
-        cache: dict[int, TermHistory] = {}  # sample index -> terms, for the overlaps
+        buffer, b0 = None, 0  # the samples b0 .. b0 + len(buffer.t) − 1, kept for overlaps
         for i0, i1 in core:
             j0, j1 = max(0, i0 - self.pad), min(m, i1 + self.pad)
-            missing = [j for j in range(j0, j1 + 1) if j not in cache]
-            if missing:
-                fresh = self.history(knots[missing])
-                for r, j in enumerate(missing):
-                    cache[j] = _row(fresh, r)
-            for j in [j for j in cache if j < j0]:
-                del cache[j]
-            samples = _stack([cache[j] for j in range(j0, j1 + 1)], knots[j0 : j1 + 1])
+            if buffer is None:
+                buffer, b0 = self.history(knots[j0 : j1 + 1]), j0
+            else:
+                b1 = b0 + len(buffer.t) - 1
+                kept = _rows(buffer, slice(j0 - b0, j1 - b0 + 1))
+                if j1 > b1:
+                    kept = _stack((kept, self.history(knots[b1 + 1 : j1 + 1])))
+                buffer, b0 = kept, j0
             lo = first if i0 == 0 else int(np.searchsorted(self.times, knots[i0] - 1e-12))
             hi = stop if i1 == m else int(np.searchsorted(self.times, knots[i1] - 1e-12))
             hi = min(hi, stop)
-            interpolate = _Interpolant(samples)
+            interpolate = _Interpolant(buffer)
             for start in range(lo, hi, max_steps):
                 end = min(start + max_steps, hi)
                 yield start, self._noisy(start, interpolate(self.times[start:end]))
@@ -190,14 +190,14 @@ def _rest(terms: TermHistory):
     return terms.feedforward, terms.gain_q, terms.gain_v
 
 
-def _row(history: TermHistory, r: int) -> TermHistory:
+def _rows(history: TermHistory, rows: slice) -> TermHistory:
+    return TermHistory(history.t[rows], *(getattr(history, f)[rows] for f in _FIELDS))
+
+
+def _stack(rows: Sequence[TermHistory]) -> TermHistory:
     return TermHistory(
-        history.t[r : r + 1], *(getattr(history, f)[r : r + 1].copy() for f in _FIELDS)
+        *(np.concatenate([getattr(row, f) for row in rows]) for f in ("t", *_FIELDS))
     )
-
-
-def _stack(rows: Sequence[TermHistory], times: np.ndarray) -> TermHistory:
-    return TermHistory(times, *(np.concatenate([getattr(row, f) for row in rows]) for f in _FIELDS))
 
 
 class _Interpolant:
@@ -392,8 +392,8 @@ def _direct(matrices, state, times, h, sub: int = 128):
     base = np.zeros((3 * nf, 3 * nf))  # T without the new acceleration's share
     base[:nf, :nf], base[:nf, nf : 2 * nf], base[:nf, 2 * nf :] = eye, h * eye, c1 * eye
     base[nf : 2 * nf, nf : 2 * nf], base[nf : 2 * nf, 2 * nf :] = eye, c2 * eye
-    out = np.empty((steps, 3 * nf))
-    z = np.concatenate(state)
+    out = np.empty((steps, 3 * nf + 1))
+    z = np.concatenate([*state, [1.0]])
     for lo in range(0, steps, sub):
         hi = min(lo + sub, steps)
         inverse = _inverse(m[lo:hi] + gh * c[lo:hi] + bh2 * k[lo:hi], times[lo:hi])
@@ -404,17 +404,19 @@ def _direct(matrices, state, times, h, sub: int = 128):
         np.negative(s_k, out=new[:, :, :nf])
         new[:, :, nf : 2 * nf] = -(h * s_k + s_c)
         new[:, :, 2 * nf :] = -(c1 * s_k + c2 * s_c)
-        transition = np.empty((hi - lo, 3 * nf, 3 * nf))
-        transition[:, :nf] = base[:nf] + bh2 * new
-        transition[:, nf : 2 * nf] = base[nf : 2 * nf] + gh * new
-        transition[:, 2 * nf :] = new
-        offset = np.concatenate([bh2 * s_f, gh * s_f, s_f], axis=1)
+        # the augmented transition [[T, b], [0, 1]] on (z, 1): one product a step
+        transition = np.zeros((hi - lo, 3 * nf + 1, 3 * nf + 1))
+        transition[:, :nf, :-1] = base[:nf] + bh2 * new
+        transition[:, nf : 2 * nf, :-1] = base[nf : 2 * nf] + gh * new
+        transition[:, 2 * nf : 3 * nf, :-1] = new
+        transition[:, :nf, -1] = bh2 * s_f
+        transition[:, nf : 2 * nf, -1] = gh * s_f
+        transition[:, 2 * nf : 3 * nf, -1] = s_f
+        transition[:, -1, -1] = 1.0
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is located later
-            for j in range(hi - lo):
-                z = transition[j] @ z
-                z += offset[j]
-                out[lo + j] = z
-    return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf :]
+            for j in range(lo, hi):
+                np.matmul(transition[j - lo], out[j - 1] if j else z, out=out[j])
+    return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf : 3 * nf]
 
 
 def _refined(matrices, state, times, h, group):
