@@ -10,9 +10,10 @@ Interpolation. The samples are those of `flexmm.dynamics.simulate` (a piece from
 to the end of the motion, one after it): each piece is interpolated by the C² cubic spline
 through its samples (scipy's not-a-knot ``CubicSpline``). A window of samples is fitted
 around the intervals it serves, with ``pad`` samples beyond them on each side; a C² cubic
-spline's dependence on a sample decays by 2 − √3 ≈ 0.268 a knot, so a window's spline equals
-the spline through the whole piece to 0.268^pad (3.7e-12 relative for pad = 20), and is
-that spline when the window holds the whole piece.
+spline's dependence on a sample decays by 2 − √3 ≈ 0.268 a knot, so a window's spline
+differs from the spline through the whole piece by 0.268^pad (2e-6 for pad = 10) times the
+interpolation error itself (the two splines differ only through their end conditions, which
+both satisfy to that error), and is that spline when the window holds the whole piece.
 
 Integration. Newmark's average-acceleration method (β = 1/4, γ = 1/2): each step solves
 
@@ -104,7 +105,7 @@ class TermStream:
         *,
         noise: np.ndarray | None = None,
         budget: float = 24e6,
-        pad: int = 20,
+        pad: int = 10,
     ):
         self.history = history
         self.times = np.asarray(times, dtype=float)
@@ -394,25 +395,26 @@ def _direct(matrices, state, times, h, sub: int = 128):
     base[nf : 2 * nf, nf : 2 * nf], base[nf : 2 * nf, 2 * nf :] = eye, c2 * eye
     out = np.empty((steps, 3 * nf + 1))
     z = np.concatenate([*state, [1.0]])
+    # the augmented transition [[T, b], [0, 1]] on (z, 1), a buffer reused by every
+    # sub-block: rows x, v, a; its a rows are a_{k+1} = s_f + [−S_K, −(hS_K + S_C),
+    # −((½ − β)h²S_K + (1 − γ)hS_C)] z, the x and v rows add βh² and γh times them to base
+    size = 3 * nf + 1
+    buffer = np.zeros((min(sub, steps), size, size))
+    buffer[:, -1, -1] = 1.0
+    rx, rv, ra = slice(0, nf), slice(nf, 2 * nf), slice(2 * nf, 3 * nf)
     for lo in range(0, steps, sub):
         hi = min(lo + sub, steps)
-        inverse = _inverse(m[lo:hi] + gh * c[lo:hi] + bh2 * k[lo:hi], times[lo:hi])
-        s_c = inverse @ c[lo:hi]
-        s_k = inverse @ k[lo:hi]
-        s_f = np.einsum("kij,kj->ki", inverse, f[lo:hi])
-        new = np.empty((hi - lo, nf, 3 * nf))  # a_{k+1} = s_f + new @ z
-        np.negative(s_k, out=new[:, :, :nf])
-        new[:, :, nf : 2 * nf] = -(h * s_k + s_c)
-        new[:, :, 2 * nf :] = -(c1 * s_k + c2 * s_c)
-        # the augmented transition [[T, b], [0, 1]] on (z, 1): one product a step
-        transition = np.zeros((hi - lo, 3 * nf + 1, 3 * nf + 1))
-        transition[:, :nf, :-1] = base[:nf] + bh2 * new
-        transition[:, nf : 2 * nf, :-1] = base[nf : 2 * nf] + gh * new
-        transition[:, 2 * nf : 3 * nf, :-1] = new
-        transition[:, :nf, -1] = bh2 * s_f
-        transition[:, nf : 2 * nf, -1] = gh * s_f
-        transition[:, 2 * nf : 3 * nf, -1] = s_f
-        transition[:, -1, -1] = 1.0
+        transition = buffer[: hi - lo]
+        ck, kk = c[lo:hi], k[lo:hi]
+        inverse = _inverse(m[lo:hi] + gh * ck + bh2 * kk, times[lo:hi])
+        # a_{k+1} = E⁻¹ [−K, −(hK + C), −((½ − β)h²K + (1 − γ)hC), F] (z, 1): one product
+        rhs = np.concatenate([-kk, -(h * kk + ck), -(c1 * kk + c2 * ck), f[lo:hi, :, None]], 2)
+        new = transition[:, ra]
+        np.matmul(inverse, rhs, out=new)
+        np.multiply(new, bh2, out=transition[:, rx])
+        transition[:, rx, : 3 * nf] += base[rx]
+        np.multiply(new, gh, out=transition[:, rv])
+        transition[:, rv, : 3 * nf] += base[rv]
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is located later
             for j in range(lo, hi):
                 np.matmul(transition[j - lo], out[j - 1] if j else z, out=out[j])
