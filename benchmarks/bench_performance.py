@@ -5,9 +5,11 @@ these machines are noisy). Not a timed test: it prints.
 
 1. S5 (23 coordinates; 2.5 s manoeuvre + 0.5 s settling) wall time, median of repeats, and
    real-time factor; the nonlinear ABA rigid reference of the same manoeuvre and the ratio.
-2. Cost split of one S5 run: nominal motion, assembly of M C K F, Newmark solve, outputs.
-3. Scaling: wall time vs total coordinates (23, 50, 100, 200 by adding modes and elements),
-   with the fitted exponent.
+2. Cost split of one S5 run (streaming engine): the terms at the term samples and their
+   interpolation block by block, the Newmark march, the outputs; against the whole-history
+   engine it replaced (every step's terms held at once, then one batched solve).
+3. Scaling: wall time vs total coordinates (1, 10, 24 and 60 modes with 10-80 elements a
+   link: 23 to ~200 coordinates), real-time factors and the fitted exponent.
 4. A sweep of S5 variants (suspension stiffness) on the default process pool.
 5. Nonlinear terms: S5 with the nonlinear suspension at its linear limit (the Newton-
    iterated march) against the batched linear march; case S5L (a wheel lifts); S5 with the
@@ -27,6 +29,7 @@ import numpy as np
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.reference import simulate_reference
 from flexmm.dynamics.simulate import _term_history, simulate
+from flexmm.dynamics.streaming import TermStream, march
 from flexmm.dynamics.system import build_system
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.spec import load_spec
@@ -85,33 +88,57 @@ def main() -> None:
 
     step = s5.spec.simulation.step
     times = np.arange(round(simulated / step) + 1) * step
-    t_nominal = _median(lambda: s5.nominal.configurations(times), args.repeats)
-    t_terms = _median(lambda: _term_history(s5, times, step), args.repeats)
-    history = _term_history(s5, times, step)
     x0 = np.zeros(s5.perturbation.size)
-    t_solve = _median(lambda: integrate_history(history, x0, x0), args.repeats)
-    print(f"2. cost split of one S5 run ({len(times) - 1} steps)")
-    print(f"   nominal motion at every step (Pinocchio config.)     {t_nominal:7.3f} s")
-    print(
-        f"   assembly of M C K F (every {1e3 * s5.spec.simulation.term_step:g} ms + "
-        f"interpolation)    {t_terms:7.3f} s"
+
+    def stream():
+        return TermStream(
+            s5.perturbation.history,
+            times,
+            s5.spec.simulation.term_step,
+            s5.trajectory.duration,
+        )
+
+    blocks = list(stream().blocks())
+    t_terms = _median(lambda: list(stream().blocks()), args.repeats)
+    t_march = _median(
+        lambda: march(iter(blocks), x0, x0, lambda block: None, step, group=10), args.repeats
     )
-    print(f"   Newmark solve                                        {t_solve:7.3f} s")
+
+    def whole():
+        history = _term_history(s5, times, step)
+        integrate_history(history, x0, x0)
+
+    t_whole = _median(whole, args.repeats)
+    print(f"2. cost split of one S5 run ({len(times) - 1} steps, streaming engine)")
     print(
-        f"   outputs (forward kinematics, result)                 "
-        f"{max(t_s5 - t_terms - t_solve, 0.0):7.3f} s"
+        f"   terms every {1e3 * s5.spec.simulation.term_step:g} ms, interpolated block by "
+        f"block      {t_terms:7.3f} s"
+    )
+    print(f"   Newmark march (batched inverses, one product a step) {t_march:7.3f} s")
+    print(
+        f"   outputs (forward kinematics, torques, result)        "
+        f"{max(t_s5 - t_terms - t_march, 0.0):7.3f} s"
+    )
+    print(f"   terms + march, streaming                             {t_terms + t_march:7.3f} s")
+    print(f"   terms + solve, whole-history engine (before)         {t_whole:7.3f} s")
+    print(
+        f"   ratio whole-history / streaming                      "
+        f"{t_whole / (t_terms + t_march):7.2f}"
     )
 
     print("3. scaling with the number of coordinates (S5, reported_errors)")
     sizes, walls = [], []
-    for modes, elements in ((1, 10), (10, 20), (26, 40), (60, 80)):
+    for modes, elements in ((1, 10), (10, 20), (24, 40), (60, 80)):
         trial = _with_modes(calibrated_spec(spec, "reported_errors"), modes, elements)
         system = build_system(trial, locked=False, flexible=True)
         simulate(system)
         wall = _median(lambda s=system: simulate(s), max(1, args.repeats // 2))
         sizes.append(system.perturbation.size)
         walls.append(wall)
-        print(f"   {system.perturbation.size:4d} coordinates  {wall:7.3f} s")
+        print(
+            f"   {system.perturbation.size:4d} coordinates ({modes:2d} modes, {elements:2d} "
+            f"elements a link)  {wall:7.3f} s   real-time factor {simulated / wall:6.2f}"
+        )
     slope = np.polyfit(np.log(sizes), np.log(walls), 1)[0]
     print(f"   fitted exponent: wall time ∝ n^{slope:.2f}")
 

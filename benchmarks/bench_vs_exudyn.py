@@ -42,7 +42,6 @@ T_S, OMEGA_S, T_END = 15.0, 4.0, 30.0
 ABSOLUTE_TOLERANCE = 1e-6  # N, Exudyn's Newton (below)
 
 
-
 def spin(t):
     """θ, θ̇, θ̈ of the spin-up, arrays like t."""
     t = np.asarray(t, dtype=float)

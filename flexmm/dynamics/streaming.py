@@ -44,6 +44,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 from scipy.interpolate import CubicSpline
 
 from flexmm.dynamics.integrator import _check_divergence, _inverse, _sum_forces, _worst
@@ -216,19 +217,20 @@ class _Interpolant:
             else:
                 self.varying.append(name)
         self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
-        self.spline = None
+        self.knots = np.asarray(samples.t, dtype=float)
+        self.coefficients = None
         if self.varying:
             stacked = np.concatenate(
                 [getattr(samples, n).reshape(self.count, -1) for n in self.varying], axis=1
             )
-            self.spline = CubicSpline(samples.t, stacked, axis=0)
+            self.coefficients = not_a_knot_coefficients(self.knots, stacked)
 
     def __call__(self, times: np.ndarray) -> TermHistory:
         fields = {
             name: np.broadcast_to(value, (len(times), *self.shapes[name]))
             for name, value in self.constant.items()
         }
-        if self.spline is not None:
+        if self.coefficients is not None:
             out = self._evaluate(times)
             start = 0
             for name in self.varying:
@@ -240,15 +242,50 @@ class _Interpolant:
     def _evaluate(self, times: np.ndarray) -> np.ndarray:
         """The spline's pieces c₀ d³ + c₁ d² + c₂ d + c₃ (d = t − t_i) at sorted ``times``,
         one small product per interval for its steps."""
-        knots, coef = self.spline.x, self.spline.c  # coef (4, intervals, columns)
+        knots, coef = self.knots, self.coefficients  # coef (intervals, 4, columns)
         index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
         d = times - knots[index]
         powers = np.stack([d**3, d**2, d, np.ones_like(d)], axis=1)
         out = np.empty((len(times), coef.shape[2]))
         bounds = np.flatnonzero(np.diff(index)) + 1
         for lo, hi in itertools.pairwise([0, *bounds.tolist(), len(times)]):
-            out[lo:hi] = powers[lo:hi] @ coef[:, index[lo]]
+            np.matmul(powers[lo:hi], coef[index[lo]], out=out[lo:hi])
         return out
+
+
+def not_a_knot_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Coefficients (intervals, 4, columns) of the C² cubic spline with not-a-knot ends
+    through (x_i, y_i), x (m,) increasing, y (m, columns), m ≥ 4: on [x_i, x_{i+1}],
+    y = c₀ d³ + c₁ d² + c₂ d + c₃, d = x − x_i. The slopes s solve the tridiagonal system of
+    C² continuity (scipy's ``CubicSpline``, the same equations),
+    dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
+    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}."""
+    m = len(x)
+    if m < 4:
+        spline = CubicSpline(x, y, axis=0)
+        return np.ascontiguousarray(np.moveaxis(spline.c, 0, 1))
+    dx = np.diff(x)
+    chord = np.diff(y, axis=0) / dx[:, None]
+    band = np.zeros((3, m))
+    band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    band[0, 2:] = dx[:-1]
+    band[2, :-2] = dx[1:]
+    rhs = np.empty_like(y)
+    rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
+    d = x[2] - x[0]
+    band[1, 0], band[0, 1] = dx[1], d
+    rhs[0] = ((dx[0] + 2 * d) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d
+    d = x[-1] - x[-3]
+    band[1, -1], band[2, -2] = dx[-2], d
+    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d + dx[-1]) * dx[-2] * chord[-1]) / d
+    slope = scipy.linalg.solve_banded((1, 1), band, rhs, overwrite_b=True, check_finite=False)
+    out = np.empty((m - 1, 4, y.shape[1]))
+    t = (slope[:-1] + slope[1:] - 2 * chord) / dx[:, None]
+    np.divide(t, dx[:, None], out=out[:, 0])
+    np.subtract((chord - slope[:-1]) / dx[:, None], t, out=out[:, 1])
+    out[:, 2] = slope[:-1]
+    out[:, 3] = y[:-1]
+    return out
 
 
 def march(

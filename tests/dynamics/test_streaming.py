@@ -65,3 +65,16 @@ def test_simulate_is_reproducible_bit_for_bit(s5):
     assert np.array_equal(a.extra["coordinates"], b.extra["coordinates"])
     assert np.array_equal(a.tip_error, b.tip_error)
     assert np.array_equal(a.joint_torque, b.joint_torque)
+
+
+def test_not_a_knot_coefficients_are_scipys_spline():
+    from scipy.interpolate import CubicSpline
+
+    from flexmm.dynamics.streaming import not_a_knot_coefficients
+
+    rng = np.random.default_rng(3)
+    x = np.sort(rng.uniform(0, 2, 9))
+    y = rng.standard_normal((9, 5))
+    ours = not_a_knot_coefficients(x, y)
+    theirs = np.moveaxis(CubicSpline(x, y, axis=0).c, 0, 1)
+    assert np.abs(ours - theirs).max() < 1e-11 * np.abs(theirs).max()
