@@ -19,6 +19,11 @@ these machines are noisy). Not a timed test: it prints.
 
 from __future__ import annotations
 
+import os
+
+# one BLAS thread: on a shared 2-core machine OpenBLAS's threads wait for each other (a
+# 201 x 201 inverse took 0.1 s instead of 2 ms); set OPENBLAS_NUM_THREADS to override
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import dataclasses
 import statistics

@@ -29,6 +29,11 @@ flexmm's section is a tube (inner radius half the outer) with these EI, EA and Ï
 
 from __future__ import annotations
 
+import os
+
+# one BLAS thread: on a shared 2-core machine OpenBLAS's threads wait for each other (a
+# 201 x 201 inverse took 0.1 s instead of 2 ms); set OPENBLAS_NUM_THREADS to override
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import math
 import tempfile
