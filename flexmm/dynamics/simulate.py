@@ -276,9 +276,12 @@ def simulate(
 ) -> SimulationResult:
     """Integrate the perturbation equations of ``system`` and return its outputs.
 
-    The nominal motion does not depend on the perturbation, so M, C, K and F are formed for
-    every step at once (`PerturbationModel.history`) and the Newmark march only solves. The
-    system's nonlinear terms (`flexmm.dynamics.nonlinear.nonlinear_forces`) are iterated by
+    The nominal motion does not depend on the perturbation, so M, C, K and F are formed at
+    the term samples ahead of the march, a window at a time, interpolated block by block and
+    the block integrated by Newmark's average-acceleration method
+    (`flexmm.dynamics.streaming`); the coordinates, torques and kinematic outputs are
+    written as each block is done, so memory does not grow with simulated time beyond the
+    outputs themselves. The system's nonlinear terms (`flexmm.dynamics.nonlinear.nonlinear_forces`) are iterated by
     Newton's method at every step; with the nonlinear suspension the result carries
     ``extra["corner_normal_force"]`` (steps, corners; vertical ground force, N) and
     ``metadata["corner_contact"]`` (each corner's max/min normal force and lift-off events,
