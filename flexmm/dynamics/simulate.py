@@ -281,8 +281,9 @@ def simulate(
     the block integrated by Newmark's average-acceleration method
     (`flexmm.dynamics.streaming`); the coordinates, torques and kinematic outputs are
     written as each block is done, so memory does not grow with simulated time beyond the
-    outputs themselves. The system's nonlinear terms (`flexmm.dynamics.nonlinear.nonlinear_forces`) are iterated by
-    Newton's method at every step; with the nonlinear suspension the result carries
+    outputs themselves. The system's nonlinear terms
+    (`flexmm.dynamics.nonlinear.nonlinear_forces`) are iterated by Newton's method at every
+    step; with the nonlinear suspension the result carries
     ``extra["corner_normal_force"]`` (steps, corners; vertical ground force, N) and
     ``metadata["corner_contact"]`` (each corner's max/min normal force and lift-off events,
     read by `flexmm.dynamics.nonlinear.lift_off_events`).

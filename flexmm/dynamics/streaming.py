@@ -402,6 +402,22 @@ def march(
             progress(min(1.0, (start + count - 1) / total_steps))
 
 
+def _inverses(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """`flexmm.dynamics.integrator._inverse` (batched, condition-checked), a failure located
+    at its own matrix (a batched inverse that fails does not say which)."""
+    try:
+        return _inverse(effective, times)
+    except DivergenceError as error:
+        for k in range(len(effective)):
+            try:
+                _inverse(effective[k : k + 1], times[k : k + 1])
+            except DivergenceError as single:
+                raise DivergenceError(
+                    single.time, k, single.coordinate, single.norm, single.hint
+                ) from None
+        raise error from None
+
+
 def _on_grid(offset: int, function, *args):
     """``function(*args)``, a `DivergenceError`'s step counted on the integration grid (the
     block's steps start at ``offset``)."""
@@ -443,7 +459,7 @@ def _direct(matrices, state, times, h, sub: int = 128):
         hi = min(lo + sub, steps)
         transition = buffer[: hi - lo]
         ck, kk = c[lo:hi], k[lo:hi]
-        inverse = _inverse(m[lo:hi] + gh * ck + bh2 * kk, times[lo:hi])
+        inverse = _on_grid(lo, _inverses, m[lo:hi] + gh * ck + bh2 * kk, times[lo:hi])
         # a_{k+1} = E⁻¹ [−K, −(hK + C), −((½ − β)h²K + (1 − γ)hC), F] (z, 1): one product
         rhs = np.concatenate([-kk, -(h * kk + ck), -(c1 * kk + c2 * ck), f[lo:hi, :, None]], 2)
         new = transition[:, ra]
@@ -468,7 +484,12 @@ def _refined(matrices, state, times, h, group):
     middle = np.arange(group // 2, steps, group)
     if middle.size == 0:
         middle = np.array([steps // 2])
-    inverses = _inverse(effective[middle], times[middle])
+    try:
+        inverses = _inverses(effective[middle], times[middle])
+    except DivergenceError as error:  # its step among the middle steps, on the block
+        raise DivergenceError(
+            error.time, int(middle[error.step]), error.coordinate, error.norm, error.hint
+        ) from None
     owner = np.minimum(np.arange(steps) // group, len(middle) - 1)
     xs = np.empty((steps, nf))
     vs = np.empty((steps, nf))
@@ -501,7 +522,7 @@ def _newton(matrices, state, free, n, nonlinear, times, first_step, h, options):
     gh, bh2, c1, c2 = _coefficients(h)
     steps = len(times)
     effective = m + gh * c + bh2 * k
-    inverse = _inverse(effective, times)
+    inverse = _on_grid(first_step, _inverses, effective, times)
     block = np.ix_(free, free)
     xs, vs, accs = (np.empty((steps, len(free))) for _ in range(3))
     forces = np.zeros((steps, n))

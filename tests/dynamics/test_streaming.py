@@ -78,3 +78,29 @@ def test_not_a_knot_coefficients_are_scipys_spline():
     ours = not_a_knot_coefficients(x, y)
     theirs = np.moveaxis(CubicSpline(x, y, axis=0).c, 0, 1)
     assert np.abs(ours - theirs).max() < 1e-11 * np.abs(theirs).max()
+
+
+@pytest.mark.parametrize("solver", ["direct", "refined"])
+def test_a_singular_system_matrix_is_reported_at_its_grid_step(solver):
+    from flexmm.dynamics.perturbation import TermHistory
+    from flexmm.errors import DivergenceError
+
+    steps, n = 40, 2
+    times = np.arange(steps) * 1e-3
+    mass = np.broadcast_to(np.eye(n), (steps, n, n)).copy()
+    mass[27] = 0.0  # no mass, no stiffness: E = 0 at step 27
+    zero = np.zeros((steps, n, n))
+    force = np.zeros((steps, n))
+
+    def blocks():
+        for start in range(0, steps, 16):
+            sl = slice(start, start + 16)
+            yield (
+                start,
+                TermHistory(times[sl], mass[sl], zero[sl], zero[sl], force[sl], *[None] * 3),
+            )
+
+    with pytest.raises(DivergenceError) as info:
+        march(blocks(), np.zeros(n), np.zeros(n), lambda b: None, 1e-3, solver=solver, group=1)
+    assert info.value.step == 27
+    assert info.value.time == pytest.approx(0.027)
