@@ -407,20 +407,6 @@ def _with_noise(history, noise):
     return dataclasses.replace(history, F=force)
 
 
-def _with_sensor_noise(history, system: RobotSystem):
-    """The history with the controller's sensor noise added to its sensor states' rows (on
-    the integration grid: noise is not interpolated)."""
-    controller = system.controller
-    if controller is None:
-        return history
-    noise = controller.sensor_noise(history.t, history.F.shape[1])
-    if noise is None:
-        return history
-    force = np.array(history.F)
-    force[:, force.shape[1] - noise.shape[1] :] += noise
-    return dataclasses.replace(history, F=force)
-
-
 def _check_sensor_step(system: RobotSystem, step: float) -> None:
     """Warn when the step cannot resolve the controller's sensor filter (Newmark's period
     error grows as (ωh)²/12: 2 % at ωh = 0.5)."""
