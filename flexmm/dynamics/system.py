@@ -271,7 +271,15 @@ def build_plant(
         start, end = tuple(spec.pose("A")), tuple(spec.pose("B"))
         trajectory = PointToPoint(start, end, m.duration, m.profile)
     t_end = trajectory.duration + spec.motion.settle
-    check_joint_limits(hardware, trajectory, t_end, source=str(spec.file), key="motion")
+    step = spec.simulation.step  # the limits are checked on the integration grid
+    check_joint_limits(
+        hardware,
+        trajectory,
+        t_end,
+        source=str(spec.file),
+        key="motion",
+        step=step if 0 < step <= t_end else None,
+    )
     design = None
     vehicle_pose = None
     vehicle_path = None
