@@ -42,102 +42,20 @@ from pathlib import Path
 
 import numpy as np
 
-LENGTH, EI, EA, RHO_A = 8.0, 566.7, 5.03e6, 0.2019
-T_S, OMEGA_S, T_END = 15.0, 4.0, 30.0
+from flexmm.studies.spin_up import (
+    EA,
+    EI,
+    LENGTH,
+    OMEGA_S,
+    RHO_A,
+    T_END,
+    T_S,
+    spin,
+    spin_up_system,
+    tip_deflection,
+)
+
 ABSOLUTE_TOLERANCE = 1e-6  # N, Exudyn's Newton (below)
-
-
-def spin(t):
-    """θ, θ̇, θ̈ of the spin-up, arrays like t."""
-    t = np.asarray(t, dtype=float)
-    w = 2 * np.pi / T_S
-    during = t <= T_S
-    theta = np.where(
-        during,
-        OMEGA_S / T_S * (t * t / 2 + (np.cos(w * t) - 1) / (w * w)),
-        OMEGA_S * (t - T_S / 2),
-    )
-    rate = np.where(during, OMEGA_S / T_S * (t - np.sin(w * t) / w), OMEGA_S)
-    accel = np.where(during, OMEGA_S / T_S * (1 - np.cos(w * t)), 0.0)
-    return theta, rate, accel
-
-
-def _section(ratio: float = 0.5):
-    """Outer and inner diameter, E and ρ of a tube (inner/outer radius ``ratio``) with the
-    beam's EI, EA and ρA: I/A = (R² + r²)/4 = EI/EA."""
-    outer = math.sqrt(4 * EI / EA / (1 + ratio**2))
-    area = math.pi * outer**2 * (1 - ratio**2)
-    return 2 * outer, 2 * ratio * outer, EA / area, RHO_A / area
-
-
-def flexmm_system(elements: int, modes: int, step: float, folder: Path):
-    """The spin-up beam as a flexmm `RobotSystem` (a URDF and sidecar written to folder)."""
-    from flexmm.control.system import build_system
-    from flexmm.dynamics.system import SystemOptions
-    from flexmm.dynamics.trajectory import CallableTrajectory
-    from flexmm.fem import Material, circular_tube, straight_link
-    from flexmm.model.spec import load_spec
-
-    diameter, inner, youngs, density = _section()
-    material = Material.from_poisson_ratio(youngs, 0.3, density)
-    body = straight_link(
-        (0, 0, 0), (LENGTH, 0, 0), elements, circular_tube(diameter, inner, 0.3), material
-    )
-    props = body.mass_properties()
-    inertia = props.inertia
-    (folder / "spinup.urdf").write_text(f"""<?xml version="1.0"?>
-<robot name="spinup">
-  <link name="hub"><inertial><origin xyz="0 0 0"/><mass value="10"/>
-    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
-  <link name="beam"><inertial><origin xyz="{float(props.center_of_mass[0])!r} 0 0"/>
-    <mass value="{float(props.mass)!r}"/>
-    <inertia ixx="{float(inertia[0][0])!r}" ixy="0" ixz="0" iyy="{float(inertia[1][1])!r}"
-             iyz="0" izz="{float(inertia[2][2])!r}"/></inertial></link>
-  <link name="tip"/>
-  <joint name="hub_joint" type="revolute"><parent link="hub"/><child link="beam"/>
-    <origin xyz="0 0 0"/><axis xyz="0 0 1"/>
-    <limit effort="1000" velocity="100" lower="-1000" upper="1000"/></joint>
-  <joint name="tip_joint" type="fixed"><parent link="beam"/><child link="tip"/>
-    <origin xyz="{LENGTH} 0 0"/></joint>
-</robot>
-""")
-    (folder / "spinup.toml").write_text(f"""
-[model]
-urdf = "spinup.urdf"
-vehicle_link = "hub"
-tip_link = "tip"
-arm_joints = ["hub_joint"]
-gravity = [0.0, 0.0, 0.0]
-[vehicle]
-locked = true
-[vehicle.suspension]
-corners = [[1, 1, 0], [-1, 1, 0], [0, -1, 0]]
-[control]
-[motion]
-pose_a_deg = [0.0]
-pose_b_deg = [0.0]
-settle = {T_END - T_S}
-[simulation]
-step = {step}
-[flexible.beam]
-elements = {elements}
-normal_modes = {modes}
-outer_diameter = {diameter!r}
-inner_diameter = {inner!r}
-youngs_modulus = {youngs!r}
-poisson_ratio = 0.3
-density = {density!r}
-damping_ratio = 0.0
-""")
-    spec = load_spec(folder / "spinup.toml")
-
-    def command(t):
-        theta, rate, accel = spin(t)
-        return theta[:, None], rate[:, None], accel[:, None]
-
-    trajectory = CallableTrajectory(command, T_S, 1, vectorised=True)
-    options = SystemOptions(locked=True, flexible=True)
-    return build_system(spec, options, trajectory, controller=None)  # the hub prescribed
 
 
 def run_flexmm(elements: int, modes: int, step: float):
@@ -145,13 +63,11 @@ def run_flexmm(elements: int, modes: int, step: float):
 
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        system = flexmm_system(elements, modes, step, Path(folder))
+        system = spin_up_system(Path(folder), elements, modes, step)
         built = time.perf_counter()
         result = simulate(system)
         done = time.perf_counter()
-    theta = spin(result.t)[0]
-    x, y = result.tip_position[:, 0], result.tip_position[:, 1]
-    deflection = -np.sin(theta) * x + np.cos(theta) * y
+    deflection = tip_deflection(result)
     return result.t, deflection, built - start, done - built, system.perturbation.size
 
 

@@ -27,7 +27,7 @@ from typing import Any
 # Only the standard library and flexmm's exception tree at import time: numpy, Pinocchio and
 # the rest load inside `main`, where an interrupt is answered with exit code 130. Before it
 # come only the interpreter's start and these imports (≈ 50 ms).
-from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning
+from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ValidityError
 
 __all__ = ["main"]
 
@@ -326,18 +326,29 @@ def _cmd_run(args) -> int:
         figures = [out / p.name for p in figures]
     print(_format_table(compare_with_paper({case.name: results[case.name]})))
     _print_lift_off(results[case.name])
-    if args.controller is not None:
-        from flexmm.dynamics.actuators import actuator_check
+    from flexmm.dynamics.actuators import actuator_check
 
-        check = actuator_check(system, results[case.name])
-        print(
-            f"\ncontroller '{args.controller}': peak torques "
-            + ", ".join(
-                f"{j} {p:.4g} / {lim:g} N·m"
-                for j, p, lim in zip(check.joints, check.peak, check.limit, strict=True)
-            )
-            + (f"; over the limit: {', '.join(check.exceeded)}" if check.exceeded else "")
+    check = actuator_check(system, results[case.name])
+    who = f"controller '{args.controller}'" if args.controller is not None else case.name
+    print(
+        f"\n{who}: peak torques "
+        + ", ".join(
+            f"{j} {p:.4g} / {lim:g} N·m"
+            for j, p, lim in zip(check.joints, check.peak, check.limit, strict=True)
         )
+        + f" ({check.source})"
+        + (
+            f"; OVER THE ACTUATORS' LIMITS: {', '.join(check.exceeded)}"
+            if check.exceeded
+            else "; within the actuators' limits"
+        )
+    )
+    validity = results[case.name].metadata.get("validity", {})
+    print(f"linearisation: {validity.get('level', 'not measured')}")
+    for quantity, m in validity.items():
+        if hasattr(m, "get"):  # a measure (the metadata's mappings are read-only views)
+            bound = "" if m.get("warn") is None else f" (warn {m['warn']:g}, error {m['error']:g})"
+            print(f"  {quantity} {m['value']:.3g}{bound} at {m['where']}: {m['level']}")
     if args.reference:
         ref = results[f"{case.name} ABA"]
         print(
@@ -526,6 +537,11 @@ def _main(argv: list[str] | None) -> int:
         warnings.showwarning = _show_warning
         try:
             return args.func(args)
+        except ValidityError as exc:
+            if args.debug:
+                raise
+            print(f"flexmm: not a result: {exc}", file=sys.stderr)
+            return EXIT_NUMERICAL
         except numerical as exc:
             if args.debug:
                 raise

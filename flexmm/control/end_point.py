@@ -185,9 +185,13 @@ def _target_tip(
     arm_v = models.arm_v(locked)
     base = None
     if not locked:
-        held = PerturbationModel(nominal, perturbation.suspension, pd, perturbation.setup).history(
-            np.array([0.0])
-        )
+        held = PerturbationModel(
+            nominal,
+            perturbation.suspension,
+            pd,
+            perturbation.setup,
+            geometric_stiffening=perturbation.geometric_stiffening,
+        ).history(np.array([0.0]))
         rest = np.linalg.solve(held.K[0], held.F[0])
         vehicle = np.zeros(model.nv)
         vehicle[:6] = rest[perturbation.layout.vehicle]

@@ -308,10 +308,16 @@ def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
 
 
 def flexible_link_terms(
-    link: FlexibleLink, kin: LinkKinematics, eta: np.ndarray, n: int
+    link: FlexibleLink,
+    kin: LinkKinematics,
+    eta: np.ndarray,
+    n: int,
+    geometric_stiffening: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(M, C, K, F) of one flexible link in the full coordinates (size n), for the stack of
-    instants in ``kin`` (leading axis): arrays (N, n, n) and (N, n).
+    instants in ``kin`` (leading axis): arrays (N, n, n) and (N, n). Without
+    ``geometric_stiffening`` the K′ term is left out (a study of what it does: a spinning
+    beam then softens under its centrifugal term and runs away above its first frequency).
 
     ``eta`` holds the indices of the link's reduced coordinates η in the full vector; the
     first nv entries of the full vector are Pinocchio's velocity coordinates (J's columns).
@@ -345,9 +351,12 @@ def flexible_link_terms(
     gyro_dot = (omega_dot @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)
     spin = (omega[:, :, None] * omega[:, None, :]).reshape(count, 9)
     centrifugal = (spin @ link.centrifugal.reshape(9, -1)).reshape(count, ne, ne)
-    geometric = (
-        axial_forces(link, kin) @ link.geometric_unit.reshape(link.geometric_unit.shape[0], -1)
-    ).reshape(count, ne, ne)
+    if geometric_stiffening:
+        geometric = (
+            axial_forces(link, kin) @ link.geometric_unit.reshape(link.geometric_unit.shape[0], -1)
+        ).reshape(count, ne, ne)
+    else:
+        geometric = np.zeros((count, ne, ne))
 
     mass = np.zeros((count, n, n))
     damping = np.zeros((count, n, n))

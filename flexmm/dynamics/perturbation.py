@@ -127,8 +127,11 @@ class PerturbationModel:
         suspension: Suspension | None,
         controller: Controller | None,
         flexible: FlexibleSetup | None = None,
+        *,
+        geometric_stiffening: bool = True,
     ):
         self.nominal = nominal
+        self.geometric_stiffening = bool(geometric_stiffening)
         self.model = nominal.model
         self.data = self.model.createData()
         self._kin_data = self.model.createData()
@@ -219,7 +222,9 @@ class PerturbationModel:
         mass, damping, stiffness, force, kinematics = self._rigid_many(states)
         rigid_force = force.copy()
         for item, kin in zip(self.flexible, kinematics, strict=True):
-            m, c, k, f = flexible_link_terms(item.link, kin, item.eta, self.n_full)
+            m, c, k, f = flexible_link_terms(
+                item.link, kin, item.eta, self.n_full, self.geometric_stiffening
+            )
             mass += m
             damping += c
             stiffness += k

@@ -29,6 +29,14 @@ from flexmm.dynamics.controller import MeasuredState
 from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.streaming import TermStream, march
 from flexmm.dynamics.system import RobotSystem
+from flexmm.dynamics.validity import (
+    RUNAWAY_FACTOR,
+    THRESHOLDS,
+    VALIDITY_MODES,
+    check_validity,
+    first_runaway,
+    linearisation_validity,
+)
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
@@ -278,8 +286,17 @@ def simulate(
     step: float | None = None,
     progress: Callable[[float], None] | None = None,
     name: str = "run",
+    validity: str = "error",
 ) -> SimulationResult:
     """Integrate the perturbation equations of ``system`` and return its outputs.
+
+    Every run measures how small its perturbation stayed (`flexmm.dynamics.validity`:
+    elastic rotations, deflection over link length, vehicle rotation, joint deviation),
+    records it in ``metadata["validity"]`` and, with ``validity="error"`` (the default),
+    warns beyond the warn thresholds and raises `ValidityError` beyond the error thresholds;
+    ``"warn"`` only warns and ``"off"`` only records (for studies beyond them on purpose). A
+    run whose measure passes `flexmm.dynamics.validity.RUNAWAY_FACTOR` × its error
+    threshold is stopped at that step with a `DivergenceError`, whatever ``validity`` says.
 
     The nominal motion does not depend on the perturbation, so M, C, K and F are formed at
     the term samples ahead of the march, a window at a time, interpolated block by block and
@@ -293,6 +310,8 @@ def simulate(
     ``metadata["corner_contact"]`` (each corner's max/min normal force and lift-off events,
     read by `flexmm.dynamics.nonlinear.lift_off_events`).
     """
+    if validity not in VALIDITY_MODES:
+        raise ValueError(f"validity must be one of {VALIDITY_MODES}, got {validity!r}")
     step = system.spec.simulation.step if step is None else float(step)
     if not (np.isfinite(step) and 0 < step <= system.t_end):
         raise SpecError(
@@ -341,10 +360,14 @@ def simulate(
         total_steps=len(times) - 1,
         nonlinear=nonlinear,
         group=max(1, round(term_step / step)),
+        runaway=lambda start, t, x: _stop_runaway(system, start, t, x),
     )
     if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
         progress(1.0)
     meta = run_metadata(system, "perturbation", step, case=name)
+    report = linearisation_validity(system, times, sink.x)
+    meta["validity"] = report.as_dict()
+    check_validity(report, validity, source=name)
     extra = {"coordinates": sink.x[:, :n], "coordinate_rates": sink.v[:, :n]}
     if sink.x.shape[1] > n:  # the controller's sensor states
         extra.update(sensor_states=sink.x[:, n:], sensor_state_rates=sink.v[:, n:])
@@ -404,6 +427,44 @@ class _RunSink:
             [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(full))]
         )
         self.outputs.add(start, configurations)
+
+
+def _stop_runaway(system: RobotSystem, start: int, times: np.ndarray, x: np.ndarray) -> None:
+    """A `DivergenceError` at the first step of the block (starting at grid step ``start``)
+    where the run left the linear model by `RUNAWAY_FACTOR` × an error threshold."""
+    runaway = first_runaway(system, x)
+    if runaway is not None:
+        k, quantity, where, value = runaway
+        raise DivergenceError(
+            float(times[k]), start + k, where, value, _runaway_hint(system, quantity, value)
+        )
+
+
+def _runaway_hint(system: RobotSystem, quantity: str, value: float) -> str:
+    """What a run that ran away most likely met: by the quantity and by what drove it."""
+    limit = RUNAWAY_FACTOR * THRESHOLDS[quantity][1]
+    head = f"{quantity} {value:.3g}, beyond {limit:g} ({RUNAWAY_FACTOR:g}× its error threshold)"
+    if system.controller is None and not system.options.geometric_stiffening:
+        return (
+            f"{head}: the joints are prescribed and geometric stiffening is off: a spinning "
+            "link softens under its centrifugal term and runs away above its first frequency "
+            "(SystemOptions(geometric_stiffening=True))"
+        )
+    cause = {
+        "elastic_rotation_rad": "the flexible links are far too soft for this motion's loads "
+        "(their youngs_modulus, tube sections and joint_stiffness)",
+        "deflection_over_length": "the flexible links are far too soft for this motion's loads "
+        "(their youngs_modulus, tube sections and joint_stiffness)",
+        "vehicle_rotation_rad": "the suspension is far too soft for the arm's loads (its "
+        "frequency targets or matrices)",
+        "joint_deviation_rad": "the joints do not follow the command",
+    }[quantity]
+    if system.controller is None:
+        return f"{head}: {cause}; the joints are prescribed, so no controller is at fault"
+    return (
+        f"{head}: {cause}, or the closed loop is unstable (controller gains, sensor delay: "
+        "flexmm.control.stability.closed_loop_spectrum)"
+    )
 
 
 def _with_noise(history, noise):

@@ -305,6 +305,7 @@ def march(
     max_iter: int = 30,
     solver: str = "auto",
     group: int = 1,
+    runaway: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
 ) -> None:
     """Integrate block by block with the fixed ``step`` h (module docstring), handing each
     integrated `Block` to ``sink``; the first block starts at t = 0 with
@@ -314,6 +315,9 @@ def march(
         solver: "direct", "refined" or "auto" (direct up to `DIRECT_MAX` free coordinates).
         group: steps per term interval (the refined solver's factorisation interval).
         total_steps: grid steps of the run, for ``progress``.
+        runaway: ``runaway(start, times, x)`` on each integrated block before the absolute
+            ``bound`` check: raises a `DivergenceError` for a state that is absurd relative
+            to the system (e.g. `flexmm.dynamics.validity.first_runaway`), at its first step.
 
     Raises:
         DivergenceError: as `flexmm.dynamics.integrator.integrate_history`.
@@ -385,6 +389,8 @@ def march(
                     )
                 x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
                 state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
+            if runaway is not None:
+                runaway(start, terms.t, x)
             _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
         reaction = np.zeros((count, n))
         if fixed.any():

@@ -64,6 +64,9 @@ class SystemOptions:
         flexible: model the spec's ``[flexible.*]`` links as reduced FE bodies.
         stiffness_scale: multiplies the flexible links' Young's moduli and joint stiffnesses
             (a large value gives the stiff-link limit).
+        geometric_stiffening: the flexible links' stiffening K′ by their nominal axial loads
+            (paper eq. 4); on by default and for every result, off only for a study of what it
+            does.
 
     Raises:
         ValueError: a value outside its documented range.
@@ -75,6 +78,7 @@ class SystemOptions:
     vehicle_nominal: str = "quasi_static"
     flexible: bool = False
     stiffness_scale: float = 1.0
+    geometric_stiffening: bool = True
 
     def __post_init__(self) -> None:
         if self.vehicle_nominal not in VEHICLE_NOMINAL_KINDS:
@@ -310,7 +314,13 @@ def build_plant(
         suspension_design=design,
         flexible=flexible,
         nominal=nominal,
-        perturbation=PerturbationModel(nominal, suspension, None, flexible),
+        perturbation=PerturbationModel(
+            nominal,
+            suspension,
+            None,
+            flexible,
+            geometric_stiffening=options.geometric_stiffening,
+        ),
         t_end=t_end,
     )
 
@@ -323,5 +333,11 @@ def close_loop(plant: Plant, controller: ControllerFactory | None) -> RobotSyste
         raise TypeError(
             f"a controller factory must return a flexmm Controller, got {type(made).__name__}"
         )
-    perturbation = PerturbationModel(plant.nominal, plant.suspension, made, plant.flexible)
+    perturbation = PerturbationModel(
+        plant.nominal,
+        plant.suspension,
+        made,
+        plant.flexible,
+        geometric_stiffening=plant.options.geometric_stiffening,
+    )
     return RobotSystem(plant, made, perturbation)

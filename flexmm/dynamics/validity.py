@@ -148,11 +148,11 @@ def _histories(
     if pert.flexible:
         full = np.zeros((steps, pert.n_full))
         full[:, pert.kept] = x
-        rotations, deflections, names = [], [], []
+        rotations, deflections, link_names = [], [], []
         for item in pert.flexible:
             link = item.link
             nodes = (full[:, item.eta] @ link.psi.T).reshape(steps, -1, 6)  # nodal displacements
-            positions = link.body.node_positions()
+            positions = link.body.node_positions
             length = float(
                 np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2).max()
             )
@@ -160,8 +160,8 @@ def _histories(
             deflections.append(
                 np.linalg.norm(nodes[:, :, :3], axis=2).max(axis=1) / max(length, 1e-300)
             )
-            names.append(link.name)
-        labels = np.array(names, dtype=object)
+            link_names.append(link.name)
+        labels = np.array(link_names, dtype=object)
         for key, values in (
             ("elastic_rotation_rad", rotations),
             ("deflection_over_length", deflections),

@@ -1,0 +1,95 @@
+"""Every run says whether it stayed small: the linearisation's validity, a named error beyond
+it, divergence caught relative to the system at its first step, and geometric stiffening
+as a public switch whose absence makes a spinning beam run away."""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import numpy as np
+import pytest
+import tomllib
+
+import flexmm
+from flexmm.dynamics.validity import RUNAWAY_FACTOR, THRESHOLDS, linearisation_validity
+from flexmm.errors import DivergenceError, FlexmmWarning, ValidityError
+from flexmm.model.spec import parse_spec
+from flexmm.studies.cases import case_system
+from flexmm.studies.spin_up import OMEGA_S, spin_up_system, tip_deflection
+
+PATH = flexmm.paper_spec_path()
+
+
+def _with_modulus(youngs: float):
+    with PATH.open("rb") as handle:
+        data = tomllib.load(handle)
+    data = copy.deepcopy(data)
+    for link in data["flexible"].values():
+        link["youngs_modulus"] = youngs
+    return parse_spec(data, PATH)
+
+
+def test_the_papers_s5_is_well_inside_the_linear_range():
+    result = flexmm.simulate(case_system("S5"))
+    validity = result.metadata["validity"]
+    assert validity["level"] == "ok"
+    for name, (warn, _) in THRESHOLDS.items():
+        assert 0 <= validity[name]["value"] < warn / 5, (name, validity[name])
+    assert validity["deflection_over_length"]["where"] in ("link1", "link2", "link3")
+
+
+def test_the_measures_are_the_largest_values_of_the_coordinates():
+    """The vehicle rotation measure is the largest |ξ_rot| over the run, at its time."""
+    system = case_system("S5")
+    result = flexmm.simulate(system)
+    coordinates = result.extra["coordinates"]
+    report = linearisation_validity(system, result.t, coordinates)
+    rotation = np.linalg.norm(coordinates[:, 3:6], axis=1)
+    m = report.measures["vehicle_rotation_rad"]
+    assert m.value == rotation.max() and m.time == result.t[np.argmax(rotation)]
+
+
+def test_a_soft_arm_far_beyond_small_deflections_is_a_named_validity_error():
+    """E = 1e8 Pa on the paper's tubes: today 2.26 m of tip error on a 1.5 m arm."""
+    system = flexmm.build_system(_with_modulus(1e8), flexmm.SystemOptions(flexible=True))
+    with pytest.raises(ValidityError, match="deflection_over_length") as info:
+        flexmm.simulate(system)
+    assert "link" in str(info.value) and "validity='warn'" in str(info.value)
+    with pytest.warns(FlexmmWarning, match="deflection_over_length"):
+        studied = flexmm.simulate(system, validity="warn")  # the opt-out for studies
+    assert studied.metadata["validity"]["level"] == "error"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        flexmm.simulate(system, validity="off")
+
+
+def test_a_run_that_runs_away_is_stopped_at_its_first_step_with_a_fitting_hint():
+    """E = 1e-3 Pa: stopped as soon as a link's deflection passes 10 x the error threshold
+    (3 link lengths), long before the absolute state bound, blaming the links."""
+    system = flexmm.build_system(_with_modulus(1e-3), flexmm.SystemOptions(flexible=True))
+    with pytest.raises(DivergenceError) as info:
+        flexmm.simulate(system)
+    assert info.value.norm < 2 * RUNAWAY_FACTOR * THRESHOLDS["deflection_over_length"][1]
+    assert "too soft" in info.value.hint and "youngs_modulus" in info.value.hint
+
+
+def test_a_bad_validity_mode_is_a_value_error():
+    with pytest.raises(ValueError, match="validity"):
+        flexmm.simulate(case_system("S1"), validity="maybe")
+
+
+def test_without_geometric_stiffening_the_spinning_beam_runs_away(tmp_path):
+    """Kane, Ryan & Banerjee's spin-up beam (Ω_s = 4 rad/s, above its first bending
+    frequency, 2.9 rad/s): with K′ the tip deflection stays a fraction of the beam length
+    and settles; without it the linear model softens and runs away, and the run is stopped
+    with a hint that names the switch."""
+    stiff = flexmm.simulate(spin_up_system(tmp_path / "on"))
+    deflection = tip_deflection(stiff)
+    assert np.abs(deflection).max() < 0.1 * 8.0  # m: a fraction of the 8 m beam
+    assert OMEGA_S > 2.9
+    soft = spin_up_system(tmp_path / "off", geometric_stiffening=False)
+    with pytest.raises(DivergenceError) as info:
+        flexmm.simulate(soft)
+    assert "geometric stiffening is off" in info.value.hint
+    assert info.value.time > 5.0  # it runs away once the spin passes the first frequency
