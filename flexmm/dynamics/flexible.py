@@ -287,11 +287,10 @@ class LinkKinematics:
     interface_wrench: np.ndarray
 
 
-def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
-    """Quasi-static beam axial forces (N, tension > 0) under the nominal loads: inertial
-    −M̄ a (a = S A + Ω̂ S V, the nodes' absolute acceleration), gravity M̄ S g and the
-    downstream reaction at the distal node. ``kin`` holds a stack of instants (leading
-    axis); returns (instants, beams)."""
+def nominal_nodal_load(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
+    """Nodal load vector (instants, n_fe; link axes) of the nominal motion on the link:
+    inertial −M̄ a (a = S A + Ω̂ S V, the nodes' absolute acceleration), gravity M̄ S g and
+    the downstream reaction at the distal node. ``kin`` holds a stack of instants."""
     s = link.rigid_modes
     omega = kin.twist[:, None, 3:]
     nodal = (kin.twist @ s.T).reshape(len(kin.twist), -1, 6)
@@ -302,7 +301,14 @@ def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     gravity = kin.gravity @ s[:, :3].T
     load = (gravity - accel) @ link.mass_full  # M̄ is symmetric
     load[:, link.end_dofs] += kin.interface_wrench
-    return load @ link.axial_map.T
+    return load
+
+
+def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
+    """Quasi-static beam axial forces (N, tension > 0) under the nominal loads
+    (`nominal_nodal_load`), link clamped at its joint. ``kin`` holds a stack of instants
+    (leading axis); returns (instants, beams)."""
+    return nominal_nodal_load(link, kin) @ link.axial_map.T
 
 
 def flexible_link_terms(

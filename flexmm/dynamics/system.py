@@ -9,6 +9,7 @@ from flexmm.control.base import Controller
 from flexmm.control.pd import design_pd
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
 from flexmm.dynamics.flexible_setup import flexible_setup
+from flexmm.dynamics.interface_participation import check_dropped_interface_dofs
 from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
@@ -91,6 +92,10 @@ def build_system(
             stiffnesses (a large value gives the stiff-link limit).
         reference: the command the tip error is measured against when ``trajectory`` is a
             corrected one (default: ``trajectory``).
+
+    A flexible link that keeps fewer than its six interface DOFs gets the participation
+    check of `flexmm.dynamics.interface_participation` along this motion: a `FlexmmWarning`
+    names every dropped DOF that carries 1 % or more of the tip deflection.
     """
     if vehicle_nominal not in ("quasi_static", "stationary"):
         raise SpecError(
@@ -155,7 +160,7 @@ def build_system(
         kept,
         n_full,
     )
-    return RobotSystem(
+    system = RobotSystem(
         spec,
         models,
         locked,
@@ -168,6 +173,11 @@ def build_system(
         t_end,
         reference,
     )
+    if flexible:
+        # a link keeping fewer than six interface DOFs: warn for each dropped one that
+        # carries >= 1 % of the tip deflection along this motion (issue 18)
+        check_dropped_interface_dofs(system)
+    return system
 
 
 def with_controller(system: RobotSystem, controller: Controller) -> RobotSystem:

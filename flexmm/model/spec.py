@@ -195,7 +195,9 @@ class FlexibleLinkSpec:
             joint to the distal interface); ends away from an interface are joined to it
             by a rigid offset (an elbow offset such as a UR5's).
         boundary_dofs: DOFs of the distal interface kept as Craig-Bampton constraint modes
-            (the others are held rigid), names from ux uy uz rx ry rz in the link axes.
+            (default all six; a DOF left out is not followed by the bodies beyond the
+            interface, see `flexmm.dynamics.interface_participation`), names from ux uy uz
+            rx ry rz in the link axes.
         joint_stiffness: 6 stiffnesses (N/m ×3, N·m/rad ×3, link axes) of the joint's shaft
             and bearings between the joint and the tube, or None for a rigid joint.
     """
