@@ -31,11 +31,13 @@ def _undamped(spec, links=None):
     return dataclasses.replace(spec, flexible=flexible)
 
 
-def test_paper_model_has_23_coordinates(paper_spec):
+def test_paper_model_has_29_coordinates(paper_spec):
+    """6 vehicle, 3 joints, 20 elastic: all six interface DOFs of the three links and one
+    fixed-interface mode on links 2 and 3 (the paper's 23 counted bending DOFs only)."""
     system = build_system(paper_spec, locked=False, flexible=True)
     layout = system.perturbation.layout
-    assert layout.size == 23
-    assert len(layout.vehicle) == 6 and len(layout.joints) == 3 and len(layout.elastic) == 14
+    assert layout.size == 29
+    assert len(layout.vehicle) == 6 and len(layout.joints) == 3 and len(layout.elastic) == 20
 
 
 def test_fe_links_carry_the_urdf_mass_properties(flexible_s4):
