@@ -182,6 +182,79 @@ def _table(rows) -> list[str]:
     return lines
 
 
+def _coordinates(spec: RobotSpec, locked: bool) -> int:
+    """Perturbation coordinates of the flexible model of ``spec``."""
+    from flexmm.dynamics.system import build_system
+
+    return build_system(spec, locked=locked, flexible=True).perturbation.size
+
+
+def _interface_section(study: PaperStudy) -> list[str]:
+    """The report's section on the links' interface DOFs: the participation check of S3 and
+    S4 (reported_errors) and the cases with the twist and stretch held rigid."""
+    import warnings
+
+    from flexmm.dynamics.interface_participation import (
+        bending_only_dofs,
+        interface_participation,
+        with_boundary_dofs,
+    )
+    from flexmm.errors import FlexmmWarning
+    from flexmm.fem import DOF_NAMES
+    from flexmm.scenarios import case_system
+
+    spec = study.spec
+    kept = ", ".join(f"{f.link} {' '.join(f.boundary_dofs)}" for f in spec.flexible)
+    text = [
+        "## Interface DOFs of the flexible links",
+        "",
+        f"Craig-Bampton boundary DOFs kept at each link's distal interface: {kept}. The "
+        "participation check (`flexmm.dynamics.interface_participation`) loads each link "
+        "quasi-statically with the nominal motion's loads and gives each interface DOF's "
+        "share of the tip deflection; a DOF may be dropped only below 1 % (a dropped DOF "
+        "above it is named in a warning).",
+        "",
+        "| case | link | " + " | ".join(DOF_NAMES) + " |",
+        "|---|---|" + "---|" * len(DOF_NAMES),
+    ]
+    for case in ("S3", "S4"):
+        check = interface_participation(case_system(case, spec, "reported_errors"))
+        for i, link in enumerate(check.links):
+            cells = " | ".join(f"{100 * x:.2f} %" for x in check.share[i])
+            text.append(f"| {label(case, 'reported_errors')} | {link} | {cells} |")
+    bending = with_boundary_dofs(spec, bending_only_dofs(spec))
+    rows = []
+    for cal in study.lowest_frequency_hz:
+        for case in FLEXIBLE_CASES:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FlexmmWarning)  # dropped on purpose here
+                held = run_case(case, bending, calibration=cal).max_tip_error
+            full = study.results[label(case, cal)].max_tip_error
+            rows.append(
+                f"| {label(case, cal)} | {1e3 * held:.4g} | {1e3 * full:.4g} | "
+                f"{100 * (full / held - 1):+.1f} % |"
+            )
+    text += [
+        "",
+        "Holding each link's stretch and twist rigid (the four bending DOFs only, which the "
+        "paper's count of 23 DOF and this model before issue 18 kept), same calibrations:",
+        "",
+        "| case | max tip error, bending only [mm] | all six [mm] | change |",
+        "|---|---|---|---|",
+        *rows,
+        "",
+        "The twist of link 1 about its own axis, in series with joint 1's spring about the "
+        "same axis, carries joint 1's acceleration torque; held rigid it takes that "
+        "compliance away, most of all in S3 (no gravity: the acceleration loads are all "
+        "there is). The calibrations were refitted on the full interface (before: "
+        "design_rule 5.28e11 Pa, reported_errors 2.39e5 N·m/rad on the bending-only model, "
+        "S3 0.580 and 1.93 mm). The model has more coordinates than the paper's 23: six "
+        "per interface instead of four.",
+        "",
+    ]
+    return text
+
+
 def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
     """Write ``folder/README.md`` (table, figures, explanation of each difference, and with
     ``control`` — a `flexmm.control_study.ControlStudy` — the controllers beyond the paper)
@@ -264,11 +337,13 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
         "the same order: the yaw comes only from joint 1's reaction torque on the 10 Hz "
         "horizontal stiffness through the corner geometry.",
         "",
+        *_interface_section(study),
         "## Convergence in elements and modes (S4)",
         "",
         "Elements per link and fixed-interface modes of links 2 and 3 (link 1 keeps none), "
-        "each calibration; the default is 10 elements and 1 mode (23 coordinates on the "
-        "suspension, 17 locked).",
+        "each calibration; the default is 10 elements and 1 mode "
+        f"({_coordinates(study.spec, False)} coordinates on the suspension, "
+        f"{_coordinates(study.spec, True)} locked).",
         "",
         "| calibration | elements | modes | coordinates | S4 max tip error [mm] | "
         "lowest frequency [Hz] |",

@@ -78,8 +78,12 @@ __all__ = [
 
 # Found by `calibrate_design_rule` / `calibrate_reported_errors` on models/paper_arm.toml
 # (``flexmm calibrate``); tests/test_scenarios.py checks they still meet their targets.
-DESIGN_RULE_MODULUS = 5.28e11  # Pa
-REPORTED_ERRORS_JOINT_STIFFNESS = 2.39e5  # N·m/rad
+# Refitted (issue 18) on the full six-DOF interfaces: the twist of link 1 about joint 1's
+# axis, in series with joint 1's spring, carries joint 1's acceleration torque. The
+# bending-only interface gave 5.28e11 Pa (the twist of link 1 with the arm's yaw inertia is
+# now the lowest mode, 27.7 Hz at that modulus) and 2.39e5 N·m/rad (S4 12.25 mm with six).
+DESIGN_RULE_MODULUS = 6.20e11  # Pa (flexmm calibrate: 6.201e11)
+REPORTED_ERRORS_JOINT_STIFFNESS = 2.46e5  # N·m/rad (flexmm calibrate: 2.456e5)
 
 
 @dataclass(frozen=True)

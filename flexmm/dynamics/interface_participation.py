@@ -43,8 +43,10 @@ from flexmm.fem import DOF_NAMES
 __all__ = [
     "DROP_THRESHOLD",
     "InterfaceParticipation",
+    "bending_only_dofs",
     "check_dropped_interface_dofs",
     "interface_participation",
+    "with_boundary_dofs",
 ]
 
 #: Largest share of the tip deflection a dropped interface DOF may carry (issue 18: 1 %).
@@ -197,3 +199,37 @@ def check_dropped_interface_dofs(system, threshold: float = DROP_THRESHOLD):
             stacklevel=3,
         )
     return check
+
+
+def bending_only_dofs(spec) -> dict[str, tuple[str, ...]]:
+    """For every flexible link whose tube runs along one of its frame's axes (from the joint
+    to the distal interface), the four bending DOFs: all six less the stretch along and the
+    twist about that axis (what the paper's 23-coordinate count keeps); other links: all
+    six. For comparisons with the full interface."""
+    from flexmm.model.flexible_urdf import flexible_urdf
+
+    _, interfaces = flexible_urdf(
+        spec.model.urdf, tuple(f.link for f in spec.flexible), spec.model.tip_link
+    )
+    out = {}
+    for interface in interfaces:
+        distal = np.asarray(interface.distal, dtype=float)
+        axis = int(np.argmax(np.abs(distal)))
+        off_axis = np.delete(distal, axis)
+        if np.abs(off_axis).max() > 1e-9 * abs(distal[axis]):
+            out[interface.link] = tuple(DOF_NAMES)
+            continue
+        dropped = (DOF_NAMES[axis], DOF_NAMES[3 + axis])
+        out[interface.link] = tuple(d for d in DOF_NAMES if d not in dropped)
+    return out
+
+
+def with_boundary_dofs(spec, dofs: dict[str, tuple[str, ...]]):
+    """``spec`` with the flexible links' ``boundary_dofs`` replaced as ``dofs`` says."""
+    import dataclasses
+
+    links = tuple(
+        dataclasses.replace(f, boundary_dofs=tuple(dofs.get(f.link, f.boundary_dofs)))
+        for f in spec.flexible
+    )
+    return dataclasses.replace(spec, flexible=links)
