@@ -1,12 +1,15 @@
 """Write tests/data/reference_runs.npz: outputs of the straightforward per-step path
-(matrices assembled at every step, Newmark solving each step), kept as the reference the
-optimised path is tested against. Run only when the physics changes on purpose:
+(matrices assembled at every step: ``simulation.term_step = 0``, 1 ms steps), kept as the
+reference the optimised path (terms formed every 20 ms and interpolated) is tested against.
+Run only when the physics changes on purpose (last: issue 18, six interface DOFs per link
+and the calibrations refitted on them):
 
     python benchmarks/make_reference_arrays.py
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +23,11 @@ CASES = (("S1", "reported_errors"), ("S5", "reported_errors"), ("S4", "design_ru
 def main() -> None:
     arrays = {}
     for case, calibration in CASES:
-        result = simulate(case_system(case, calibration=calibration), method="reference")
+        system = case_system(case, calibration=calibration)
+        every_step = dataclasses.replace(
+            system.spec, simulation=dataclasses.replace(system.spec.simulation, term_step=0.0)
+        )
+        result = simulate(dataclasses.replace(system, spec=every_step), step=1e-3)
         key = f"{case}_{calibration}"
         arrays[f"{key}_coordinates"] = result.extra["coordinates"]
         arrays[f"{key}_tip_error"] = result.tip_error
