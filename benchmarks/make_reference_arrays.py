@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flexmm.dynamics.simulate import simulate
-from flexmm.scenarios import case_system
+from flexmm.studies.cases import case_system
 
 CASES = (("S1", "reported_errors"), ("S5", "reported_errors"), ("S4", "design_rule"))
 
@@ -27,7 +27,8 @@ def main() -> None:
         every_step = dataclasses.replace(
             system.spec, simulation=dataclasses.replace(system.spec.simulation, term_step=0.0)
         )
-        result = simulate(dataclasses.replace(system, spec=every_step), step=1e-3)
+        plant = dataclasses.replace(system.plant, spec=every_step)
+        result = simulate(dataclasses.replace(system, plant=plant), step=1e-3)
         key = f"{case}_{calibration}"
         arrays[f"{key}_coordinates"] = result.extra["coordinates"]
         arrays[f"{key}_tip_error"] = result.tip_error

@@ -20,7 +20,7 @@ sum over every link and DOF; the *share* of DOF k of link i is
 
 A DOF may be dropped when its share is below ``DROP_THRESHOLD`` (1 %) in the cases the
 model is used for. `check_dropped_interface_dofs` (run by
-`flexmm.dynamics.system.build_system` whenever a link keeps fewer than six) warns with a
+`flexmm.dynamics.system.build_plant` whenever a link keeps fewer than six) warns with a
 `FlexmmWarning` naming every dropped DOF whose share exceeds it.
 
 The check is quasi-static: it measures the compliance each DOF adds under the loads the
@@ -145,8 +145,9 @@ def _end_compliance(link) -> np.ndarray:
 
 
 def interface_participation(system, samples: int = _SAMPLES) -> InterfaceParticipation:
-    """The participation check (module docstring) of a built flexible ``system`` along its
-    nominal motion, at ``samples`` instants over its simulated time."""
+    """The participation check (module docstring) of a built flexible ``system`` (a `Plant`
+    or a `RobotSystem`) along its nominal motion, at ``samples`` instants over its simulated
+    time."""
     pert = system.perturbation
     if not pert.flexible:
         raise ModelError("interface participation: the system has no flexible links")
@@ -209,7 +210,10 @@ def bending_only_dofs(spec) -> dict[str, tuple[str, ...]]:
     from flexmm.model.flexible_urdf import flexible_urdf
 
     _, interfaces = flexible_urdf(
-        spec.model.urdf, tuple(f.link for f in spec.flexible), spec.model.tip_link
+        spec.model.urdf,
+        tuple(f.link for f in spec.flexible),
+        spec.model.tip_link,
+        spec.model.urdf_text,
     )
     out = {}
     for interface in interfaces:

@@ -10,12 +10,13 @@ import warnings
 import numpy as np
 import pytest
 
+from flexmm.control.system import build_system
 from flexmm.dynamics.interface_participation import (
     DROP_THRESHOLD,
     interface_participation,
 )
 from flexmm.dynamics.simulate import initial_perturbation, simulate
-from flexmm.dynamics.system import build_system
+from flexmm.dynamics.system import SystemOptions
 from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint
 from flexmm.errors import FlexmmWarning
 from flexmm.fem import DOF_NAMES
@@ -114,7 +115,10 @@ def test_post_twists_under_the_discs_torque_as_gj_over_l_says(tmp_path, joint_k)
     spec, tube_inertia = _post_spec(tmp_path, stiffness)
     alpha = 50.0
     system = build_system(
-        spec, locked=True, flexible=True, trajectory=_spin_up(20.0, alpha), prescribed=True
+        spec,
+        SystemOptions(locked=True, flexible=True),
+        _spin_up(20.0, alpha),
+        controller=None,
     )
     p = POST
     shear = p["E"] / (2 * (1 + p["nu"]))
@@ -160,7 +164,7 @@ def test_a_planar_motion_keeps_the_out_of_plane_dofs_at_zero(paper_spec, modes):
         ),
     )
     motion = PointToPoint((0.0, math.radians(30), math.radians(-60)), (0.0, 0.0, 0.0), 2.5)
-    system = build_system(spec, locked=True, flexible=True, trajectory=motion)
+    system = build_system(spec, SystemOptions(locked=True, flexible=True), motion)
     result = simulate(system)
     names = system.perturbation.layout.names
     coordinates = result.extra["coordinates"]
@@ -182,7 +186,7 @@ def test_dropping_the_twist_of_link1_raises_a_warning_that_names_it(paper_spec):
     """The shipped model before issue 18 (bending DOFs only): link 1's twist carries ≈ 46 %
     of S3's quasi-static tip deflection (joint 1's acceleration torque through the twist
     and the joint spring about it), link 2's rx ≈ 7 %."""
-    from flexmm.scenarios import case_system
+    from flexmm.studies.cases import case_system
 
     bending = _paper_with(
         paper_spec,
@@ -201,7 +205,7 @@ def test_dropping_the_twist_of_link1_raises_a_warning_that_names_it(paper_spec):
 
 def test_dropping_only_what_carries_nothing_is_silent(paper_spec):
     """Axial stretch carries < 1 % (measured: ≤ 0.3 %): dropping it warns of nothing."""
-    from flexmm.scenarios import case_system
+    from flexmm.studies.cases import case_system
 
     no_axial = _paper_with(
         paper_spec,
@@ -223,7 +227,7 @@ def test_dropping_only_what_carries_nothing_is_silent(paper_spec):
 def test_the_paper_model_keeps_every_dof_the_check_asks_for(paper_spec, case, calibration):
     """The reproduction runs on the sidecar's interface: all six DOFs of every link, so
     nothing is dropped and the check's shares of the DOFs that matter are what is kept."""
-    from flexmm.scenarios import case_system
+    from flexmm.studies.cases import case_system
 
     for link in paper_spec.flexible:
         assert tuple(sorted(link.boundary_dofs)) == tuple(sorted(ALL_SIX))
