@@ -5,7 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["exponential_block_many", "force_cross_many", "skew", "skew_many"]
+__all__ = [
+    "exp6_right_jacobian",
+    "exp6_right_jacobian_many",
+    "exponential_block_many",
+    "force_cross_many",
+    "skew",
+    "skew_many",
+]
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -41,3 +48,77 @@ def exponential_block_many(wrenches: np.ndarray) -> np.ndarray:
     out[:, 3:, :3] = fx
     out[:, 3:, 3:] = skew_many(wrenches[:, 3:])
     return out
+
+
+# Below this rotation angle (rad) the coefficients of the exponential's Jacobian are taken
+# from their Taylor series (to θ⁸: truncation < 1e-17 at 0.25), above it from the closed
+# forms (whose cancellation costs at most eps / θ⁴ ≈ 6e-14 relative at 0.25).
+_SERIES_ANGLE = 0.25
+
+
+def _jacobian_coefficients(theta: np.ndarray) -> tuple[np.ndarray, ...]:
+    """a = (1 − cos θ)/θ², b = (θ − sin θ)/θ³, c = (θ² + 2 cos θ − 2)/(2θ⁴),
+    d = (2θ − 3 sin θ + θ cos θ)/(2θ⁵), accurate for every θ ≥ 0."""
+    t2 = theta * theta
+    small = theta < _SERIES_ANGLE
+    # Taylor series, θ⁰ … θ⁸ (coefficients (−1)ᵏ/(2k+2)!, (−1)ᵏ/(2k+3)!, (−1)ᵏ/(2k+4)!,
+    # (−1)ᵏ (k+1)/(2k+5)!)
+    series = [
+        (1 / 2, -1 / 24, 1 / 720, -1 / 40320, 1 / 3628800),
+        (1 / 6, -1 / 120, 1 / 5040, -1 / 362880, 1 / 39916800),
+        (1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600),
+        (1 / 120, -2 / 5040, 3 / 362880, -4 / 39916800, 5 / 6227020800),
+    ]
+    out = []
+    safe = np.where(small, 1.0, theta)
+    sin, cos = np.sin(safe), np.cos(safe)
+    closed = [
+        (1 - cos) / safe**2,
+        (safe - sin) / safe**3,
+        (safe**2 + 2 * cos - 2) / (2 * safe**4),
+        (2 * safe - 3 * sin + safe * cos) / (2 * safe**5),
+    ]
+    for terms, exact in zip(series, closed, strict=True):
+        value = np.zeros_like(theta)
+        for coefficient in reversed(terms):
+            value = value * t2 + coefficient
+        out.append(np.where(small, value, exact))
+    return tuple(out)
+
+
+def exp6_right_jacobian_many(xi: np.ndarray) -> np.ndarray:
+    """Right Jacobians J_r of the SE(3) exponential at a stack of twists ξ = (v, ω), (N, 6)
+    -> (N, 6, 6): exp(ξ + δ) = exp(ξ) exp(J_r(ξ) δ) to first order (what ``pin.Jexp6``
+    returns). Accurate to round-off at every angle: Pinocchio's closed form loses about
+    eps / θ⁴ in its translation-rotation block for small θ (1e-8 relative at θ ≈ 4e-4, the
+    vehicle's rocking), noise that Newton iterations on the suspension cannot get below.
+
+    J_r(v, ω) = [[R(ω), Q(−v, −ω)], [0, R(ω)]], R(ω) = I − a ω̂ + b ω̂², and
+    Q(ρ, φ) = ½ρ̂ + b (φ̂ρ̂ + ρ̂φ̂ + φ̂ρ̂φ̂) + c (φ̂φ̂ρ̂ + ρ̂φ̂φ̂ − 3 φ̂ρ̂φ̂)
+    + d (φ̂ρ̂φ̂φ̂ + φ̂φ̂ρ̂φ̂) (Barfoot, State Estimation for Robotics, eq. 7.86), a … d of
+    `_jacobian_coefficients`."""
+    xi = np.asarray(xi, dtype=float)
+    theta = np.linalg.norm(xi[:, 3:], axis=1)
+    a, b, c, d = (x[:, None, None] for x in _jacobian_coefficients(theta))
+    w = skew_many(xi[:, 3:])
+    w2 = w @ w
+    rot = np.eye(3) - a * w + b * w2
+    r, p = -skew_many(xi[:, :3]), -w  # Q at (−v, −ω)
+    p2 = p @ p
+    prp = p @ r @ p
+    q = (
+        0.5 * r
+        + b * (p @ r + r @ p + prp)
+        + c * (p2 @ r + r @ p2 - 3 * prp)
+        + d * (prp @ p + p @ prp)
+    )
+    out = np.zeros((len(xi), 6, 6))
+    out[:, :3, :3] = rot
+    out[:, 3:, 3:] = rot
+    out[:, :3, 3:] = q
+    return out
+
+
+def exp6_right_jacobian(xi: np.ndarray) -> np.ndarray:
+    """`exp6_right_jacobian_many` of one twist (6,) -> (6, 6)."""
+    return exp6_right_jacobian_many(np.asarray(xi, dtype=float)[None])[0]

@@ -24,6 +24,7 @@ from flexmm.dynamics.controller import JointCommand
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.model.robot import RobotModels
+from flexmm.spatial import exp6_right_jacobian_many
 
 __all__ = ["NominalMotion"]
 
@@ -106,13 +107,15 @@ class QuasiStaticVehiclePath:
         xi_minus = self._spline(np.clip(clipped - d, 0.0, self._t_end))
         twists = np.zeros((len(times), 6))
         accels = np.zeros((len(times), 6))
+        jac = exp6_right_jacobian_many(xi)
+        jac_rate = (exp6_right_jacobian_many(xi_plus) - exp6_right_jacobian_many(xi_minus)) / (
+            2 * d
+        )
         for k in range(len(times)):
             if times[k] < 0.0 or times[k] > self._t_end:
                 continue
-            jac = pin.Jexp6(xi[k])
-            jac_rate = (pin.Jexp6(xi_plus[k]) - pin.Jexp6(xi_minus[k])) / (2 * d)
-            twists[k] = jac @ xid[k]
-            accels[k] = jac @ xidd[k] + jac_rate @ xid[k]
+            twists[k] = jac[k] @ xid[k]
+            accels[k] = jac[k] @ xidd[k] + jac_rate[k] @ xid[k]
         return poses, twists, accels
 
 

@@ -6,7 +6,9 @@ nonlinear term is an extra generalised force f on ALL coordinates of the term hi
 internal states) with its Jacobians ∂f/∂x, ∂f/∂v, evaluated at step k of the integration
 grid. `flexmm.dynamics.integrator.integrate_history` iterates them by Newton's method.
 A term may also have ``report(times, x) -> (extra arrays, metadata)``: what a run records
-of it (`flexmm.dynamics.simulate.simulate` adds both to the result).
+of it (`flexmm.dynamics.simulate.simulate` adds both to the result), and
+``rest_problem(x) -> str | None``: why a static rest x that Newton's method found is no rest
+(None: it is one), checked by the static equilibrium before a run starts.
 
 `SuspensionForce` is the nonlinear corner law (`flexmm.model.corner_law`): the linear
 corner springs stay in K(t), F(t) (their tangent about the nominal, quasi-static vehicle
@@ -46,7 +48,7 @@ import pinocchio as pin
 
 from flexmm.errors import SpecError
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
-from flexmm.spatial import exponential_block_many
+from flexmm.spatial import exp6_right_jacobian, exp6_right_jacobian_many, exponential_block_many
 
 __all__ = [
     "CornerContact",
@@ -131,16 +133,18 @@ class SuspensionForce:
             susp = self.corners.suspension
             wrench = wrench + susp.wrench(placement, np.zeros(6))
             jacobian = jacobian - susp.stiffness_at(placement)
-        j_r = pin.Jexp6(xi)
+        # J_r to round-off (not pin.Jexp6: its noise at the rocking's small angles, 1e-8
+        # relative times the vehicle's weight, is above Newton's tolerance)
+        j_r = exp6_right_jacobian(xi)
         rows = self.vehicle
         f[rows] = j_r.T @ wrench
         d_f = j_r.T @ jacobian @ j_r  # exp(ξ + dξ) = exp(ξ) exp(J_r dξ)
         if wrench.any():
-            for c in range(6):
-                step = np.zeros(6)
-                step[c] = self.eps
-                rate = (pin.Jexp6(xi + step) - pin.Jexp6(xi - step)) / (2 * self.eps)
-                d_f[:, c] += rate.T @ wrench
+            steps = self.eps * np.eye(6)
+            rates = (
+                exp6_right_jacobian_many(xi + steps) - exp6_right_jacobian_many(xi - steps)
+            ) / (2 * self.eps)
+            d_f += np.einsum("cji,j->ic", rates, wrench)
         if self.exact:  # minus what the linear terms already hold
             f[rows] -= self._w0[k] - self._k0[k] @ xi
             d_f += self._k0[k]
@@ -156,6 +160,23 @@ class SuspensionForce:
         normal = self.normal_forces(x)
         contact = corner_contact(times, normal, self.corners.suspension.corners)
         return {"corner_normal_force": normal}, {"corner_contact": list(contact)}
+
+    def rest_problem(self, x: np.ndarray) -> str | None:
+        """A static rest needs three wheels on the ground: on two (or none) a rigid vehicle
+        has no support polygon and tips over. Newton's method may still find such a "rest",
+        held by what the springs' linearisation or their lateral stiffness makes of a large
+        tilt (a vehicle pivoting 0.03 rad about its front axle, rear corners 3 cm up),
+        outside the model; the optional hook of the module docstring."""
+        normal = self.normal_forces(np.asarray(x, dtype=float)[None])[0]
+        on_ground = int((normal > 0).sum())
+        if on_ground >= 3:
+            return None
+        names = corner_names(self.corners.suspension.corners)
+        lifted = ", ".join(n for n, f in zip(names, normal, strict=True) if f <= 0)
+        return (
+            f"only {on_ground} of the {len(normal)} wheels carry load at the static rest "
+            f"Newton's method found (lifted: {lifted}): the vehicle tips over"
+        )
 
     def normal_forces(self, x: np.ndarray) -> np.ndarray:
         """Vertical ground force at each corner (steps, corners), N, along a run's

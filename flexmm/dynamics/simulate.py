@@ -417,6 +417,18 @@ def _static_equilibrium(
         if not np.isfinite(residual).all():
             break
         if float(np.abs(residual).max()) <= tol * scale:
+            for term in nonlinear:
+                check = getattr(term, "rest_problem", None)
+                problem = None if check is None else check(x0)
+                if problem is not None:
+                    raise DivergenceError(
+                        0.0,
+                        iteration,
+                        "static equilibrium",
+                        float(np.abs(x0).max()),
+                        problem,
+                        what="static equilibrium (Newton)",
+                    )
             return x0
         if iteration < max_iter:
             try:

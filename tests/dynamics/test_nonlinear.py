@@ -263,15 +263,27 @@ def test_static_equilibrium_on_three_wheels_against_the_closed_form():
     )
 
 
-def test_static_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error():
-    """The load beyond the support (xp > a): no rest on the springs, however many wheels."""
+@pytest.mark.parametrize("exact_geometry", (False, True))
+def test_static_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error(exact_geometry):
+    """The load beyond the support (xp > a): no rest on the wheels. Newton's method does
+    find "rests" of the equations (on the two front wheels, pitched 0.03 rad and held by
+    the linearised springs' second-order error; with the exact geometry, turned far over on
+    the lateral springs), but a rest on fewer than three wheels is none: the vehicle tips."""
     history, system, term, (a, _, p, xp, yp) = _three_wheel_system()
+    if exact_geometry:
+        term = SuspensionForce(
+            NonlinearCorners(term.corners.suspension, CornerLaw(exact_geometry=True)),
+            np.eye(3)[None],
+            np.zeros((1, 3)),
+            np.arange(6),
+        )
     xp = 1.5 * a
     load = np.array([0.0, 0.0, -p, -p * yp, p * xp, 0.0])
     tipping = dataclasses.replace(history, F=load[None])
     with pytest.raises(DivergenceError) as info:
         _static_equilibrium(tipping, system, [term])
     assert info.value.what == "static equilibrium (Newton)"
+    assert "tips over" in str(info.value)
 
 
 # -- S5: the linear limit takes the Newton path and gives the linear results ---------------
