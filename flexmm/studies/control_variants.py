@@ -38,8 +38,11 @@ __all__ = [
 IMU_SENSOR = SensorModel(bandwidth=20.0, delay=0.01, noise=(1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4))
 END_POINT_SENSOR = SensorModel(bandwidth=100.0, delay=0.002, noise=1e-4, range=0.02, seed=1)
 #: Tip spring of the end-point loop, N/m, and its damping time constant, s: a quarter of
-#: the critical stiffness without delay (8.3e5 N/m), so that the loop tolerates 7 ms of delay.
-TIP_STIFFNESS = 2e5
+#: the critical stiffness without delay (3.25e5 N/m on S5 at rest at pose B, reported_errors;
+#: 8.3e5 before link 1's twist was modelled, issue 18), so that the loop tolerates 23 ms of
+#: delay (the end-point sensor's is 2 ms; at the former 2e5 N/m the critical delay is 3.4 ms
+#: and the loop through the sensor is unstable at rest).
+TIP_STIFFNESS = 8e4
 TIP_DAMPING_TIME = 0.01
 #: λ² (m²) of the vehicle feedback's inverse kinematics in the row that shows what a smaller
 #: one does: 2 mm, but the closed loop is unstable at rest at pose B (the default, 5e-3 m²,

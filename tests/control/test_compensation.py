@@ -78,8 +78,13 @@ def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
 
 def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
     """S4 (locked, reported_errors): 12 mm with the rigid gravity feed-forward; with the
-    static sag of the flexible model compensated in the command, what is left is about the
-    dynamic flexing of S3 (1.9 mm)."""
+    static sag of the flexible model compensated in the command, what is left is the
+    dynamic flexing of S3: the tip-error history equals S3's (gravity off) to 3 % of its
+    peak (0.09 of 3.06 mm), and what the feed-forward took away is most of S4 (11.5 mm).
+
+    S3 is a quarter of S4 since link 1's twist is modelled (issue 18: joint 1's acceleration
+    torque through the twist and the joint spring, dynamic flexing that no static
+    feed-forward removes), so the residual is compared with S3 itself, not with S4 / 4."""
     spec = calibrated_spec(paper_spec, "reported_errors")
     m = spec.motion
     reference = PointToPoint(m.pose_a, m.pose_b, m.duration, m.profile)
@@ -92,14 +97,23 @@ def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
             reference=reference,
         )
 
-    s4 = simulate(build(reference)).max_tip_error
+    def error(result):
+        return result.tip_position - result.tip_position_cmd
+
+    s4 = simulate(build(reference))
     command = compensated_command(build, reference).trajectory
-    fed_forward = simulate(build(command)).max_tip_error
-    s3 = simulate(
-        build_system(spec, SystemOptions(locked=True, gravity=False, flexible=True))
-    ).max_tip_error
-    assert fed_forward < s4 / 4
-    assert fed_forward == pytest.approx(s3, rel=0.25)
+    fed_forward = simulate(build(command))
+    s3 = simulate(build_system(spec, SystemOptions(locked=True, gravity=False, flexible=True)))
+    left = np.linalg.norm(error(fed_forward) - error(s3), axis=1).max()
+    removed = np.linalg.norm(error(s4) - error(fed_forward), axis=1).max()
+    print(
+        f"S4 {1e3 * s4.max_tip_error:.3f} mm, fed forward {1e3 * fed_forward.max_tip_error:.3f}"
+        f" mm, S3 {1e3 * s3.max_tip_error:.3f} mm; history vs S3 {1e3 * left:.3f} mm, "
+        f"removed {1e3 * removed:.3f} mm"
+    )
+    assert left < 0.05 * s3.max_tip_error
+    assert fed_forward.max_tip_error == pytest.approx(s3.max_tip_error, rel=0.05)
+    assert removed > 0.9 * s4.max_tip_error
 
 
 def test_the_vehicle_feedback_keeps_the_closed_loop_stable(s5):

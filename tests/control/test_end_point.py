@@ -19,6 +19,7 @@ from flexmm.dynamics.simulate import initial_perturbation, simulate
 from flexmm.dynamics.system import SystemOptions, close_loop
 from flexmm.dynamics.trajectory import PointToPoint
 from flexmm.studies.cases import calibrated_spec
+from flexmm.studies.control_variants import TIP_STIFFNESS
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +113,7 @@ def s5_long(paper_spec):
     return build_system(spec, SystemOptions(locked=False, flexible=True))
 
 
-def delayed_transpose(system, delay, stiffness=2e5):
+def delayed_transpose(system, delay, stiffness=TIP_STIFFNESS):
     return end_point(
         system,
         law="transpose",
@@ -123,8 +124,9 @@ def delayed_transpose(system, delay, stiffness=2e5):
 
 
 def test_end_point_feedback_turns_unstable_beyond_the_predicted_delay(s5_long):
-    """The tip spring through a delayed measurement (S5, flexible links on the suspension):
-    the linearised closed loop at rest at pose B predicts the critical delay (≈ 7 ms here);
+    """The control study's tip spring (`TIP_STIFFNESS`, a quarter of the critical stiffness
+    without delay) through a delayed measurement (S5, flexible links on the suspension): the
+    linearised closed loop at rest at pose B predicts the critical delay (≈ 23 ms here);
     simulated at half of it the least stable mode dies out, at 1.5 times it grows, each at
     the predicted rate."""
     end = np.array([s5_long.t_end])
