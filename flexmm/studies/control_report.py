@@ -201,16 +201,31 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         )
     if "corrected + vehicle + end-point, sensor" in rows:
         row = rows["corrected + vehicle + end-point, sensor"]
-        lines.append(
-            "* **Loops that are stable alone can be unstable together**: the tip spring on "
-            "top of the vehicle feedback destabilises the arm's lowest flexible mode "
-            f"({row.rest_frequency:.1f} Hz in the closed loop; Re λ = "
-            f"{row.rest_max_real:+.2f}/s at rest): "
-            f"{mm('corrected + vehicle + end-point, sensor')}, and the actuators saturate ("
-            + ", ".join(row.actuators.exceeded)
-            + "). What is left after the vehicle feedback is the links' dynamic flexing "
-            "(S3's), which a non-collocated tip loop cannot take out without exciting it."
-        )
+        if row.rest_max_real > 0:
+            saturation = (
+                ", and the actuators saturate (" + ", ".join(row.actuators.exceeded) + ")"
+                if row.actuators.exceeded
+                else (
+                    f"; a smaller error than the best stable loop's, but only because the "
+                    f"growth has no time to show in the run (up to {row.growth_bound:.3g}× "
+                    "in the frozen-time bound): held at B it would drift away"
+                )
+            )
+            lines.append(
+                "* **Loops that are stable alone can be unstable together**: the tip spring "
+                "on top of the vehicle feedback destabilises the arm's lowest flexible mode "
+                f"({row.rest_frequency:.1f} Hz in the closed loop; Re λ = "
+                f"{row.rest_max_real:+.2f}/s at rest, gain margin "
+                f"{_margin_text(row.gain_margin)}): "
+                f"{mm('corrected + vehicle + end-point, sensor')}{saturation}. What is left "
+                "after the vehicle feedback is the links' dynamic flexing (S3's), which a "
+                "non-collocated tip loop cannot take out without exciting it."
+            )
+        else:
+            lines.append(
+                "* **All three loops together** are stable at rest "
+                f"({mm('corrected + vehicle + end-point, sensor')})."
+            )
     lines += ["", f"![{figure.stem}]({figure.name})", ""]
     if study.lift_off is not None:
         picture = lift_off_figure(study.lift_off, figure.parent)
