@@ -206,9 +206,9 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
                 ", and the actuators saturate (" + ", ".join(row.actuators.exceeded) + ")"
                 if row.actuators.exceeded
                 else (
-                    f"; a smaller error than the best stable loop's, but only because the "
-                    f"growth has no time to show in the run (up to {row.growth_bound:.3g}× "
-                    "in the frozen-time bound): held at B it would drift away"
+                    "; a smaller error than the best stable loop's, but the loop is "
+                    f"unstable at rest (frozen-time growth bound {row.growth_bound:.3g}×): "
+                    "held at B it would drift away"
                 )
             )
             lines.append(
