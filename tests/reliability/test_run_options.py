@@ -95,7 +95,7 @@ def test_zero_normal_modes_is_valid_boundary_modes_only():
     system = build_system(_flexible(normal_modes=0), SystemOptions(locked=True, flexible=True))
     names = system.perturbation.layout.names
     assert not any("mode" in name for name in names)
-    assert system.perturbation.size == 3 + 4 * 3
+    assert system.perturbation.size == 3 + 6 * 3  # 3 joints, six interface DOFs per link
 
 
 @pytest.mark.parametrize(("elements", "modes"), [(1, 50), (10, 1000)])
