@@ -74,7 +74,10 @@ def test_paper_extended_adds_the_controllers_and_the_lift_off_case(paper_json):
     pd, best = rows["PD"], rows["corrected + vehicle feedback"]
     assert best["max_tip_error_m"] < pd["max_tip_error_m"] / 10
     assert best["rest_max_real_per_s"] < 0 and best["over_limit"] == []
-    assert rows["corrected + vehicle + end-point, sensor"]["over_limit"]
+    # the loops stable alone are unstable together (at the 8e4 N/m tip spring the growth no
+    # longer saturates the actuators within the run, as it did at 2e5)
+    assert rows["end-point, sensor"]["rest_max_real_per_s"] < 0
+    assert rows["corrected + vehicle + end-point, sensor"]["rest_max_real_per_s"] > 0
     for name in ("control_S5_reported_errors.png", "lift_off_S5L.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert load_result(out / "control" / "S5L").metadata["corner_contact"]
