@@ -253,7 +253,7 @@ def _cmd_calibrate(args) -> int:
     stiffness = calibrate_reported_errors(spec)
     print(f"reported_errors: joint rotational stiffness {stiffness:.4g} N·m/rad (S4 = 12 mm)")
     print(
-        "write these into flexmm/scenarios.py (DESIGN_RULE_MODULUS, "
+        "write these into flexmm/studies/cases.py (DESIGN_RULE_MODULUS, "
         "REPORTED_ERRORS_JOINT_STIFFNESS)"
     )
     return 0
