@@ -13,7 +13,7 @@ is (2π f h)²/12 (Hughes, *The Finite Element Method*, §9.3). So a step is che
   (axial and torsional interface modes at kHz) are integrated stably without being
   resolved: the slow loads excite them quasi-statically.
 
-The paper's model at the sidecar's 2 ms step: f_r = 39 Hz (S5), 12.8 steps a period.
+The paper's six-DOF model at the sidecar's 2 ms step: f_r = 33.1 Hz (S5), 15 steps a period.
 """
 
 from __future__ import annotations

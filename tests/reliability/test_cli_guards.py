@@ -33,7 +33,7 @@ def _flexmm(*args: str) -> subprocess.Popen:
         (["run", "S1", "--step", "-1e-3"], "argument --step"),
         (["run", "S1", "--magnification", "0"], "argument --magnification"),
         (["run", "S1", "--magnification", "1e300"], "argument --magnification"),
-        (["run", "S5", "--step", "0.1"], "of the model's 39.1 Hz mode"),
+        (["run", "S5", "--step", "0.1"], "Hz mode (the highest it retains below 100 Hz)"),
         (["paper", "--step", "0.5"], "--step 0.5 s: expected at most"),
     ],
 )
