@@ -26,6 +26,7 @@ import numpy as np
 from flexmm.dynamics.controller import Controller
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
 from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
+from flexmm.dynamics.interface_participation import check_dropped_interface_dofs
 from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
 from flexmm.dynamics.suspension_design import SuspensionDesign, design_suspension
@@ -261,7 +262,11 @@ def build_plant(
 ) -> Plant:
     """The plant of ``spec`` under ``options``, commanded along ``trajectory`` (default: the
     spec's A → B motion); ``reference``: the command the tip error is measured against when
-    ``trajectory`` is a corrected one."""
+    ``trajectory`` is a corrected one.
+
+    A flexible link that keeps fewer than its six interface DOFs gets the participation
+    check of `flexmm.dynamics.interface_participation` along this motion: a `FlexmmWarning`
+    names every dropped DOF that carries 1 % or more of the tip deflection."""
     options = SystemOptions() if options is None else options
     hardware_spec = dataclasses.replace(options, gravity=True).apply(spec)
     spec = options.apply(spec)
@@ -304,7 +309,7 @@ def build_plant(
             vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
     nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
     suspension = None if design is None else design.suspension
-    return Plant(
+    plant = Plant(
         spec=spec,
         options=options,
         models=models,
@@ -323,6 +328,11 @@ def build_plant(
         ),
         t_end=t_end,
     )
+    if flexible is not None:
+        # a link keeping fewer than six interface DOFs: warn for each dropped one that
+        # carries >= 1 % of the tip deflection along this motion (issue 18)
+        check_dropped_interface_dofs(plant)
+    return plant
 
 
 def close_loop(plant: Plant, controller: ControllerFactory | None) -> RobotSystem:

@@ -137,8 +137,9 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         "The paper stops at the vehicle's rocking, which end-point sensing might correct "
         '"provided that the errors are not excessive and that stability problems are '
         "avoided\". Regenerated with `flexmm paper --extended` (or this report). The sensors' "
-        "parameters are chosen (`flexmm/control_study.py` says why); torques are checked "
-        "against the actuators' limits (`control.effort_limits` in the sidecar); stability "
+        "parameters are chosen (`flexmm/studies/control_variants.py` says why); torques are "
+        "checked against the actuators' limits (`control.effort_limits` in the sidecar); "
+        "stability "
         "is the largest real part of the frozen-time closed-loop eigenvalues along the "
         "motion and at rest at pose B (exact there), and the growth a disturbance could "
         "have while the frozen-time loop is unstable, exp(∫ max(0, Re λ) dt).",
@@ -201,16 +202,31 @@ def control_report(study: ControlStudy, figure: Path) -> list[str]:
         )
     if "corrected + vehicle + end-point, sensor" in rows:
         row = rows["corrected + vehicle + end-point, sensor"]
-        lines.append(
-            "* **Loops that are stable alone can be unstable together**: the tip spring on "
-            "top of the vehicle feedback destabilises the arm's lowest flexible mode "
-            f"({row.rest_frequency:.1f} Hz in the closed loop; Re λ = "
-            f"{row.rest_max_real:+.2f}/s at rest): "
-            f"{mm('corrected + vehicle + end-point, sensor')}, and the actuators saturate ("
-            + ", ".join(row.actuators.exceeded)
-            + "). What is left after the vehicle feedback is the links' dynamic flexing "
-            "(S3's), which a non-collocated tip loop cannot take out without exciting it."
-        )
+        if row.rest_max_real > 0:
+            saturation = (
+                ", and the actuators saturate (" + ", ".join(row.actuators.exceeded) + ")"
+                if row.actuators.exceeded
+                else (
+                    "; a smaller error than the best stable loop's, but the loop is "
+                    f"unstable at rest (frozen-time growth bound {row.growth_bound:.3g}×): "
+                    "held at B it would drift away"
+                )
+            )
+            lines.append(
+                "* **Loops that are stable alone can be unstable together**: the tip spring "
+                "on top of the vehicle feedback destabilises the arm's lowest flexible mode "
+                f"({row.rest_frequency:.1f} Hz in the closed loop; Re λ = "
+                f"{row.rest_max_real:+.2f}/s at rest, gain margin "
+                f"{_margin_text(row.gain_margin)}): "
+                f"{mm('corrected + vehicle + end-point, sensor')}{saturation}. What is left "
+                "after the vehicle feedback is the links' dynamic flexing (S3's), which a "
+                "non-collocated tip loop cannot take out without exciting it."
+            )
+        else:
+            lines.append(
+                "* **All three loops together** are stable at rest "
+                f"({mm('corrected + vehicle + end-point, sensor')})."
+            )
     lines += ["", f"![{figure.stem}]({figure.name})", ""]
     if study.lift_off is not None:
         picture = lift_off_figure(study.lift_off, figure.parent)
