@@ -20,6 +20,7 @@ operator for Φ (σ = 0), so a link of 60 000 DOFs reduces in a fraction of a se
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -27,13 +28,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from flexmm.errors import ModelError
+from flexmm.errors import FlexmmWarning, ModelError
 from flexmm.fem.body import FEBody
 from flexmm.fem.constraints import free_dof_indices, require_restrained
 from flexmm.fem.dofs import DOF_NAMES
 from flexmm.fem.mass_properties import MassProperties, mass_properties_from_matrix
 from flexmm.fem.modal import natural_modes
-from flexmm.fem.solvers import EigenMethod, factorize, lowest_eigenpairs, submatrix
+from flexmm.fem.solvers import EigenMethod, EigenPairs, factorize, lowest_eigenpairs, submatrix
 
 __all__ = [
     "CraigBamptonBody",
@@ -258,6 +259,44 @@ class CraigBamptonDiagnostics:
         return "\n".join(lines)
 
 
+#: Relative gap in ω² below which two fixed-interface modes count as one degenerate group
+#: (a round tube's two bending planes agree to ~1e-12; distinct modes differ by far more).
+DEGENERATE_TOLERANCE = 1e-6
+
+
+def _whole_groups(name, solve, n_modes: int, n_interior: int) -> EigenPairs:
+    """``solve(n_modes)``, or more modes when the last one's degenerate group goes on
+    beyond it (`craig_bampton`'s rule). Without degeneracy the modes are those of
+    ``solve(n_modes)`` itself, bit for bit."""
+    pairs = solve(n_modes)
+    if n_modes == 0 or n_modes >= n_interior:
+        return pairs
+    last = pairs.eigenvalues[-1]
+
+    def degenerate(value: float) -> bool:
+        return abs(value - last) <= DEGENERATE_TOLERANCE * abs(last)
+
+    count = n_modes
+    while True:
+        probe = solve(min(count + 2, n_interior))
+        kept = n_modes
+        while kept < probe.eigenvalues.size and degenerate(probe.eigenvalues[kept]):
+            kept += 1
+        if kept < probe.eigenvalues.size or probe.eigenvalues.size == n_interior:
+            break
+        count = kept  # the whole probe is degenerate: the group may go on, look further
+    if kept == n_modes:
+        return pairs
+    warnings.warn(
+        f"Craig-Bampton of {name!r}: normal_modes = {n_modes} would split a degenerate group "
+        f"of modes at {np.sqrt(last) / (2 * np.pi):.4g} Hz (e.g. a round tube's two bending "
+        f"planes); {kept} modes kept, the whole group",
+        FlexmmWarning,
+        stacklevel=4,
+    )
+    return EigenPairs(probe.eigenvalues[:kept], probe.vectors[:, :kept])
+
+
 def craig_bampton(
     body: FEBody,
     boundary_nodes: Sequence[Hashable] | Mapping[Hashable, Iterable[str]],
@@ -270,6 +309,11 @@ def craig_bampton(
     ``boundary_nodes`` lists boundary nodes (all six DOFs kept) or maps nodes to the DOF names
     kept, e.g. ``{"start": DOF_NAMES, "end": ("ux", "uy", "uz")}``; the others are interior.
     The boundary must hold every rigid-body motion of the body (else K_ii is singular).
+
+    A degenerate group of modes is never split: when mode ``n_modes + 1`` has the frequency
+    of mode ``n_modes`` (to `DEGENERATE_TOLERANCE`, e.g. the two bending planes of a round
+    tube) the whole group is kept and a `FlexmmWarning` says so. A split pair would keep an
+    arbitrary mix of the two planes, which couples them.
     """
     if not isinstance(body, FEBody):
         raise ModelError(f"craig_bampton needs an FEBody, got {type(body).__name__}")
@@ -291,15 +335,21 @@ def craig_bampton(
         factor = factorize(stiffness_ii, f"interior stiffness K_ii of {body.name!r}")
         coupling = submatrix(stiffness, interior, boundary_dofs).toarray()
         constraint_modes = -factor.solve(coupling)
-        pairs = lowest_eigenpairs(
-            stiffness_ii,
-            submatrix(mass, interior),
+        pairs = _whole_groups(
+            body.name,
+            lambda count: lowest_eigenpairs(
+                stiffness_ii,
+                submatrix(mass, interior),
+                count,
+                shift=0.0,
+                factor=factor,
+                method=method,
+                description=f"interior stiffness K_ii of {body.name!r}",
+            ),
             int(n_modes),
-            shift=0.0,
-            factor=factor,
-            method=method,
-            description=f"interior stiffness K_ii of {body.name!r}",
+            interior.size,
         )
+        n_modes = pairs.eigenvalues.size
     else:  # every DOF is a boundary DOF: T = I
         constraint_modes = np.zeros((0, n_boundary))
         pairs = lowest_eigenpairs(np.zeros((0, 0)), np.zeros((0, 0)), 0)

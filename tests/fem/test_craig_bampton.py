@@ -239,3 +239,54 @@ def test_a_floating_part_not_held_by_the_boundary_is_refused():
 def test_bad_reduction_input_is_refused(boundary, n_modes, message):
     with pytest.raises(ModelError, match=message):
         craig_bampton(link(4), boundary, n_modes)
+
+
+def _cantilever_modes(section, n_modes, recwarn=None):
+    body = straight_link((0, 0, 0), (LENGTH, 0, 0), 20, section, ALUMINIUM)
+    return craig_bampton(body, {"start": DOF_NAMES, "end": DOF_NAMES}, n_modes)
+
+
+def test_a_degenerate_pair_is_never_split_and_the_rounding_is_said():
+    """A round tube's bending modes come in equal-frequency pairs (the two planes): asking
+    for one keeps both, with a FlexmmWarning; asking for the pair is silent."""
+    from flexmm.errors import FlexmmWarning
+
+    with pytest.warns(FlexmmWarning, match="degenerate group") as record:
+        reduced = _cantilever_modes(TUBE, 1)
+    assert len(record) == 1 and "2 modes kept" in str(record[0].message)
+    f = reduced.fixed_interface_frequencies_hz
+    assert f.size == 2 and abs(f[1] - f[0]) <= 1e-6 * f[0]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _cantilever_modes(TUBE, 2).fixed_interface_frequencies_hz.size == 2
+
+
+def test_a_whole_pair_spans_both_bending_planes():
+    """The kept pair's shapes together move the mid node in y and in z (a split pair would
+    keep one arbitrary mix, coupling the planes)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reduced = _cantilever_modes(TUBE, 1)
+    body = reduced.body
+    middle = body.node_labels[len(body.node_labels) // 2]
+    mid = body.dof_indices(middle, ("uy", "uz"))
+    shapes = reduced.transformation[mid][:, reduced.modal_coordinates]
+    assert np.linalg.matrix_rank(shapes, tol=1e-9 * np.abs(shapes).max()) == 2
+
+
+def test_distinct_modes_are_kept_as_asked_bit_for_bit():
+    """A rectangular section has distinct y and z bending frequencies: one mode is one mode,
+    the same one as before the rule."""
+    import warnings
+
+    from flexmm.fem import generic_section
+
+    section = generic_section(1e-3, 2e-7, 8e-7, 3e-7, 0.85, 0.85)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reduced = _cantilever_modes(section, 1)
+    assert reduced.fixed_interface_frequencies_hz.size == 1
