@@ -1,8 +1,8 @@
 """Write tests/data/reference_runs.npz: outputs of the straightforward per-step path
 (matrices assembled at every step: ``simulation.term_step = 0``, 1 ms steps), kept as the
 reference the optimised path (terms formed every 20 ms and interpolated) is tested against.
-Run only when the physics changes on purpose (last: issue 18, six interface DOFs per link
-and the calibrations refitted on them):
+Run only when the physics changes on purpose (last: the first bending pair kept whole on
+links 2 and 3, after issue 18's six interface DOFs per link):
 
     python benchmarks/make_reference_arrays.py
 """

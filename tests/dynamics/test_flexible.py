@@ -32,13 +32,14 @@ def _undamped(spec, links=None):
     return dataclasses.replace(spec, flexible=flexible)
 
 
-def test_paper_model_has_29_coordinates(paper_spec):
-    """6 vehicle, 3 joints, 20 elastic: all six interface DOFs of the three links and one
-    fixed-interface mode on links 2 and 3 (the paper's 23 counted bending DOFs only)."""
+def test_paper_model_has_31_coordinates(paper_spec):
+    """6 vehicle, 3 joints, 22 elastic: all six interface DOFs of the three links and the
+    first bending pair of fixed-interface modes on links 2 and 3 (the paper's 23 counted
+    bending DOFs and one mode a link)."""
     system = build_system(paper_spec, SystemOptions(locked=False, flexible=True))
     layout = system.perturbation.layout
-    assert layout.size == 29
-    assert len(layout.vehicle) == 6 and len(layout.joints) == 3 and len(layout.elastic) == 20
+    assert layout.size == 31
+    assert len(layout.vehicle) == 6 and len(layout.joints) == 3 and len(layout.elastic) == 22
 
 
 def test_fe_links_carry_the_urdf_mass_properties(flexible_s4):
