@@ -131,7 +131,8 @@ def _progress(quiet: bool):
 
 def _cmd_paper(args) -> int:
     from flexmm.io import staged_folder
-    from flexmm.studies.paper import file_name, paper_figures, run_paper_study
+    from flexmm.studies.paper import file_name, run_paper_study
+    from flexmm.studies.paper_report import paper_figures
 
     out = _out(args.out)
     spec = _load(args.spec, None)
@@ -190,7 +191,8 @@ def _save_control_study(study, out: Path) -> list[Path]:
 def _cmd_report(args) -> int:
     from flexmm.io import staged_folder
     from flexmm.studies.control import run_control_study
-    from flexmm.studies.paper import run_paper_study, write_report
+    from flexmm.studies.paper import run_paper_study
+    from flexmm.studies.paper_report import write_report
 
     out = _out(args.out)
     spec = _load(args.spec, None)

@@ -10,10 +10,14 @@ measures, over its whole history:
 * ``deflection_over_length``: the largest node displacement of a flexible link over the
   link's length; warn 0.10, error 0.30. The same elastica: 1 % at δ/L = 0.10, 10 % at 0.30.
 * ``vehicle_rotation_rad``: the largest rotation of the vehicle from its nominal path, rad;
-  warn 0.245, error 0.775. sin θ ≈ θ (gravity's and the springs' moments): the relative
-  error θ²/6 is 1 % at 0.245 rad, 10 % at 0.775 rad.
-* ``joint_deviation_rad``: the largest joint deviation from the command, rad; the same
-  first-order rotation, the same thresholds.
+  warn 0.07, error 0.25. Measured (``benchmarks/linearity_vs_aba.py``): the rigid robot on
+  the suspension, run ever faster, departs from the nonlinear ABA reference by 5 % of its
+  peak tip error at a vehicle rotation of 0.07 rad and by 19 % at 0.25 rad (the neglected
+  second-order geometry, r θ²/2 against r θ, grows as θ/2).
+* ``joint_deviation_rad``: the largest joint deviation from the command, rad; warn 0.245,
+  error 0.775: sin θ ≈ θ, whose relative error θ²/6 is 1 % at 0.245 rad and 10 % at
+  0.775 rad. (Measured: the rigid arm, locked, run ever faster, stays within 0.14 % of the
+  ABA reference up to a joint deviation of 0.036 rad; the PD keeps it far below.)
 
 (The elastica numbers: ``docs/reliability.md``, "The linearisation's validity".)
 
@@ -52,7 +56,7 @@ __all__ = [
 THRESHOLDS: Mapping[str, tuple[float, float]] = {
     "elastic_rotation_rad": (0.15, 0.46),
     "deflection_over_length": (0.10, 0.30),
-    "vehicle_rotation_rad": (0.245, 0.775),
+    "vehicle_rotation_rad": (0.07, 0.25),
     "joint_deviation_rad": (0.245, 0.775),
 }
 

@@ -3,7 +3,8 @@ study, sweeps.
 
 * `flexmm.studies.cases`: the paper's cases S1-S5 (and S5R, S5L), its two calibrations,
   the comparison with its numbers (`run_case`, `calibrated_spec`, `compare_with_paper`);
-* `flexmm.studies.paper`: all cases of both calibrations, figures, the reproduction report;
+* `flexmm.studies.paper`, `.paper_report`: all cases of both calibrations; their figures and
+  the reproduction report;
 * `flexmm.studies.control_variants`, `.control`, `.control_report`: S5 under controllers
   beyond the paper, their stability and actuator limits, and their report;
 * `flexmm.studies.sweep`: variants of a spec run on any executor.
@@ -14,7 +15,8 @@ Their numbers live in ``docs/reproduction/`` (``flexmm report``), not here.
 from flexmm.studies.cases import CALIBRATIONS, CASES, calibrated_spec, compare_with_paper, run_case
 from flexmm.studies.control import ControlStudy, controlled_system, run_control_study
 from flexmm.studies.control_variants import CONTROLLERS, ControllerVariant
-from flexmm.studies.paper import PaperStudy, run_paper_study, write_report
+from flexmm.studies.paper import PaperStudy, run_paper_study
+from flexmm.studies.paper_report import write_report
 from flexmm.studies.sweep import Variant, run_sweep
 
 __all__ = [

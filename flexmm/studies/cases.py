@@ -260,7 +260,7 @@ CASES: Mapping[str, Case] = {
             PaperValue("max_tip_error", "mm", 250.0),
             PaperValue("peak_torque_joint1", "N·m", 250.0),
             PaperValue("peak_torque_joint2", "N·m", 1200.0),
-            PaperValue("peak_vehicle_yaw", "deg", 0.014),
+            PaperValue("vehicle_yaw_swing", "deg", 0.014),
         ),
         flexible=True,
     ),
@@ -289,9 +289,9 @@ CASES: Mapping[str, Case] = {
 _UNITS = {
     "max_tip_error": ("mm", 1e3),
     "max_tip_error_vehicle_frame": ("mm", 1e3),
-    "peak_vehicle_translation": ("mm", 1e3),
-    "peak_vehicle_rotation": ("deg", 180 / math.pi),
-    "peak_vehicle_yaw": ("deg", 180 / math.pi),
+    "vehicle_translation_swing": ("mm", 1e3),
+    "vehicle_rotation_swing": ("deg", 180 / math.pi),
+    "vehicle_yaw_swing": ("deg", 180 / math.pi),
 }
 
 
@@ -309,10 +309,12 @@ def case_quantities(result: SimulationResult) -> dict[str, tuple[str, float]]:
         out[f"peak_torque_{name}"] = ("N·m", float(peak))
     if not result.metadata.get("locked", True):
         pose = result.vehicle_pose
+        # swings (largest − smallest over the run) of the pose relative to the unloaded
+        # vehicle: how far the vehicle moves, whatever its static tilt
         swing = pose.max(axis=0) - pose.min(axis=0)
-        out["peak_vehicle_translation"] = ("mm", 1e3 * float(max(swing[:3])))
-        out["peak_vehicle_rotation"] = ("deg", math.degrees(float(max(swing[3:5]))))
-        out["peak_vehicle_yaw"] = ("deg", math.degrees(float(swing[5])))
+        out["vehicle_translation_swing"] = ("mm", 1e3 * float(max(swing[:3])))
+        out["vehicle_rotation_swing"] = ("deg", math.degrees(float(max(swing[3:5]))))
+        out["vehicle_yaw_swing"] = ("deg", math.degrees(float(swing[5])))
     return out
 
 

@@ -65,12 +65,17 @@ def test_a_soft_arm_far_beyond_small_deflections_is_a_named_validity_error():
 
 
 def test_a_run_that_runs_away_is_stopped_at_its_first_step_with_a_fitting_hint():
-    """E = 1e-3 Pa: stopped as soon as a link's deflection passes 10 x the error threshold
-    (3 link lengths), long before the absolute state bound, blaming the links."""
+    """E = 1e-3 Pa: the links sag far beyond their length under gravity alone, so the run
+    is stopped at its very first step (a link's measure past 10 x its error threshold), long
+    before the absolute state bound, blaming the links, not the controller's gains."""
     system = flexmm.build_system(_with_modulus(1e-3), flexmm.SystemOptions(flexible=True))
     with pytest.raises(DivergenceError) as info:
         flexmm.simulate(system)
-    assert info.value.norm < 2 * RUNAWAY_FACTOR * THRESHOLDS["deflection_over_length"][1]
+    assert info.value.step == 0 and str(info.value.coordinate).startswith("link")
+    quantity = next(
+        q for q in ("elastic_rotation_rad", "deflection_over_length") if q in info.value.hint
+    )
+    assert info.value.norm > RUNAWAY_FACTOR * THRESHOLDS[quantity][1]
     assert "too soft" in info.value.hint and "youngs_modulus" in info.value.hint
 
 

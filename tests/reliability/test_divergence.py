@@ -16,6 +16,7 @@ import flexmm
 from flexmm.cli import main
 from flexmm.control.system import build_system
 from flexmm.dynamics.system import SystemOptions
+from flexmm.dynamics.validity import RUNAWAY_FACTOR, THRESHOLDS
 from flexmm.errors import DivergenceError
 
 
@@ -53,7 +54,9 @@ def test_absurd_gains_stop_with_a_divergence_error(s1_system, locked, kp_factor,
 
 def test_negative_stiffness_diverges_early_in_the_joint_it_destabilises(s1_system):
     """A joint with Kp < 0 is unstable with rate ≈ √(|Kp|/J) ≈ 2π·10 /s: from the static
-    offset (~1e-3 rad) to the 1e6 bound takes well under a second, not the run's 3 s."""
+    offset (~1e-3 rad) past 10 × the joint-deviation error threshold (7.75 rad, where the
+    run is stopped as run away, long before the absolute 1e6 bound) takes well under a
+    second, not the run's 3 s."""
     controller = _absurd(s1_system.controller, -1.0)
     system = build_system(
         s1_system.spec, SystemOptions(locked=True), controller=lambda plant: controller
@@ -63,7 +66,9 @@ def test_negative_stiffness_diverges_early_in_the_joint_it_destabilises(s1_syste
     assert 0.0 < info.value.time < 1.0
     assert info.value.step == round(info.value.time / system.spec.simulation.step)
     assert str(info.value.coordinate).startswith("joint")
-    assert info.value.norm > 1e6
+    limit = RUNAWAY_FACTOR * THRESHOLDS["joint_deviation_rad"][1]
+    assert limit < info.value.norm < 2 * limit  # stopped at the first step beyond
+    assert "joint_deviation_rad" in info.value.hint
 
 
 def test_the_command_line_maps_divergence_to_exit_code_3(tmp_path, monkeypatch, capsys):
