@@ -54,9 +54,10 @@ class ConvergencePoint:
 
 
 def convergence_study(
-    spec: RobotSpec, calibration: str, meshes=((5, 1), (10, 1), (20, 1), (10, 0), (10, 2), (10, 4))
+    spec: RobotSpec, calibration: str, meshes=((5, 2), (10, 2), (20, 2), (10, 0), (10, 4), (10, 6))
 ) -> list[ConvergencePoint]:
-    """S4's tip error and the lowest frequency as elements and modes are varied."""
+    """S4's tip error and the lowest frequency as elements and modes are varied (modes in
+    whole bending pairs: Craig-Bampton would round an odd count up)."""
     import dataclasses
 
     from flexmm.control.system import build_system

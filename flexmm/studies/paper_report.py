@@ -232,7 +232,8 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
         "## Convergence in elements and modes (S4)",
         "",
         "Elements per link and fixed-interface modes of links 2 and 3 (link 1 keeps none), "
-        "each calibration; the default is 10 elements and 1 mode "
+        "each calibration, asked in whole bending pairs (the coordinates column counts what "
+        "is kept); the default is 10 elements and the first pair, 2 modes "
         f"({_coordinates(study.spec, False)} coordinates on the suspension, "
         f"{_coordinates(study.spec, True)} locked).",
         "",

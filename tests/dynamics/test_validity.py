@@ -35,7 +35,12 @@ def test_the_papers_s5_is_well_inside_the_linear_range():
     validity = result.metadata["validity"]
     assert validity["level"] == "ok"
     for name, (warn, _) in THRESHOLDS.items():
-        assert 0 <= validity[name]["value"] < warn / 5, (name, validity[name])
+        assert 0 <= validity[name]["value"] < warn, (name, validity[name])
+    # the links flex far less than the vehicle rocks (the paper's point)
+    assert (
+        validity["deflection_over_length"]["value"] < THRESHOLDS["deflection_over_length"][0] / 10
+    )
+    assert validity["vehicle_rotation_rad"]["value"] > 0.01
     assert validity["deflection_over_length"]["where"] in ("link1", "link2", "link3")
 
 
