@@ -76,11 +76,18 @@ def test_an_unwritable_out_is_refused_before_the_computation(tmp_path, capsys, k
     assert err.startswith(f"flexmm: error: --out {out}"), err
 
 
-# The program under test, with one line on stderr once the interpreter has started and
-# flexmm.cli is imported (the interpreter's own start is the one moment no handler exists).
+# The program under test, with one line on stderr from inside `main`'s handler once it is
+# running (before that come only the interpreter's start and the standard library's imports,
+# which no handler can cover): any SIGINT after "ready" must be answered with 130.
 _PROGRAM = (
-    "import sys, flexmm.cli; sys.stderr.write('ready\\n'); sys.stderr.flush(); "
-    "sys.argv[0] = 'flexmm'; flexmm.cli.run()"
+    "import sys, flexmm.cli as cli\n"
+    "inner = cli._main\n"
+    "def ready(argv):\n"
+    "    sys.stderr.write('ready\\n'); sys.stderr.flush()\n"
+    "    return inner(argv)\n"
+    "cli._main = ready\n"
+    "sys.argv[0] = 'flexmm'\n"
+    "cli.run()\n"
 )
 
 
