@@ -77,12 +77,17 @@ def integrate_newmark(
     """
     times = _grid(t_end, step)
     stacked = [terms(float(t)) for t in times]
+    size = len(x0)
+    # no controller: its feed-forward and gains are empty (integrate_history reads M, C, K, F)
     history = TermHistory(
         times,
-        *(np.array([getattr(m, k) for m in stacked]) for k in "MCKF"),
-        feedforward=None,
-        gain_q=None,
-        gain_v=None,
+        np.array([m.M for m in stacked]),
+        np.array([m.C for m in stacked]),
+        np.array([m.K for m in stacked]),
+        np.array([m.F for m in stacked]),
+        feedforward=np.zeros((len(times), 0)),
+        gain_q=np.zeros((len(times), 0, size)),
+        gain_v=np.zeros((len(times), 0, size)),
     )
     return integrate_history(
         history, x0, v0, prescribed=prescribed, bound=bound, names=names, progress=progress
@@ -141,7 +146,8 @@ def integrate_history(
     x[0, free] = np.asarray(x0)[free]
     v[0, free] = np.asarray(v0)[free]
     nonlinear = tuple(nonlinear)
-    forces = iterations = None
+    forces: np.ndarray | None = None
+    iterations: np.ndarray | None = None
     if nonlinear and free.size:
         effective = m + gamma * h * c + beta * h * h * k
         inverse = _inverse(np.concatenate([m[:1], effective[1:]]), times)
@@ -200,10 +206,13 @@ def integrate_history(
     return Trajectory(times, x, v, acc, reaction, forces, iterations)
 
 
-def _sum_forces(nonlinear, k, x, v):
+def _sum_forces(
+    nonlinear: Sequence[NonlinearForce], k: int, x: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """Σ f, Σ ∂f/∂x, Σ ∂f/∂v of the nonlinear terms at step k (None: zero)."""
     total = np.zeros(len(x))
-    d_x = d_v = None
+    d_x: np.ndarray | None = None
+    d_v: np.ndarray | None = None
     for term in nonlinear:
         f, jx, jv = term.force(k, x, v)
         total += f
@@ -214,7 +223,15 @@ def _sum_forces(nonlinear, k, x, v):
     return total, d_x, d_v
 
 
-def _march_newton(matrices, free, state, nonlinear, times, options, report):
+def _march_newton(
+    matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    free: np.ndarray,
+    state: tuple[np.ndarray, np.ndarray, np.ndarray],
+    nonlinear: Sequence[NonlinearForce],
+    times: np.ndarray,
+    options: tuple[float, float, float, int],
+    report: tuple[tuple[str, ...] | None, Callable[[float], None] | None],
+) -> tuple[np.ndarray, np.ndarray]:
     """Step-by-step Newmark with Newton iterations on each step's acceleration; fills
     ``state`` = (x, v, a) in place; returns (Σ f (steps, n), iterations (steps,))."""
     m, c, k, f, effective, inverse = matrices
@@ -299,12 +316,21 @@ def _march_newton(matrices, free, state, nonlinear, times, options, report):
     return forces, iterations
 
 
-def _worst(residual, free, names):
+def _worst(residual: np.ndarray, free: np.ndarray, names: tuple[str, ...] | None) -> str | int:
     index = int(free[int(np.argmax(np.abs(residual)))])
     return names[index] if names else index
 
 
-def _march(s_c, s_k, s_f, z0, h, beta, gamma, progress) -> np.ndarray:
+def _march(
+    s_c: np.ndarray,
+    s_k: np.ndarray,
+    s_f: np.ndarray,
+    z0: np.ndarray,
+    h: float,
+    beta: float,
+    gamma: float,
+    progress: Callable[[float], None] | None,
+) -> np.ndarray:
     """The Newmark recurrence on z = (x, v, a), one small product a step:
     x̃ = x + h v + (½ − β) h² a, ṽ = v + (1 − γ) h a, a ← S F − [S C | S K] (ṽ, x̃),
     v = ṽ + γ h a, x = x̃ + β h² a."""
@@ -362,7 +388,13 @@ def _inverse(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
     return inverse
 
 
-def _check_divergence(x, v, times, bound, names) -> None:
+def _check_divergence(
+    x: np.ndarray,
+    v: np.ndarray,
+    times: np.ndarray,
+    bound: float,
+    names: tuple[str, ...] | None,
+) -> None:
     bad = ~(np.isfinite(x).all(axis=1) & np.isfinite(v).all(axis=1))
     with np.errstate(invalid="ignore"):
         bad |= np.nan_to_num(np.abs(x), nan=np.inf).max(axis=1) > bound
