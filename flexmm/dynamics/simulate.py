@@ -15,19 +15,20 @@ import hashlib
 import itertools
 import sys
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, fields, is_dataclass
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
 from flexmm.dynamics.controller import MeasuredState
-from flexmm.dynamics.nonlinear import nonlinear_forces
-from flexmm.dynamics.streaming import TermStream, march
+from flexmm.dynamics.nonlinear import NonlinearForce, nonlinear_forces
+from flexmm.dynamics.perturbation import TermHistory
+from flexmm.dynamics.streaming import Block, TermStream, march
 from flexmm.dynamics.system import RobotSystem
 from flexmm.dynamics.validity import (
     RUNAWAY_FACTOR,
@@ -44,10 +45,20 @@ from flexmm.results import SimulationResult
 __all__ = ["Progress", "result_from_configurations", "run_metadata", "simulate"]
 
 
+@runtime_checkable
+class _PDGains(Protocol):
+    """What the metadata records of a PD-type controller (`flexmm.control.pd.PDController`
+    and its subclasses; dynamics does not import control)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    feedforward_kind: str
+
+
 class Progress:
     """A one-line progress indicator on stderr: ``label [#####.....] 50%``."""
 
-    def __init__(self, label: str, stream=None, width: int = 30):
+    def __init__(self, label: str, stream: IO[str] | None = None, width: int = 30):
         self.label = label
         self.stream = stream or sys.stderr
         self.width = width
@@ -97,7 +108,9 @@ def _version(name: str) -> str:
         return "unknown"
 
 
-def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) -> dict:
+def run_metadata(
+    system: RobotSystem, method: str, step: float, **extra: Any
+) -> dict[str, Any]:
     """Every input of a run, JSON-ready: spec, files and their hashes, options, versions."""
     spec = system.spec
     meta: dict[str, Any] = {
@@ -113,13 +126,14 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
         "options": _jsonable(system.options),
         "versions": {name: _version(name) for name in ("flexmm", "pin", "numpy", "scipy")},
     }
-    if system.controller is not None and hasattr(system.controller, "kp"):
+    controller = system.controller
+    if isinstance(controller, _PDGains):
         meta["controller"] = {
-            "type": type(system.controller).__name__,
-            "kp_Nm_per_rad": _jsonable(system.controller.kp),
-            "kd_Nms_per_rad": _jsonable(system.controller.kd),
-            "feedforward": system.controller.feedforward_kind,
-            **_controller_settings(system.controller),
+            "type": type(controller).__name__,
+            "kp_Nm_per_rad": _jsonable(controller.kp),
+            "kd_Nms_per_rad": _jsonable(controller.kd),
+            "feedforward": controller.feedforward_kind,
+            **_controller_settings(controller),
         }
     if system.reference is not None:
         meta["corrected_command"] = True  # the tip target is the reference command's
@@ -142,7 +156,7 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
     return meta
 
 
-def _controller_settings(controller) -> dict:
+def _controller_settings(controller: object) -> dict[str, Any]:
     """A dataclass controller's own settings beyond the PD's (feedback gains, λ², the
     sensor's bandwidth, delay, noise, range and seed), the ones that define it."""
     if not is_dataclass(controller):
@@ -187,7 +201,7 @@ def result_from_configurations(
     times: np.ndarray,
     configurations: np.ndarray,
     joint_torque: np.ndarray,
-    metadata: dict,
+    metadata: dict[str, Any],
     extra: dict[str, np.ndarray] | None = None,
 ) -> SimulationResult:
     """Outputs of a run given the actual Pinocchio configurations (n, nq) over time.
@@ -242,7 +256,12 @@ class _Outputs:
         if self.base is not None:
             self.base[start:stop] = configurations[:, :7]
 
-    def result(self, joint_torque, metadata, extra=None) -> SimulationResult:
+    def result(
+        self,
+        joint_torque: np.ndarray,
+        metadata: dict[str, Any],
+        extra: dict[str, np.ndarray] | None = None,
+    ) -> SimulationResult:
         tip_actual, tip_local_cmd = self.tip_actual, self.tip_local_cmd
         n = len(self.times)
         if self.base is None:
@@ -378,9 +397,9 @@ def simulate(
             "total_iterations": int(sink.iterations.sum()),
         }
     for term in nonlinear:
-        report = getattr(term, "report", None)
-        if callable(report):  # what the term records of the run, e.g. the corner contact
-            arrays, info = report(times, sink.x)
+        record = getattr(term, "report", None)
+        if callable(record):  # what the term records of the run, e.g. the corner contact
+            arrays, info = record(times, sink.x)
             extra.update(arrays)
             meta.update(_jsonable(info))
     return sink.outputs.result(sink.torques, meta, extra=extra)
@@ -402,7 +421,7 @@ class _RunSink:
         self.iterations = np.zeros(count, dtype=int)
         self.outputs = _Outputs(system, times)
 
-    def __call__(self, block) -> None:
+    def __call__(self, block: Block) -> None:
         start = block.start
         stop = start + len(block.terms.t)
         self.x[start:stop] = block.x
@@ -467,7 +486,7 @@ def _runaway_hint(system: RobotSystem, quantity: str, value: float) -> str:
     )
 
 
-def _with_noise(history, noise):
+def _with_noise(history: TermHistory, noise: np.ndarray) -> TermHistory:
     force = np.array(history.F)
     force[:, force.shape[1] - noise.shape[1] :] += noise
     return dataclasses.replace(history, F=force)
@@ -490,7 +509,7 @@ def _check_sensor_step(system: RobotSystem, step: float) -> None:
         )
 
 
-def _term_history(system: RobotSystem, times: np.ndarray, step: float):
+def _term_history(system: RobotSystem, times: np.ndarray, step: float) -> TermHistory:
     """M, C, K, F at every step: formed directly when ``simulation.term_step`` is not
     larger than the step, otherwise formed every ``term_step`` and interpolated (cubic,
     piecewise between the start and end of the motion, where the command's higher
@@ -513,7 +532,11 @@ def _term_history(system: RobotSystem, times: np.ndarray, step: float):
 
 
 def _static_equilibrium(
-    history, system: RobotSystem, nonlinear=(), tol: float = 1e-10, max_iter: int = 50
+    history: TermHistory,
+    system: RobotSystem,
+    nonlinear: Sequence[NonlinearForce] = (),
+    tol: float = 1e-10,
+    max_iter: int = 50,
 ) -> np.ndarray:
     """K(0) x₀ = F(0) on the coordinates that are not prescribed; with nonlinear terms,
     K(0) x₀ − F(0) − Σ f(x₀, 0) = 0 by Newton's method from the linear solution (tangent

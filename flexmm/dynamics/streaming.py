@@ -42,6 +42,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 import scipy.linalg
@@ -59,6 +60,10 @@ DIRECT_MAX = 48
 #: Iterations of the refined solve before a step is solved directly.
 MAX_REFINE = 40
 _FIELDS = ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v")
+_T = TypeVar("_T")
+# (x, v, a) of the free coordinates; a block's (M, C, K, F) on them
+_State = tuple[np.ndarray, np.ndarray, np.ndarray]
+_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -116,7 +121,7 @@ class TermStream:
         self.noise = noise
         self.budget = float(budget)
         self.pad = int(pad)
-        self._per_sample = None  # bytes of one instant's terms, known after the first
+        self._per_sample: float | None = None  # bytes of one instant's terms, known after the first
 
     def _sample_bytes(self) -> float:
         if self._per_sample is None:
@@ -149,7 +154,9 @@ class TermStream:
                 stop = n
             yield from self._piece(knots, first, stop)
 
-    def _piece(self, knots: np.ndarray, first: int, stop: int):
+    def _piece(
+        self, knots: np.ndarray, first: int, stop: int
+    ) -> Iterator[tuple[int, TermHistory]]:
         m = len(knots) - 1  # intervals
         per_sample = self._sample_bytes()
         # the samples, their stack and the spline's four coefficients: ~6 instants' worth
@@ -160,7 +167,8 @@ class TermStream:
             width = max(1, window - 2 * self.pad - 1)
             core = [(i, min(i + width, m)) for i in range(0, m, width)]
         max_steps = self._max_steps()
-        buffer, b0 = None, 0  # the samples b0 .. b0 + len(buffer.t) − 1, kept for overlaps
+        buffer: TermHistory | None = None
+        b0 = 0  # the samples b0 .. b0 + len(buffer.t) − 1, kept for overlaps
         for i0, i1 in core:
             j0, j1 = max(0, i0 - self.pad), min(m, i1 + self.pad)
             if buffer is None:
@@ -188,7 +196,7 @@ class TermStream:
         return TermHistory(terms.t, terms.M, terms.C, terms.K, force, *_rest(terms))
 
 
-def _rest(terms: TermHistory):
+def _rest(terms: TermHistory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return terms.feedforward, terms.gain_q, terms.gain_v
 
 
@@ -209,7 +217,8 @@ class _Interpolant:
 
     def __init__(self, samples: TermHistory):
         self.count = len(samples.t)
-        self.constant, self.varying = {}, []
+        self.constant: dict[str, np.ndarray] = {}
+        self.varying: list[str] = []
         for name in _FIELDS:
             values = getattr(samples, name)
             if np.all(values == values[:1]):
@@ -218,7 +227,7 @@ class _Interpolant:
                 self.varying.append(name)
         self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
         self.knots = np.asarray(samples.t, dtype=float)
-        self.coefficients = None
+        self.coefficients: np.ndarray | None = None
         if self.varying:
             stacked = np.concatenate(
                 [getattr(samples, n).reshape(self.count, -1) for n in self.varying], axis=1
@@ -243,6 +252,7 @@ class _Interpolant:
         """The spline's pieces c₀ d³ + c₁ d² + c₂ d + c₃ (d = t − t_i) at sorted ``times``,
         one small product per interval for its steps."""
         knots, coef = self.knots, self.coefficients  # coef (intervals, 4, columns)
+        assert coef is not None  # called only with varying fields (`__call__`)
         index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
         d = times - knots[index]
         powers = np.stack([d**3, d**2, d, np.ones_like(d)], axis=1)
@@ -335,11 +345,12 @@ def march(
         solver = "direct" if free.size <= DIRECT_MAX else "refined"
     if solver not in ("direct", "refined"):
         raise ValueError(f"solver must be 'direct', 'refined' or 'auto', got {solver!r}")
-    state = None  # (x, v, a) of the free coordinates at the last integrated step
+    state: _State | None = None  # (x, v, a) of the free coordinates at the last step
     for start, terms in blocks:
         count = len(terms.t)
         x, v, a = np.zeros((count, n)), np.zeros((count, n)), np.zeros((count, n))
-        forces = iterations = None
+        forces: np.ndarray | None = None
+        iterations: np.ndarray | None = None
         if nonlinear:
             forces = np.zeros((count, n))
             iterations = np.zeros(count, dtype=int)
@@ -355,7 +366,7 @@ def march(
             if state is None:  # t = 0
                 xf, vf = x0[free], v0[free]
                 total = np.zeros(n)
-                if nonlinear:
+                if forces is not None:  # nonlinear terms
                     full_x, full_v = np.zeros(n), np.zeros(n)
                     full_x[free], full_v[free] = xf, vf
                     total, _, _ = _sum_forces(nonlinear, 0, full_x, full_v)
@@ -369,7 +380,7 @@ def march(
                 span = slice(first, count)
                 matrices = (m[span], c[span], k[span], f[span])
                 times = terms.t[span]
-                if nonlinear:
+                if forces is not None and iterations is not None:  # nonlinear terms
                     xs, vs, accs, forces[span], iterations[span] = _newton(
                         matrices,
                         state,
@@ -424,7 +435,7 @@ def _inverses(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
         raise error from None
 
 
-def _on_grid(offset: int, function, *args):
+def _on_grid(offset: int, function: Callable[..., _T], *args: Any) -> _T:
     """``function(*args)``, a `DivergenceError`'s step counted on the integration grid (the
     block's steps start at ``offset``)."""
     try:
@@ -435,12 +446,14 @@ def _on_grid(offset: int, function, *args):
         ) from None
 
 
-def _coefficients(h: float):
+def _coefficients(h: float) -> tuple[float, float, float, float]:
     beta, gamma = 0.25, 0.5
     return gamma * h, beta * h * h, (0.5 - beta) * h * h, (1 - gamma) * h
 
 
-def _direct(matrices, state, times, h, sub: int = 128):
+def _direct(
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 128
+) -> _State:
     """Batched E_k⁻¹ and the transition z_{k+1} = T_k z_k + b_k on z = (x, v, a):
     a_{k+1} = E⁻¹F − E⁻¹K x − E⁻¹(hK + C) v − E⁻¹((½ − β)h²K + (1 − γ)hC) a, then
     v_{k+1} = v + (1 − γ)h a + γh a_{k+1}, x_{k+1} = x + h v + (½ − β)h² a + βh² a_{k+1};
@@ -480,7 +493,9 @@ def _direct(matrices, state, times, h, sub: int = 128):
     return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf : 3 * nf]
 
 
-def _refined(matrices, state, times, h, group):
+def _refined(
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int
+) -> _State:
     """E inverted once per term interval (its middle step), each step's acceleration by
     a ← a + E_j⁻¹ (r − E_k a) (module docstring)."""
     m, c, k, f = matrices
@@ -521,7 +536,17 @@ def _refined(matrices, state, times, h, group):
     return xs, vs, accs
 
 
-def _newton(matrices, state, free, n, nonlinear, times, first_step, h, options):
+def _newton(
+    matrices: _Matrices,
+    state: _State,
+    free: np.ndarray,
+    n: int,
+    nonlinear: Sequence[NonlinearForce],
+    times: np.ndarray,
+    first_step: int,
+    h: float,
+    options: tuple[float, int, tuple[str, ...] | None],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Newton-Newmark over a block (as `flexmm.dynamics.integrator._march_newton`)."""
     m, c, k, f = matrices
     tol, max_iter, names = options
