@@ -39,6 +39,8 @@ class CorrectedTrajectory(JointTrajectory):
     """``reference(t) + Δ(t)``, Δ a C² cubic spline through samples with zero end slopes
     (the correction holds still at the start and the end)."""
 
+    n_joints: int
+
     def __init__(self, reference: JointTrajectory, times: np.ndarray, delta: np.ndarray):
         self.reference = reference
         self.duration = reference.duration

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 
 from flexmm.errors import SpecError
@@ -23,7 +25,9 @@ __all__ = [
 ]
 
 
-def profile_function(name: str) -> Callable[[float], tuple[float, float, float]]:
+def profile_function(
+    name: str,
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Normalised profile s(τ), s'(τ), s''(τ) on τ ∈ [0, 1] with s(0) = 0, s(1) = 1.
 
     * quintic (minimum jerk, Flash & Hogan 1985): s = 10τ³ − 15τ⁴ + 6τ⁵, zero velocity and
@@ -49,8 +53,11 @@ def profile_function(name: str) -> Callable[[float], tuple[float, float, float]]
 class JointTrajectory:
     """Base class: ``__call__(t)`` returns (q, qd, qdd) of the commanded joint motion."""
 
-    n_joints: int
     duration: float
+    if TYPE_CHECKING:  # read-only here: a property of `PointToPoint`, an attribute elsewhere
+
+        @property
+        def n_joints(self) -> int: ...
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -58,7 +65,8 @@ class JointTrajectory:
     def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qd, qdd) at every time, arrays (N, n_joints)."""
         rows = [self(float(t)) for t in times]
-        return tuple(np.array([r[k] for r in rows]) for k in range(3))
+        q, qd, qdd = (np.array([r[k] for r in rows]) for k in range(3))
+        return q, qd, qdd
 
 
 @dataclass(frozen=True)
@@ -69,7 +77,9 @@ class PointToPoint(JointTrajectory):
     end: tuple[float, ...]
     duration: float
     profile: str = "quintic"
-    _shape: Callable = field(init=False, repr=False, compare=False)
+    _shape: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if len(self.start) != len(self.end):
@@ -86,11 +96,11 @@ class PointToPoint(JointTrajectory):
     def n_joints(self) -> int:
         return len(self.start)
 
-    def __call__(self, t: float):
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q, qd, qdd = self.many(np.array([t]))
         return q[0], qd[0], qdd[0]
 
-    def many(self, times: np.ndarray):
+    def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         times = np.asarray(times, dtype=float)
         a = np.asarray(self.start, dtype=float)
         delta = np.asarray(self.end, dtype=float) - a
@@ -117,28 +127,30 @@ class SampledTrajectory(JointTrajectory):
         positions: (n_samples, n_joints) joint angles, rad.
     """
 
-    def __init__(self, times, positions):
-        times = np.asarray(times, dtype=float)
-        positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        if positions.shape[0] != times.shape[0] and positions.shape[1] == times.shape[0]:
-            positions = positions.T
-        if times.ndim != 1 or times.size < 2 or positions.shape[0] != times.size:
+    n_joints: int
+
+    def __init__(self, times: npt.ArrayLike, positions: npt.ArrayLike):
+        sample_times = np.asarray(times, dtype=float)
+        angles = np.atleast_2d(np.asarray(positions, dtype=float))
+        if angles.shape[0] != sample_times.shape[0] and angles.shape[1] == sample_times.shape[0]:
+            angles = angles.T
+        if sample_times.ndim != 1 or sample_times.size < 2 or angles.shape[0] != sample_times.size:
             raise SpecError(
                 "<trajectory>",
                 "samples",
                 "times (n,) and positions (n, joints)",
-                (times.shape, positions.shape),
+                (sample_times.shape, angles.shape),
             )
-        if not np.all(np.diff(times) > 0) or not np.all(np.isfinite(positions)):
+        if not np.all(np.diff(sample_times) > 0) or not np.all(np.isfinite(angles)):
             raise SpecError(
                 "<trajectory>", "samples", "strictly increasing times and finite positions"
             )
-        self._t0, self._t1 = times[0], times[-1]
-        self.duration = float(times[-1])
-        self.n_joints = positions.shape[1]
-        self._spline = CubicSpline(times, positions, axis=0, bc_type="clamped")
+        self._t0, self._t1 = sample_times[0], sample_times[-1]
+        self.duration = float(sample_times[-1])
+        self.n_joints = angles.shape[1]
+        self._spline = CubicSpline(sample_times, angles, axis=0, bc_type="clamped")
 
-    def __call__(self, t: float):
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tc = min(max(t, self._t0), self._t1)
         q = self._spline(tc)
         if t < self._t0 or t > self._t1:
@@ -158,9 +170,11 @@ class CallableTrajectory(JointTrajectory):
     differences) instead of once per instant.
     """
 
+    n_joints: int
+
     def __init__(
         self,
-        function: Callable,
+        function: Callable[..., Any],
         duration: float,
         n_joints: int,
         h: float = 1e-5,
@@ -173,13 +187,13 @@ class CallableTrajectory(JointTrajectory):
         self._h = h
         self.vectorised = bool(vectorised)
 
-    def _q(self, t):
+    def _q(self, t: float) -> np.ndarray:
         out = self._f(t)
         if isinstance(out, tuple):
             out = out[0]
         return np.asarray(out, dtype=float).reshape(self.n_joints)
 
-    def __call__(self, t: float):
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.vectorised:
             q, qd, qdd = self.many(np.array([float(t)]))
             return q[0], qd[0], qdd[0]
@@ -196,13 +210,13 @@ class CallableTrajectory(JointTrajectory):
             raise SpecError("<trajectory>", "trajectory", f"finite joint values at t = {t} s")
         return q, qd, qdd
 
-    def many(self, times: np.ndarray):
+    def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not self.vectorised:
             return super().many(times)
         times = np.asarray(times, dtype=float)
         shape = (times.size, self.n_joints)
 
-        def angles(at):
+        def angles(at: np.ndarray) -> tuple[Any, np.ndarray]:
             out = self._f(at)
             return out, np.asarray(out[0] if isinstance(out, tuple) else out, dtype=float)
 

@@ -10,8 +10,10 @@ when a joint angle leaves the URDF's ``<limit lower upper>`` or its rate exceeds
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 import warnings
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -76,7 +78,14 @@ def _times(t_end: float, duration: float, step: float | None = None) -> np.ndarr
     return times
 
 
-def _sample(trajectory, times: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+class _Trajectory(Protocol):
+    """What is sampled: ``trajectory(t) -> (q, qd, qdd)`` (a
+    `flexmm.dynamics.trajectory.JointTrajectory`, whose ``many`` is used when present)."""
+
+    def __call__(self, t: float, /) -> Sequence[Any]: ...
+
+
+def _sample(trajectory: _Trajectory, times: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Angles and rates (len(times), n); vectorised when the trajectory has ``many``."""
     many = getattr(trajectory, "many", None)
     if callable(many):
@@ -93,7 +102,9 @@ def _sample(trajectory, times: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarr
     return q, qd
 
 
-def _violation(name, kind, times, values, lower, upper) -> JointLimitViolation | None:
+def _violation(
+    name: str, kind: str, times: np.ndarray, values: np.ndarray, lower: float, upper: float
+) -> JointLimitViolation | None:
     tol = 1e-9 * (1.0 + max(abs(lower), abs(upper)))
     excess = np.maximum(values - upper, lower - values)
     outside = excess > tol
@@ -108,7 +119,7 @@ def _violation(name, kind, times, values, lower, upper) -> JointLimitViolation |
 
 def check_joint_limits(
     models: RobotModels,
-    trajectory,
+    trajectory: _Trajectory,
     t_end: float,
     *,
     action: str = "warn",
