@@ -10,8 +10,8 @@ when a joint angle leaves the URDF's ``<limit lower upper>`` or its rate exceeds
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
