@@ -93,7 +93,7 @@ def controlled_equilibrium(
     model = models.model(locked)
     data = model.createData()
     arm_q, arm_v = models.arm_q(locked), models.arm_v(locked)
-    q = q_start.copy()
+    q: np.ndarray = q_start.copy()
     zero_j = np.zeros(models.n_joints)
     residual = np.zeros(model.nv)
     scale = 1.0

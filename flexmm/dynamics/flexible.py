@@ -330,7 +330,7 @@ def flexible_link_terms(
     """
     count, _, nv = kin.jacobian.shape
 
-    def widen(block):
+    def widen(block: np.ndarray) -> np.ndarray:
         out = np.zeros((count, 6, n))
         out[:, :, :nv] = block
         return out

@@ -26,6 +26,7 @@ from flexmm.dynamics.controller import JointCommand
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.model.robot import RobotModels
+from flexmm.model.suspension import Suspension
 from flexmm.spatial import exp6_right_jacobian_many
 
 __all__ = ["NominalMotion"]
@@ -46,7 +47,7 @@ class QuasiStaticVehiclePath:
     def __init__(
         self,
         models: RobotModels,
-        suspension,
+        suspension: Suspension,
         trajectory: JointTrajectory,
         t_end: float,
         h: float = 0.01,
@@ -140,7 +141,7 @@ class NominalMotion:
         locked: bool,
         trajectory: JointTrajectory,
         vehicle_pose: np.ndarray | None = None,
-        vehicle_path=None,
+        vehicle_path: QuasiStaticVehiclePath | None = None,
     ):
         if trajectory.n_joints != models.n_joints:
             raise ModelError(
@@ -218,7 +219,7 @@ class NominalMotion:
         """Nominal vehicle twist in its own frame at time t (m/s, rad/s)."""
         if self.vehicle_path is None:
             return np.zeros(6)
-        return cast(np.ndarray, self.vehicle_path(t)[1])
+        return self.vehicle_path(t)[1]
 
     def compatibility(self, t: float, joint_id: int) -> tuple[np.ndarray, np.ndarray]:
         """(B_i, Ḃ_i) of the body moved by Pinocchio joint ``joint_id`` at time t.

@@ -41,7 +41,7 @@ damping (the modal 6x6 has no corner attribution) — a limitation of this model
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, cast, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
@@ -49,6 +49,10 @@ import pinocchio as pin
 from flexmm.errors import SpecError
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
 from flexmm.spatial import exp6_right_jacobian, exp6_right_jacobian_many, exponential_block_many
+
+if TYPE_CHECKING:  # argument types only; system imports this module
+    from flexmm.dynamics.system import RobotSystem
+    from flexmm.results import SimulationResult
 
 __all__ = [
     "CornerContact",
@@ -120,7 +124,9 @@ class SuspensionForce:
         wrench, jacobian, _ = self.corners.correction_many(rot, pos)
         return wrench[0], jacobian[0]
 
-    def force(self, k, x, v):
+    def force(
+        self, k: int, x: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         xi = np.asarray(x, dtype=float)[self.vehicle]
         wrench, jacobian = self.wrench(k, xi)
         n = len(x)
@@ -152,7 +158,9 @@ class SuspensionForce:
         jac[np.ix_(rows, rows)] = d_f
         return f, jac, None
 
-    def report(self, times: np.ndarray, x: np.ndarray) -> tuple[dict, dict]:
+    def report(
+        self, times: np.ndarray, x: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """What a run records of this term (the optional ``report`` of a nonlinear term,
         called by `flexmm.dynamics.simulate.simulate`): the extra array
         ``corner_normal_force`` (steps, corners; N) and the metadata ``corner_contact``
@@ -188,7 +196,7 @@ class SuspensionForce:
         return self.corners.normal_forces_many(rot, pos)
 
 
-def nonlinear_forces(system, times: np.ndarray) -> list[NonlinearForce]:
+def nonlinear_forces(system: RobotSystem, times: np.ndarray) -> list[NonlinearForce]:
     """The system's nonlinear terms on `times`: the nonlinear suspension (when the spec asks)
     and the controller's own (`Controller.nonlinear_force`), if it has one.
 
@@ -286,7 +294,7 @@ def corner_contact(
     return tuple(out)
 
 
-def lift_off_events(result) -> tuple[LiftOffEvent, ...]:
+def lift_off_events(result: SimulationResult) -> tuple[LiftOffEvent, ...]:
     """The lift-off events recorded in a result's metadata (``corner_contact``), in time
     order; empty for a run without a nonlinear suspension."""
     contact = result.metadata.get("corner_contact")

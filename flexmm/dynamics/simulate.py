@@ -108,9 +108,7 @@ def _version(name: str) -> str:
         return "unknown"
 
 
-def run_metadata(
-    system: RobotSystem, method: str, step: float, **extra: Any
-) -> dict[str, Any]:
+def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) -> dict[str, Any]:
     """Every input of a run, JSON-ready: spec, files and their hashes, options, versions."""
     spec = system.spec
     meta: dict[str, Any] = {

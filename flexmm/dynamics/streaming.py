@@ -154,9 +154,7 @@ class TermStream:
                 stop = n
             yield from self._piece(knots, first, stop)
 
-    def _piece(
-        self, knots: np.ndarray, first: int, stop: int
-    ) -> Iterator[tuple[int, TermHistory]]:
+    def _piece(self, knots: np.ndarray, first: int, stop: int) -> Iterator[tuple[int, TermHistory]]:
         m = len(knots) - 1  # intervals
         per_sample = self._sample_bytes()
         # the samples, their stack and the spline's four coefficients: ~6 instants' worth
@@ -493,9 +491,7 @@ def _direct(
     return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf : 3 * nf]
 
 
-def _refined(
-    matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int
-) -> _State:
+def _refined(matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int) -> _State:
     """E inverted once per term interval (its middle step), each step's acceleration by
     a ← a + E_j⁻¹ (r − E_k a) (module docstring)."""
     m, c, k, f = matrices

@@ -34,7 +34,7 @@ from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.errors import MISSING, SpecError
 from flexmm.model.joint_limits import check_joint_limits
 from flexmm.model.robot import RobotModels, build_models
-from flexmm.model.spec import FEEDFORWARD_KINDS, RobotSpec
+from flexmm.model.spec import FEEDFORWARD_KINDS, FlexibleLinkSpec, RobotSpec
 from flexmm.model.suspension import Suspension
 
 __all__ = [
@@ -115,7 +115,7 @@ class SystemOptions:
         )
 
 
-def _scaled(link, scale: float):
+def _scaled(link: FlexibleLinkSpec, scale: float) -> FlexibleLinkSpec:
     joint = link.joint_stiffness
     return dataclasses.replace(
         link,
