@@ -32,13 +32,18 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from flexmm.dynamics.flexible import nominal_nodal_load
+from flexmm.dynamics.flexible import FlexibleLink, nominal_nodal_load
 from flexmm.errors import FlexmmWarning, ModelError
 from flexmm.fem import DOF_NAMES
+from flexmm.model.spec import RobotSpec
+
+if TYPE_CHECKING:  # argument types only; system imports this module
+    from flexmm.dynamics.system import Plant, RobotSystem
 
 __all__ = [
     "DROP_THRESHOLD",
@@ -121,12 +126,12 @@ class InterfaceParticipation:
         return "\n".join(lines)
 
 
-def _clamped_node(link) -> object:
+def _clamped_node(link: FlexibleLink) -> object:
     nodes = [n for n in link.reduced.boundary_nodes if n != "end"]
     return nodes[0]
 
 
-def _end_compliance(link) -> np.ndarray:
+def _end_compliance(link: FlexibleLink) -> np.ndarray:
     """(n_fe, 6): displacement of the distal interface per unit nodal load, full FE model
     clamped at its joint (joint spring included), all six interface DOFs free."""
     body = link.body
@@ -144,7 +149,9 @@ def _end_compliance(link) -> np.ndarray:
     return out
 
 
-def interface_participation(system, samples: int = _SAMPLES) -> InterfaceParticipation:
+def interface_participation(
+    system: Plant | RobotSystem, samples: int = _SAMPLES
+) -> InterfaceParticipation:
     """The participation check (module docstring) of a built flexible ``system`` (a `Plant`
     or a `RobotSystem`) along its nominal motion, at ``samples`` instants over its simulated
     time."""
@@ -183,7 +190,9 @@ def interface_participation(system, samples: int = _SAMPLES) -> InterfacePartici
     )
 
 
-def check_dropped_interface_dofs(system, threshold: float = DROP_THRESHOLD):
+def check_dropped_interface_dofs(
+    system: Plant | RobotSystem, threshold: float = DROP_THRESHOLD
+) -> InterfaceParticipation | None:
     """Warn (`FlexmmWarning`) for every dropped interface DOF that carries ``threshold`` or
     more of the tip deflection; returns the check (None when every link keeps all six)."""
     if all(len(item.link.boundary_dofs) == 6 for item in system.perturbation.flexible):
@@ -202,7 +211,7 @@ def check_dropped_interface_dofs(system, threshold: float = DROP_THRESHOLD):
     return check
 
 
-def bending_only_dofs(spec) -> dict[str, tuple[str, ...]]:
+def bending_only_dofs(spec: RobotSpec) -> dict[str, tuple[str, ...]]:
     """For every flexible link whose tube runs along one of its frame's axes (from the joint
     to the distal interface), the four bending DOFs: all six less the stretch along and the
     twist about that axis (what the paper's 23-coordinate count keeps); other links: all
@@ -228,7 +237,7 @@ def bending_only_dofs(spec) -> dict[str, tuple[str, ...]]:
     return out
 
 
-def with_boundary_dofs(spec, dofs: dict[str, tuple[str, ...]]):
+def with_boundary_dofs(spec: RobotSpec, dofs: dict[str, tuple[str, ...]]) -> RobotSpec:
     """``spec`` with the flexible links' ``boundary_dofs`` replaced as ``dofs`` says."""
     import dataclasses
 

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline, interp1d
 
-from flexmm.dynamics.controller import Controller
+from flexmm.dynamics.controller import Controller, SensorFeedback
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.flexible import LinkKinematics, flexible_link_terms
 from flexmm.dynamics.flexible_setup import FlexibleAttachment, FlexibleSetup
@@ -166,7 +166,9 @@ class PerturbationModel:
         """The tangent displacement (nv) of the Pinocchio configuration for coordinates x."""
         return self.expand(x)[: self.model.nv]
 
-    def _rigid_many(self, states):
+    def _rigid_many(
+        self, states: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[LinkKinematics]]:
         """Full-coordinate rigid terms (N stacked) and the flexible links' kinematics."""
         q, v, a = states
         count, nv, n = len(q), self.model.nv, self.n_full
@@ -218,7 +220,9 @@ class PerturbationModel:
         ]
         return mass, damping, stiffness, force, kinematics
 
-    def _structural_many(self, states):
+    def _structural_many(
+        self, states: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         mass, damping, stiffness, force, kinematics = self._rigid_many(states)
         rigid_force = force.copy()
         for item, kin in zip(self.flexible, kinematics, strict=True):
@@ -231,7 +235,9 @@ class PerturbationModel:
             force += f
         return mass, damping, stiffness, force, rigid_force
 
-    def _select(self, mass, damping, stiffness, force) -> LinearTerms:
+    def _select(
+        self, mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray, force: np.ndarray
+    ) -> LinearTerms:
         k = self.kept
         sel = (slice(None), k[:, None], k)
         return LinearTerms(mass[sel], damping[sel], stiffness[sel], force[:, k])
@@ -245,7 +251,9 @@ class PerturbationModel:
         mass, damping, stiffness, force, _ = self._rigid_many(self.nominal.states([t]))
         return self._first(self._select(mass, damping, stiffness, force))
 
-    def _suspension_many(self, times, static: bool = False):
+    def _suspension_many(
+        self, times: np.ndarray, static: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         count, n = len(times), self.n_full
         stiffness = np.zeros((count, n, n))
         damping = np.zeros((count, n, n))
@@ -329,14 +337,22 @@ class PerturbationModel:
         return LinearTerms(h.M[0], h.C[0], h.K[0], h.F[0])
 
 
-def _with_sensor_states(sensors, mass, damping, stiffness, force, gain_q, gain_v):
+def _with_sensor_states(
+    sensors: SensorFeedback,
+    mass: np.ndarray,
+    damping: np.ndarray,
+    stiffness: np.ndarray,
+    force: np.ndarray,
+    gain_q: np.ndarray,
+    gain_v: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The terms on the augmented coordinates (x, z), z the sensors' states: their filters'
     rows z'' + A₁z' + A₀z − B S x = B y₀, and the controller's gains on z (added to the joint
     rows by the caller)."""
     count, n = force.shape
     s = sensors.size
 
-    def grown(matrix, own):
+    def grown(matrix: np.ndarray, own: np.ndarray) -> np.ndarray:
         out = np.zeros((count, n + s, n + s))
         out[:, :n, :n] = matrix
         out[:, n:, n:] = own
