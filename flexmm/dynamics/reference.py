@@ -14,6 +14,7 @@ pose.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -55,7 +56,7 @@ def simulate_reference(
     controller = system.controller
     trajectory = system.trajectory
 
-    def torques(t, q, v):
+    def torques(t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q_cmd, qd_cmd, qdd_cmd = trajectory(t)
         from flexmm.dynamics.controller import JointCommand
 
@@ -68,8 +69,8 @@ def simulate_reference(
             tau[:6] = suspension.wrench(pin.XYZQUATToSE3(q[:7]), v[:6])
         return tau, tau_joint
 
-    def accel(t, q, v):
-        return pin.aba(model, data, q, v, torques(t, q, v)[0])
+    def accel(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return cast(np.ndarray, pin.aba(model, data, q, v, torques(t, q, v)[0]))
 
     q0_guess, _, _ = system.nominal.state(0.0)
     q = controlled_equilibrium(

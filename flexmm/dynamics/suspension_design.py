@@ -57,7 +57,9 @@ class SuspensionDesign:
         return float(self.frequencies[self.dominant.index(coordinate)])
 
 
-def rigid_vehicle_modes(models: RobotModels, suspension: Suspension, q_equilibrium):
+def rigid_vehicle_modes(
+    models: RobotModels, suspension: Suspension, q_equilibrium: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Modes of the rigid robot, arm locked, on its suspension at ``q_equilibrium``.
 
     Returns (frequencies Hz ascending, mass-normalised mode matrix 6x6, M_bb, K_bb).
@@ -106,7 +108,9 @@ def design_suspension(
     total_mass = pin.computeTotalMass(models.floating, data)
     zero_damping = np.zeros((6, 6))
 
-    def evaluate(k):
+    def evaluate(
+        k: np.ndarray,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]]:
         trial = Suspension(damping=zero_damping, corners=corners, corner_stiffness=k)
         q_eq = vehicle_equilibrium(models, trial, design_joints)
         freqs, modes, mass, _ = rigid_vehicle_modes(models, trial, q_eq)
