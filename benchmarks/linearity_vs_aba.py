@@ -37,7 +37,8 @@ def main() -> None:
             difference = np.abs(linear.tip_error - reference.tip_error).max()
             relative = difference / reference.max_tip_error
             rot = "—" if vehicle is None else f"{vehicle.value:.4f}"
-            print(f"{case:<5} {duration:6.2f} s  {joint:14.4f}  {rot:>17}  {100 * relative:10.2f} %")
+            percent = 100 * relative
+            print(f"{case:<5} {duration:6.2f} s  {joint:14.4f}  {rot:>17}  {percent:10.2f} %")
 
 
 if __name__ == "__main__":
