@@ -60,8 +60,11 @@ def test_the_law_alone_changes_nothing_until_a_wheel_nears_lifting(runs):
         system.spec,
         suspension=dataclasses.replace(system.spec.suspension, nonlinear=CornerLaw()),
     )
+    # the law alone, on linearised springs, rocks the vehicle 0.28 rad off its path, beyond
+    # the linear model's range (docs/cases.md): this checks the law, not a result
     result = simulate(
-        dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=spec))
+        dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=spec)),
+        validity="off",
     )
     normal = result.extra["corner_normal_force"]
     first = int(np.argmax(normal[:, 2] < system.suspension.corner_stiffness[2] * 0.002))
