@@ -223,6 +223,94 @@ def _sum_forces(
     return total, d_x, d_v
 
 
+def newton_step(
+    matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    predicted: tuple[np.ndarray, np.ndarray, np.ndarray],
+    free: np.ndarray,
+    work: tuple[np.ndarray, np.ndarray],
+    nonlinear: Sequence[NonlinearForce],
+    where: tuple[int, float, tuple[str, ...] | None],
+    options: tuple[float, float, float, int],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """One Newmark step with the nonlinear forces, Newton's method on its acceleration:
+    r(a) = M a + C v(a) + K x(a) − F − f(x(a), v(a)) = 0 with x = x̃ + βh² a, v = ṽ + γh a,
+    tangent E − γh ∂f/∂v − βh² ∂f/∂x (E = M + γhC + βh²K, whose ``inverse`` serves when
+    the forces have no derivative).
+
+    Args:
+        matrices: (M, C, K, F, E, E⁻¹) of the step, on the free coordinates.
+        predicted: (x̃, ṽ, a₀) the predictors and the first guess of a.
+        free: indices of the free coordinates in the full vector.
+        work: two full-length work vectors (x, v), overwritten.
+        where: (step index, time, coordinate names) for the errors.
+        options: (βh², γh, tolerance, largest iteration count).
+
+    Returns:
+        (x, v, a, Σ f over the full vector, iterations).
+
+    Raises:
+        DivergenceError: a non-finite residual, no convergence, or a singular tangent.
+    """
+    m, c, k, f, effective, inverse = matrices
+    x_pred, v_pred, a = predicted
+    full_x, full_v = work
+    step, time, names = where
+    bh2, gh, tol, max_iter = options
+    block = np.ix_(free, free)
+    a = a.copy()
+    for it in range(int(max_iter) + 1):
+        xf = x_pred + bh2 * a
+        vf = v_pred + gh * a
+        full_x[free], full_v[free] = xf, vf
+        total, d_x, d_v = _sum_forces(nonlinear, step, full_x, full_v)
+        parts = (m @ a, c @ vf, k @ xf, f, total[free])
+        residual = parts[0] + parts[1] + parts[2] - parts[3] - parts[4]
+        scale = max(float(np.abs(p).max()) for p in parts)
+        error = float(np.abs(residual).max())
+        if not np.isfinite(error):
+            raise DivergenceError(
+                time,
+                step,
+                _worst(residual, free, names),
+                error,
+                "the state or a nonlinear force became non-finite",
+                what="Newton-Newmark",
+            )
+        if error <= tol * max(scale, 1e-300):
+            return xf, vf, a, total, it
+        if it == max_iter:
+            raise DivergenceError(
+                time,
+                step,
+                _worst(residual, free, names),
+                error,
+                f"Newton's method did not converge in {max_iter} iterations (residual "
+                f"{error:.3g} against a force scale of {scale:.3g}); a smaller step may help",
+                what="Newton-Newmark",
+            )
+        if d_x is None and d_v is None:
+            delta = inverse @ residual
+        else:
+            jacobian = effective.copy()
+            if d_x is not None:
+                jacobian -= bh2 * d_x[block]
+            if d_v is not None:
+                jacobian -= gh * d_v[block]
+            try:
+                delta = np.linalg.solve(jacobian, residual)
+            except np.linalg.LinAlgError:
+                raise DivergenceError(
+                    time,
+                    step,
+                    _worst(residual, free, names),
+                    error,
+                    "the Newton Jacobian M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) is singular",
+                    what="Newton-Newmark",
+                ) from None
+        a = a - delta
+    raise AssertionError("unreachable: the loop returns or raises")  # pragma: no cover
+
+
 def _march_newton(
     matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     free: np.ndarray,
@@ -243,7 +331,6 @@ def _march_newton(
     steps = len(times) - 1
     forces = np.zeros_like(x)
     iterations = np.zeros(len(times), dtype=int)
-    block = np.ix_(free, free)
     gh, bh2 = gamma * h, beta * h * h
     c1, c2 = (0.5 - beta) * h * h, (1 - gamma) * h
     # t = 0: M a₀ = F − C v₀ − K x₀ + f(x₀, v₀)
@@ -251,63 +338,21 @@ def _march_newton(
     forces[0] = total
     xf, vf = x[0, free], v[0, free]
     acc[0, free] = inverse[0] @ (f[0] + total[free] - c[0] @ vf - k[0] @ xf)
-    full_x, full_v = np.zeros(n), np.zeros(n)
+    work = (np.zeros(n), np.zeros(n))
     report_every = max(1, steps // 20)
     for step in range(1, steps + 1):
         a_old = acc[step - 1, free]
         x_pred = x[step - 1, free] + h * v[step - 1, free] + c1 * a_old
         v_pred = v[step - 1, free] + c2 * a_old
-        a = a_old.copy()
-        for it in range(max_iter + 1):
-            xf = x_pred + bh2 * a
-            vf = v_pred + gh * a
-            full_x[free], full_v[free] = xf, vf
-            total, d_x, d_v = _sum_forces(nonlinear, step, full_x, full_v)
-            terms = (m[step] @ a, c[step] @ vf, k[step] @ xf, f[step], total[free])
-            residual = terms[0] + terms[1] + terms[2] - terms[3] - terms[4]
-            scale = max(float(np.abs(t).max()) for t in terms)
-            error = float(np.abs(residual).max())
-            if not np.isfinite(error):
-                raise DivergenceError(
-                    float(times[step]),
-                    step,
-                    _worst(residual, free, names),
-                    error,
-                    "the state or a nonlinear force became non-finite",
-                    what="Newton-Newmark",
-                )
-            if error <= tol * max(scale, 1e-300):
-                break
-            if it == max_iter:
-                raise DivergenceError(
-                    float(times[step]),
-                    step,
-                    _worst(residual, free, names),
-                    error,
-                    f"Newton's method did not converge in {max_iter} iterations (residual "
-                    f"{error:.3g} against a force scale of {scale:.3g}); a smaller step may help",
-                    what="Newton-Newmark",
-                )
-            if d_x is None and d_v is None:
-                delta = inverse[step] @ residual
-            else:
-                jacobian = effective[step].copy()
-                if d_x is not None:
-                    jacobian -= bh2 * d_x[block]
-                if d_v is not None:
-                    jacobian -= gh * d_v[block]
-                try:
-                    delta = np.linalg.solve(jacobian, residual)
-                except np.linalg.LinAlgError:
-                    raise DivergenceError(
-                        float(times[step]),
-                        step,
-                        _worst(residual, free, names),
-                        error,
-                        "the Newton Jacobian M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) is singular",
-                        what="Newton-Newmark",
-                    ) from None
-            a = a - delta
+        xf, vf, a, total, it = newton_step(
+            (m[step], c[step], k[step], f[step], effective[step], inverse[step]),
+            (x_pred, v_pred, a_old),
+            free,
+            work,
+            nonlinear,
+            (step, float(times[step]), names),
+            (bh2, gh, tol, max_iter),
+        )
         iterations[step] = it
         x[step, free], v[step, free], acc[step, free] = xf, vf, a
         forces[step] = total

@@ -48,7 +48,12 @@ import numpy as np
 import scipy.linalg
 from scipy.interpolate import CubicSpline
 
-from flexmm.dynamics.integrator import _check_divergence, _inverse, _sum_forces, _worst
+from flexmm.dynamics.integrator import (
+    _check_divergence,
+    _inverse,
+    _sum_forces,
+    newton_step,
+)
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
 from flexmm.errors import DivergenceError
@@ -550,67 +555,24 @@ def _newton(
     steps = len(times)
     effective = m + gh * c + bh2 * k
     inverse = _on_grid(first_step, _inverses, effective, times)
-    block = np.ix_(free, free)
     xs, vs, accs = (np.empty((steps, len(free))) for _ in range(3))
     forces = np.zeros((steps, n))
     iterations = np.zeros(steps, dtype=int)
     x_old, v_old, a_old = state
-    full_x, full_v = np.zeros(n), np.zeros(n)
+    work = (np.zeros(n), np.zeros(n))
     for j in range(steps):
         step = first_step + j
         x_pred = x_old + h * v_old + c1 * a_old
         v_pred = v_old + c2 * a_old
-        a = a_old.copy()
-        for it in range(max_iter + 1):
-            xf = x_pred + bh2 * a
-            vf = v_pred + gh * a
-            full_x[free], full_v[free] = xf, vf
-            total, d_x, d_v = _sum_forces(nonlinear, step, full_x, full_v)
-            parts = (m[j] @ a, c[j] @ vf, k[j] @ xf, f[j], total[free])
-            residual = parts[0] + parts[1] + parts[2] - parts[3] - parts[4]
-            scale = max(float(np.abs(p).max()) for p in parts)
-            error = float(np.abs(residual).max())
-            if not np.isfinite(error):
-                raise DivergenceError(
-                    float(times[j]),
-                    step,
-                    _worst(residual, free, names),
-                    error,
-                    "the state or a nonlinear force became non-finite",
-                    what="Newton-Newmark",
-                )
-            if error <= tol * max(scale, 1e-300):
-                break
-            if it == max_iter:
-                raise DivergenceError(
-                    float(times[j]),
-                    step,
-                    _worst(residual, free, names),
-                    error,
-                    f"Newton's method did not converge in {max_iter} iterations (residual "
-                    f"{error:.3g} against a force scale of {scale:.3g}); a smaller step may help",
-                    what="Newton-Newmark",
-                )
-            if d_x is None and d_v is None:
-                delta = inverse[j] @ residual
-            else:
-                jacobian = effective[j].copy()
-                if d_x is not None:
-                    jacobian -= bh2 * d_x[block]
-                if d_v is not None:
-                    jacobian -= gh * d_v[block]
-                try:
-                    delta = np.linalg.solve(jacobian, residual)
-                except np.linalg.LinAlgError:
-                    raise DivergenceError(
-                        float(times[j]),
-                        step,
-                        _worst(residual, free, names),
-                        error,
-                        "the Newton Jacobian M + γh(C − ∂f/∂v) + βh²(K − ∂f/∂x) is singular",
-                        what="Newton-Newmark",
-                    ) from None
-            a = a - delta
+        xf, vf, a, total, it = newton_step(
+            (m[j], c[j], k[j], f[j], effective[j], inverse[j]),
+            (x_pred, v_pred, a_old),
+            free,
+            work,
+            nonlinear,
+            (step, float(times[j]), names),
+            (bh2, gh, tol, max_iter),
+        )
         iterations[j] = it
         xs[j], vs[j], accs[j] = xf, vf, a
         forces[j] = total
