@@ -63,9 +63,11 @@ def test_an_unwritable_out_is_refused_before_the_computation(tmp_path, capsys, k
     if kind == "file":
         out = tmp_path / "a_file"
         out.write_text("x")
+    elif os.geteuid() == 0:  # root writes into read-only folders: a folder no one can make
+        if not Path("/proc/self").exists():
+            pytest.skip("needs /proc (Linux) to make an unwritable --out as root")
+        out = Path("/proc/flexmm-no-such-folder")
     else:
-        if os.geteuid() == 0:
-            pytest.skip("root writes into read-only folders")
         out = tmp_path / "ro"
         out.mkdir()
         out.chmod(0o500)
