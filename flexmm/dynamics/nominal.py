@@ -110,10 +110,12 @@ class QuasiStaticVehiclePath:
         xi_minus = self._spline(np.clip(clipped - d, 0.0, self._t_end))
         twists = np.zeros((len(times), 6))
         accels = np.zeros((len(times), 6))
-        jac = exp6_right_jacobian_many(xi)
-        jac_rate = (exp6_right_jacobian_many(xi_plus) - exp6_right_jacobian_many(xi_minus)) / (
-            2 * d
-        )
+        # one batched call for the three stacks (the per-call cost dominates for one instant,
+        # as the nonlinear reference asks at every RK4 stage)
+        count = len(times)
+        stacked = exp6_right_jacobian_many(np.concatenate([xi, xi_plus, xi_minus]))
+        jac = stacked[:count]
+        jac_rate = (stacked[count : 2 * count] - stacked[2 * count :]) / (2 * d)
         for k in range(len(times)):
             if times[k] < 0.0 or times[k] > self._t_end:
                 continue
