@@ -3,7 +3,7 @@
     flexmm paper [--out DIR] [--json]       the paper's cases, comparison table, figures
     flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference] [--html]
     flexmm modes [--pose B] [--joints clamped|controlled] [--base locked|suspension]
-    flexmm report [--out docs/reproduction] the reproduction report
+    flexmm report [--out flexmm-report]    the reproduction report
     flexmm calibrate                        recompute the two calibrations
     flexmm cases                            list the cases
 
@@ -205,6 +205,23 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _calibration(value: str | None, spec):
+    """``--calibration``: a name of `flexmm.studies.cases.CALIBRATIONS`, or a calibration
+    file (``flexmm calibrate``), or the default for the spec."""
+    from flexmm.studies.cases import CALIBRATIONS, load_calibration
+
+    if value is None:
+        return _default_calibration(spec)
+    if value in CALIBRATIONS:
+        return value
+    if Path(value).is_file():
+        return load_calibration(value)
+    raise FlexmmError(
+        f"--calibration {value!r}: expected one of {', '.join(CALIBRATIONS)} or a calibration "
+        "file written by 'flexmm calibrate'"
+    )
+
+
 def _default_calibration(spec) -> str:
     """reported_errors for the paper's own sidecar, as_specified for any other: a user's
     tubes are run as the user wrote them."""
@@ -222,7 +239,7 @@ def _cmd_modes(args) -> int:
     from flexmm.studies.cases import calibrated_spec
 
     spec = _load(args.spec, args.model)
-    calibration = args.calibration or _default_calibration(spec)
+    calibration = _calibration(args.calibration, spec)
     if spec.flexible and not args.rigid:
         spec = calibrated_spec(spec, calibration)
     held = tuple(spec.pose(args.pose))
@@ -236,7 +253,7 @@ def _cmd_modes(args) -> int:
     modes = natural_frequencies(system, joints=args.joints)
     print(
         f"natural frequencies at pose {args.pose}, joints {args.joints}, base {args.base}"
-        + ("" if args.rigid else f", calibration {calibration}")
+        + ("" if args.rigid else f", calibration {getattr(calibration, 'name', calibration)}")
         + ":"
     )
     for k, (f, name) in enumerate(zip(modes.frequencies_hz, modes.dominant, strict=True)):
@@ -247,17 +264,27 @@ def _cmd_modes(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from flexmm.studies.cases import calibrate_design_rule, calibrate_reported_errors
+    from flexmm.studies.cases import (
+        CALIBRATIONS,
+        calibrate_design_rule,
+        calibrate_reported_errors,
+        write_calibration,
+    )
 
+    out = _out(args.out)
     spec = _load(args.spec, None)
     modulus = calibrate_design_rule(spec)
     print(f"design_rule: Young's modulus {modulus:.4g} Pa (lowest frequency 30 Hz)")
     stiffness = calibrate_reported_errors(spec)
     print(f"reported_errors: joint rotational stiffness {stiffness:.4g} N·m/rad (S4 = 12 mm)")
-    print(
-        "write these into flexmm/studies/cases.py (DESIGN_RULE_MODULUS, "
-        "REPORTED_ERRORS_JOINT_STIFFNESS)"
+    source = f"flexmm calibrate on {spec.file}"
+    found = (
+        dataclasses.replace(CALIBRATIONS["design_rule"], youngs_modulus=modulus),
+        dataclasses.replace(CALIBRATIONS["reported_errors"], joint_rotational_stiffness=stiffness),
     )
+    for calibration in found:
+        path = write_calibration(calibration, out / f"{calibration.name}.toml", source=source)
+        print(f"  written to {path}: flexmm run S4 --spec {spec.file} --calibration {path}")
     return 0
 
 
@@ -275,7 +302,7 @@ def _cmd_run(args) -> int:
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
     case = CASES[args.case]
-    calibration = args.calibration or _default_calibration(spec)
+    calibration = _calibration(args.calibration, spec)
     step = args.step
     if args.controller is None:
         system = case_system(case.name, spec, calibration)
@@ -397,22 +424,28 @@ def _parser() -> argparse.ArgumentParser:
         prog="flexmm",
         description="Dynamics of mobile manipulators with flexible links and suspension.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument(
+        "--debug", action="store_true", help="show tracebacks on errors (default: off)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     paper = sub.add_parser("paper", help="run the paper's cases and compare with its results")
     paper.add_argument("--out", default="flexmm-paper", help="output folder (default: %(default)s)")
-    paper.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    paper.add_argument(
+        "--json", action="store_true", help="print the comparison as JSON (default: a table)"
+    )
     paper.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
     paper.add_argument(
         "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
     )
-    paper.add_argument("--quiet", action="store_true", help="no progress output")
+    paper.add_argument(
+        "--quiet", action="store_true", help="no progress output (default: progress on stderr)"
+    )
     paper.add_argument(
         "--extended",
         action="store_true",
         help="also run S5 with the controllers beyond the paper (compensation, vehicle and "
-        "end-point feedback), their torques, actuator limits and stability",
+        "end-point feedback), their torques, actuator limits and stability (default: off)",
     )
     paper.set_defaults(func=_cmd_paper)
 
@@ -420,7 +453,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("case", help="case name, e.g. S1 (see 'flexmm cases')")
     run.add_argument("--out", default="flexmm-run", help="output folder (default: %(default)s)")
     run.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
-    run.add_argument("--model", default=None, help="URDF replacing the spec's model.urdf")
+    run.add_argument(
+        "--model", default=None, help="URDF replacing the spec's model.urdf (default: the spec's)"
+    )
     run.add_argument(
         "--step",
         type=_positive_seconds,
@@ -429,24 +464,31 @@ def _parser() -> argparse.ArgumentParser:
         "model's modes, docs/reliability.md)",
     )
     run.add_argument(
-        "--reference", action="store_true", help="also run the nonlinear rigid ABA reference"
+        "--reference",
+        action="store_true",
+        help="also run the nonlinear rigid ABA reference (default: off)",
     )
     run.add_argument(
         "--calibration",
-        choices=("design_rule", "reported_errors", "as_specified"),
         default=None,
-        help="for the flexible cases S3-S5 (default: reported_errors for the paper's robot, "
+        metavar="NAME|FILE",
+        help="for the flexible cases S3-S5: design_rule, reported_errors, as_specified, or a "
+        "file written by 'flexmm calibrate' (default: reported_errors for the paper's robot, "
         "as_specified for another spec)",
     )
-    run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--quiet", action="store_true", help="no progress output (default: progress on stderr)"
+    )
     run.add_argument(
         "--controller",
         default=None,
         help="run S5 with a controller beyond the paper, e.g. 'corrected + vehicle feedback' "
-        "(see 'flexmm cases')",
+        "(see 'flexmm cases'; default: the paper's PD)",
     )
     run.add_argument(
-        "--html", action="store_true", help="also write the 3D playback as one HTML file (meshcat)"
+        "--html",
+        action="store_true",
+        help="also write the 3D playback as one HTML file (meshcat; default: off)",
     )
     run.add_argument(
         "--magnification",
@@ -461,33 +503,65 @@ def _parser() -> argparse.ArgumentParser:
     cases.set_defaults(func=_cmd_cases)
 
     report = sub.add_parser("report", help="regenerate the reproduction report")
-    report.add_argument("--out", default="docs/reproduction", help="folder (default: %(default)s)")
+    report.add_argument(
+        "--out", default="flexmm-report", help="folder of the report (default: %(default)s)"
+    )
     report.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
     report.add_argument(
         "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
     )
-    report.add_argument("--quiet", action="store_true", help="no progress output")
+    report.add_argument(
+        "--quiet", action="store_true", help="no progress output (default: progress on stderr)"
+    )
     report.set_defaults(func=_cmd_report)
 
     modes = sub.add_parser("modes", help="natural frequencies of the arm at a pose")
-    modes.add_argument("--pose", choices=("A", "B"), default="B")
-    modes.add_argument("--joints", choices=("clamped", "controlled"), default="clamped")
-    modes.add_argument("--base", choices=("locked", "suspension"), default="locked")
+    modes.add_argument(
+        "--pose",
+        choices=("A", "B"),
+        default="B",
+        help="the arm's pose: the start (A) or the end (B) of the motion (default: %(default)s)",
+    )
+    modes.add_argument(
+        "--joints",
+        choices=("clamped", "controlled"),
+        default="clamped",
+        help="joints held rigid, or held by the controller's gains (default: %(default)s)",
+    )
+    modes.add_argument(
+        "--base",
+        choices=("locked", "suspension"),
+        default="locked",
+        help="vehicle welded to the ground, or on its suspension (default: %(default)s)",
+    )
     modes.add_argument(
         "--calibration",
-        choices=("design_rule", "reported_errors", "as_specified"),
         default=None,
-        help="of the flexible links (default: reported_errors for the paper's robot, "
+        metavar="NAME|FILE",
+        help="of the flexible links: design_rule, reported_errors, as_specified, or a file "
+        "written by 'flexmm calibrate' (default: reported_errors for the paper's robot, "
         "as_specified for another spec)",
     )
-    modes.add_argument("--rigid", action="store_true", help="rigid links")
-    modes.add_argument("--count", type=int, default=10, help="how many to print")
+    modes.add_argument("--rigid", action="store_true", help="rigid links (default: flexible)")
+    modes.add_argument(
+        "--count", type=int, default=10, help="how many frequencies to print (default: %(default)s)"
+    )
     modes.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
-    modes.add_argument("--model", default=None, help="URDF replacing the spec's model.urdf")
+    modes.add_argument(
+        "--model", default=None, help="URDF replacing the spec's model.urdf (default: the spec's)"
+    )
     modes.set_defaults(func=_cmd_modes)
 
-    calibrate = sub.add_parser("calibrate", help="recompute the two calibrations")
+    calibrate = sub.add_parser(
+        "calibrate", help="recompute the two calibrations and write them as calibration files"
+    )
     calibrate.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's)")
+    calibrate.add_argument(
+        "--out",
+        default="flexmm-calibration",
+        help="folder for design_rule.toml and reported_errors.toml, which 'flexmm run "
+        "--calibration FILE' reads (default: %(default)s)",
+    )
     calibrate.set_defaults(func=_cmd_calibrate)
     return parser
 

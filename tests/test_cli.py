@@ -142,3 +142,47 @@ def test_a_controller_for_another_case_or_an_unknown_one_exits_2(tmp_path, capsy
     assert main(["run", "S5", "--controller", "psychic", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "S5" in err and "'psychic'" in err and "corrected + vehicle feedback" in err
+
+
+def test_every_option_has_help_that_states_its_default():
+    """Every option of every command says what it does and what it defaults to."""
+    import argparse
+
+    from flexmm.cli import _parser
+
+    parser = _parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, sub in [("flexmm", parser), *commands.choices.items()]:
+        for action in sub._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            if not action.option_strings:  # a positional argument: no default to state
+                assert action.help, (name, action.dest)
+                continue
+            if not action.help or "default" not in action.help:
+                missing.append(f"{name} {action.option_strings[0]}")
+    assert not missing, missing
+
+
+def test_calibrate_writes_files_that_run_accepts(tmp_path, monkeypatch, capsys):
+    from flexmm.studies import cases
+
+    monkeypatch.setattr(cases, "calibrate_design_rule", lambda spec: 6.2e11)
+    monkeypatch.setattr(cases, "calibrate_reported_errors", lambda spec: 2.46e5)
+    assert main(["calibrate", "--out", str(tmp_path / "cal")]) == 0
+    written = tmp_path / "cal" / "reported_errors.toml"
+    assert written.is_file() and str(written) in capsys.readouterr().out
+    loaded = cases.load_calibration(written)
+    assert loaded.joint_rotational_stiffness == 2.46e5 and loaded.youngs_modulus == 69e9
+    out = tmp_path / "run"
+    assert main(["run", "S4", "--calibration", str(written), "--quiet", "--out", str(out)]) == 0
+    assert abs(load_result(out / "S4").max_tip_error - 0.01198) < 5e-5
+    assert main(["run", "S4", "--calibration", "nonsense", "--out", str(out)]) == 2
+
+
+def test_report_writes_into_its_own_folder_by_default():
+    from flexmm.cli import _parser
+
+    args = _parser().parse_args(["report"])
+    assert args.out == "flexmm-report"

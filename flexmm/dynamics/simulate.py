@@ -14,6 +14,7 @@ import functools
 import hashlib
 import itertools
 import sys
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, fields, is_dataclass
@@ -56,27 +57,46 @@ class _PDGains(Protocol):
 
 
 class Progress:
-    """A one-line progress indicator on stderr: ``label [#####.....] 50%``."""
+    """Progress of one run on stderr, fit for where it goes.
+
+    On a terminal, a live bar redrawn in place: ``label [#####.....] 50%``. In a log (not a
+    terminal), a few timestamped lines: one when the run is done, with its wall time, and
+    one every `LOG_INTERVAL` seconds of a long run, so that ``flexmm paper`` writes a line a
+    case instead of a line a quarter. ``--quiet`` passes no `Progress` at all.
+    """
+
+    #: Seconds between two lines of a long run in a log.
+    LOG_INTERVAL = 30.0
 
     def __init__(self, label: str, stream: IO[str] | None = None, width: int = 30):
         self.label = label
         self.stream = stream or sys.stderr
         self.width = width
         self._shown = -1
+        self._start = time.monotonic()
+        self._last_line = self._start
+        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
 
     def __call__(self, fraction: float) -> None:
         percent = int(100 * fraction)
-        # On a terminal the bar redraws every 5%; in a log file only the quarters are written.
-        every = 5 if getattr(self.stream, "isatty", lambda: False)() else 25
-        if percent == self._shown or (percent % every and percent != 100):
+        if percent == self._shown:
             return
         self._shown = percent
-        filled = int(self.width * fraction)
-        bar = "#" * filled + "." * (self.width - filled)
-        tty = getattr(self.stream, "isatty", lambda: False)()
-        end = "\n" if percent >= 100 or not tty else ""
-        start = "\r" if tty else ""
-        self.stream.write(f"{start}{self.label:<28} [{bar}] {percent:3d}%{end}")
+        if self._tty:
+            filled = int(self.width * fraction)
+            bar = "#" * filled + "." * (self.width - filled)
+            end = "\n" if percent >= 100 else ""
+            self.stream.write(f"\r{self.label:<28} [{bar}] {percent:3d}%{end}")
+        else:
+            now = time.monotonic()
+            stamp = time.strftime("%H:%M:%S")
+            if percent >= 100:
+                self.stream.write(f"{stamp} {self.label}: done in {now - self._start:.1f} s\n")
+            elif now - self._last_line >= self.LOG_INTERVAL:
+                self.stream.write(f"{stamp} {self.label}: {percent}%\n")
+            else:
+                return
+            self._last_line = now
         self.stream.flush()
 
 

@@ -9,7 +9,7 @@ study, sweeps.
   beyond the paper, their stability and actuator limits, and their report;
 * `flexmm.studies.sweep`: variants of a spec run on any executor.
 
-Their numbers live in ``docs/reproduction/`` (``flexmm report``), not here.
+Their numbers live in ``docs/reproduction/`` (``flexmm report --out docs/reproduction``), not here.
 """
 
 from flexmm.studies.cases import CALIBRATIONS, CASES, calibrated_spec, compare_with_paper, run_case

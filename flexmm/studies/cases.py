@@ -19,17 +19,25 @@ targets.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
 from flexmm.control.system import build_system
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import SystemOptions
-from flexmm.errors import FlexmmError, SpecError
+from flexmm.errors import MISSING, FlexmmError, SpecError
+from flexmm.io import write_file_atomically
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.paper_arm import heavy_payload_urdf_path, paper_spec_path, paper_urdf_path
 from flexmm.model.spec import RobotSpec, load_spec
@@ -48,8 +56,10 @@ __all__ = [
     "case_spec",
     "case_system",
     "compare_with_paper",
+    "load_calibration",
     "lowest_frequency",
     "run_case",
+    "write_calibration",
 ]
 
 # Found by `calibrate_design_rule` / `calibrate_reported_errors` on models/paper_arm.toml
@@ -140,6 +150,78 @@ CALIBRATIONS: Mapping[str, Calibration] = {
         joint_rotational_stiffness=REPORTED_ERRORS_JOINT_STIFFNESS,
     ),
 }
+
+
+#: The table of a calibration file (`write_calibration`, `load_calibration`).
+CALIBRATION_TABLE = "calibration"
+
+
+def write_calibration(calibration: Calibration, path: str | Path, *, source: str = "") -> Path:
+    """Write ``calibration`` as a TOML file that `load_calibration` (and ``flexmm run
+    --calibration FILE``) reads; ``source`` says where it came from (a comment)."""
+    lines = [
+        f"# flexmm calibration{': ' + source if source else ''}",
+        f"[{CALIBRATION_TABLE}]",
+        f"name = {json.dumps(calibration.name)}",
+        f"description = {json.dumps(calibration.description)}",
+    ]
+    if calibration.youngs_modulus is not None:
+        lines.append(f"youngs_modulus = {calibration.youngs_modulus!r}  # Pa, every flexible link")
+    if calibration.joint_rotational_stiffness is not None:
+        lines.append(
+            f"joint_rotational_stiffness = {calibration.joint_rotational_stiffness!r}"
+            "  # N·m/rad, every flexible link's joint, about its three axes"
+        )
+    text = "\n".join(lines) + "\n"
+    return write_file_atomically(Path(path), lambda stream: stream.write(text.encode()))
+
+
+def load_calibration(path: str | Path) -> Calibration:
+    """The calibration of a file `write_calibration` wrote.
+
+    Raises:
+        SpecError: the file is missing or not TOML, or a key is missing, unknown or not a
+            positive number.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SpecError(file, "<file>", "an existing calibration file", file) from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise SpecError(file, "<file>", f"a TOML calibration file ({exc})") from None
+    table = data.get(CALIBRATION_TABLE)
+    if not isinstance(table, Mapping):
+        raise SpecError(file, CALIBRATION_TABLE, f"a [{CALIBRATION_TABLE}] table", MISSING)
+    known = {"name", "description", "youngs_modulus", "joint_rotational_stiffness"}
+    for key in table:
+        if key not in known:
+            raise SpecError(
+                file,
+                f"{CALIBRATION_TABLE}.{key}",
+                "no such key (known: " + ", ".join(sorted(known)) + ")",
+                table[key],
+            )
+    name = table.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise SpecError(file, f"{CALIBRATION_TABLE}.name", "a non-empty string", name)
+    values: dict[str, float | None] = {}
+    for key in ("youngs_modulus", "joint_rotational_stiffness"):
+        value = table.get(key)
+        if value is not None and (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not (math.isfinite(value) and value > 0)
+        ):
+            raise SpecError(file, f"{CALIBRATION_TABLE}.{key}", "a positive finite number", value)
+        values[key] = None if value is None else float(value)
+    return Calibration(
+        name,
+        str(table.get("description", f"from {path.name}")),
+        youngs_modulus=values["youngs_modulus"],
+        joint_rotational_stiffness=values["joint_rotational_stiffness"],
+    )
 
 
 def calibrated_spec(spec: RobotSpec, calibration: Calibration | str) -> RobotSpec:
@@ -370,7 +452,7 @@ def case_spec(case: Case, spec: RobotSpec, *, linear_suspension: bool = False) -
 def case_system(
     name: str,
     spec: RobotSpec | str | Path | None = None,
-    calibration: str = "reported_errors",
+    calibration: Calibration | str = "reported_errors",
     *,
     linear_suspension: bool = False,
 ):
@@ -401,7 +483,7 @@ def run_case(
     name: str,
     spec: RobotSpec | str | Path | None = None,
     *,
-    calibration: str = "reported_errors",
+    calibration: Calibration | str = "reported_errors",
     step: float | None = None,
     progress: Callable[[float], None] | None = None,
     linear_suspension: bool = False,

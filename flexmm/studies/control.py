@@ -40,7 +40,7 @@ from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
 from flexmm.model.spec import RobotSpec
 from flexmm.planner import compensated_command
 from flexmm.results import SimulationResult
-from flexmm.studies.cases import calibrated_spec, case_system
+from flexmm.studies.cases import Calibration, calibrated_spec, case_system
 from flexmm.studies.control_variants import (
     CONTROLLERS,
     TIP_DAMPING_TIME,
@@ -194,7 +194,7 @@ def _s5_plant(spec: RobotSpec, trajectory: JointTrajectory, reference: JointTraj
         return build_plant(spec, _S5, trajectory, reference=reference)
 
 
-def _s5(spec: RobotSpec, calibration: str):
+def _s5(spec: RobotSpec, calibration: Calibration | str):
     """S5's spec under ``calibration``, its A → B command (the tip's target) and
     ``build(trajectory) -> RobotSystem`` (the sidecar's PD, for the planner)."""
     spec = calibrated_spec(spec, calibration)
@@ -214,7 +214,7 @@ def _closed(plant: Plant, variant: ControllerVariant, scale: float = 1.0) -> Rob
 
 
 def controlled_system(
-    name: str, spec: RobotSpec, calibration: str = "reported_errors"
+    name: str, spec: RobotSpec, calibration: Calibration | str = "reported_errors"
 ) -> tuple[RobotSystem, ControllerVariant]:
     """S5 with the controller ``name`` of `CONTROLLERS` (its command corrected first when
     the variant says so), and the variant (its ``step`` is the one to simulate with).

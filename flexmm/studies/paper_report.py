@@ -1,5 +1,5 @@
 """The reproduction report of the paper's study: its figures (PNG) and the Markdown report
-(``docs/reproduction/README.md``, ``flexmm report``). The computation is
+(``flexmm report --out DIR``: DIR/README.md and its PNGs). The computation is
 `flexmm.studies.paper`.
 
 Use::
@@ -168,7 +168,7 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
     text = [
         "# Reproduction of the paper's results",
         "",
-        "Regenerate with `flexmm report` (writes this folder). Tip error: distance of the "
+        "Regenerate with `flexmm report --out docs/reproduction`. Tip error: distance of the "
         "payload from the rigid forward kinematics of the commanded joint angles with the "
         "vehicle at its initial static equilibrium; `max_tip_error_vehicle_frame` uses the "
         "vehicle's actual pose instead (the arm's own error), the other reference the design "

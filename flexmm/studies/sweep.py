@@ -15,12 +15,12 @@ import concurrent.futures
 import dataclasses
 import json
 import os
-import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from flexmm.dynamics.simulate import Progress
 from flexmm.errors import FlexmmError, SpecError
 from flexmm.model.spec import RobotSpec
 from flexmm.results import ResultsError, SimulationResult, load_result
@@ -190,8 +190,12 @@ def run_sweep(
 
 
 class _Bar:
+    """The sweep's progress (`flexmm.dynamics.simulate.Progress`: a live bar on a terminal,
+    timestamped lines in a log), counted in variants."""
+
     def __init__(self, total: int, done: int):
         self.total, self.done = total, done
+        self._progress = Progress(f"sweep of {total} variants")
         self._show()
 
     def step(self) -> None:
@@ -199,10 +203,4 @@ class _Bar:
         self._show()
 
     def _show(self) -> None:
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        end = "\n" if self.done >= self.total else ""
-        sys.stderr.write(
-            f"\rsweep [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total}{end}"
-        )
-        sys.stderr.flush()
+        self._progress(self.done / max(self.total, 1))
