@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 __all__ = [
     "TIP_ERROR_UNITS",
     "PlotError",
+    "describe",
     "plot_joint_angles",
     "plot_joint_torques",
     "plot_tip_error",
@@ -56,6 +57,7 @@ def plot_tip_error(
     unit: str = "mm",
     log: bool = False,
     ax: Axes | None = None,
+    title: str | None = None,
 ) -> Figure:
     """Tip error vs time, one line per labelled result (e.g. rigid / flexible / suspension).
 
@@ -64,6 +66,8 @@ def plot_tip_error(
         unit: ``"m"``, ``"mm"`` or ``"um"`` (µm) for the error axis.
         log: logarithmic error axis; zero errors (e.g. at t = 0) leave a gap.
         ax: axes to draw into; a new figure is made if omitted.
+        title: the axes' title (default, on a new figure: the cases and the robot, from the
+            results' metadata).
     """
     _check_results(results)
     if unit not in TIP_ERROR_UNITS:
@@ -73,6 +77,9 @@ def plot_tip_error(
     factor, unit_label = TIP_ERROR_UNITS[unit]
     if ax is None:
         ax = Figure(figsize=(6.4, 3.6), layout="constrained").add_subplot()
+        title = f"Tip error: {describe(results)}" if title is None else title
+    if title:
+        ax.set_title(title)
     for label, result in results.items():
         ax.plot(result.t, result.tip_error * factor, label=str(label))
     if log:
@@ -80,7 +87,7 @@ def plot_tip_error(
     ax.set_xlabel(_TIME_LABEL)
     ax.set_ylabel(f"Tip error [{unit_label}]")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="best")  # the corner the curves leave most free
     return _root_figure(ax)
 
 
@@ -89,7 +96,8 @@ def plot_joint_torques(
 ) -> Figure:
     """Actuator torque vs time, one subplot per joint, one line per labelled result.
 
-    All results must have the same ``joint_names``; they title the subplots.
+    All results must have the same ``joint_names``; they title the subplots; the figure's
+    title names the cases and the robot.
     """
     _check_results(results)
     joint_names = _common_joint_names(results)
@@ -98,8 +106,10 @@ def plot_joint_torques(
         for label, result in results.items():
             ax.plot(result.t, result.joint_torque[:, i], label=str(label))
         ax.set_ylabel("Torque [N·m]")
-    axes[0].legend()
-    return _root_figure(axes[0])
+    axes[0].legend(loc="best")  # the corner the curves leave most free
+    root = _root_figure(axes[0])
+    root.suptitle(f"Joint torques: {describe(results)}")
+    return root
 
 
 def plot_vehicle_motion(result: SimulationResult, *, fig: Figure | None = None) -> Figure:
@@ -118,7 +128,8 @@ def plot_vehicle_motion(result: SimulationResult, *, fig: Figure | None = None) 
     rotation_ax.set_xlabel(_TIME_LABEL)
     for ax in (translation_ax, rotation_ax):
         ax.grid(True, alpha=0.3)
-        ax.legend(title="about" if ax is rotation_ax else None)
+        ax.legend(title="about" if ax is rotation_ax else None, loc="best")
+    fig.suptitle(f"Vehicle motion: {describe({'': result})}")
     return fig
 
 
@@ -136,8 +147,27 @@ def plot_joint_angles(result: SimulationResult, *, fig: Figure | None = None) ->
             label="commanded",
         )
         ax.set_ylabel("Angle [deg]")
-    axes[0].legend()
-    return _root_figure(axes[0])
+    axes[0].legend(loc="best")
+    root = _root_figure(axes[0])
+    root.suptitle(f"Joint angles: {describe({'': result})}")
+    return root
+
+
+def describe(results: Mapping[str, SimulationResult]) -> str:
+    """ "S4, S5 — paper_arm": the results' cases (their labels, or the metadata's case) and
+    the robot (the mounted arm's name, else the URDF's file name), for a figure's title."""
+    cases, robots = [], []
+    for label, result in results.items():
+        meta = result.metadata
+        case = str(label) or str(meta.get("case", "run"))
+        if case not in cases:
+            cases.append(case)
+        model = meta.get("spec", {}).get("model", {}) if hasattr(meta, "get") else {}
+        robot = model.get("arm") or Path(str(model.get("urdf", ""))).stem
+        if robot and robot not in robots:
+            robots.append(robot)
+    text = ", ".join(cases)
+    return f"{text} — {', '.join(robots)}" if robots else text
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 120) -> Path:

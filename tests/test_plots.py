@@ -256,3 +256,18 @@ def test_plots_never_import_pyplot():
     package_root = Path(flexmm.plots.__file__).parents[1]
     run = subprocess.run([sys.executable, "-c", code], cwd=package_root, check=False)
     assert run.returncode == 0
+
+
+def test_figures_are_titled_with_the_case_and_the_robot(tmp_path):
+    """Run figures name what they show: the case (its label) and the robot."""
+    import flexmm
+    from flexmm.plots import describe, plot_joint_torques, plot_vehicle_motion
+    from flexmm.studies.cases import case_system
+
+    s5 = flexmm.simulate(case_system("S5R"), name="S5R")
+    assert describe({"S5R": s5}) == "S5R — paper_arm"
+    fig = plot_tip_error({"S5R": s5})
+    assert fig.axes[0].get_title() == "Tip error: S5R — paper_arm"
+    assert plot_joint_torques({"S5R": s5})._suptitle.get_text() == "Joint torques: S5R — paper_arm"
+    assert "S5R — paper_arm" in plot_vehicle_motion(s5)._suptitle.get_text()
+    assert fig.axes[0].get_legend()._loc == 0  # "best": the corner the curves leave free
