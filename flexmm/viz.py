@@ -35,12 +35,16 @@ scene for a Jupyter cell or an HTML file starts meshcat's local server (zmq + we
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import dataclasses
+import functools
 import io
+import json
 import math
 import numbers
 import os
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +58,7 @@ try:
     import meshcat.geometry as mg
     import meshcat.path
     import meshcat.visualizer
+    import umsgpack
 except ImportError as exc:  # pragma: no cover - exercised by a test that hides meshcat
     raise ImportError(
         "flexmm.viz needs meshcat for 3D playback, which is not installed: "
@@ -71,6 +76,7 @@ from flexmm.results import SimulationResult
 __all__ = [
     "CAPTION_PATH",
     "COMMANDED_PATH_COLOR",
+    "DISPLAY_FACE_BUDGET",
     "GHOST_COLOR",
     "GHOST_OPACITY",
     "GHOST_SCALE",
@@ -96,6 +102,13 @@ GHOST_SCALE = 0.6
 #: Colours of the drawn payload's path and of the commanded payload path.
 TIP_PATH_COLOR = 0xE0201B
 COMMANDED_PATH_COLOR = 0x1F5FBF
+#: Most triangles a URDF mesh is drawn with: a larger mesh is decimated (vertex clustering)
+#: for display only (the model, its inertias and its checks never see it). The UR meshes
+#: of example-robot-data have 13 000 - 37 000 faces each, 1 - 2.4 MB of COLLADA text,
+#: finer than a playback shows (a link spans a few hundred pixels); 5 000 faces keep each
+#: part's outline within about 1 % of its size and cost about 150 KB of the page (float32
+#: vertices and uint32 indices, base64), so a UR10's playback page stays near 1 MB.
+DISPLAY_FACE_BUDGET = 5000
 
 _Rgba = tuple[float, float, float, float]
 _DEFAULT_RGBA: _Rgba = (0.6, 0.6, 0.65, 1.0)  # a URDF visual without a colour
@@ -609,10 +622,14 @@ class Playback:
 
     def static_html(self) -> str:
         """One self-contained HTML page (meshcat's static export, ``vis.static_html()``)
-        with the scene and the animation; the server is started and stopped here."""
+        with the scene and the animation; the server is started and stopped here.
+
+        Each large buffer (a mesh's data), which meshcat's export repeats in every command
+        that draws it (the arm and its ghost), is stored once in the page
+        (`_share_buffers`)."""
         with _temporary_visualizer() as vis:
             self.populate(vis)
-            html = vis.static_html()
+            html = _share_buffers(vis.static_html())
         title = " - ".join(self.caption[:2]).replace("<", "").replace("&", "and")
         return html.replace("<title>MeshCat</title>", f"<title>{title}</title>", 1)
 
@@ -701,8 +718,14 @@ def _shape_object(
 
 
 def _mesh_geometry(file: Path | None):
+    """The meshcat geometry of a mesh file: the file itself, or, for a mesh of more than
+    `DISPLAY_FACE_BUDGET` faces, its decimation (a buffer geometry of vertices and faces)."""
     if file is None:
         raise FlexmmError("a mesh visual without a file")
+    stat = file.stat()
+    decimated = _decimated_mesh(str(file), stat.st_mtime_ns, stat.st_size, DISPLAY_FACE_BUDGET)
+    if decimated is not None:
+        return mg.TriangularMeshGeometry(*decimated)
     suffix = file.suffix.lower()
     if suffix == ".stl":
         return mg.StlMeshGeometry.from_file(str(file))
@@ -712,6 +735,75 @@ def _mesh_geometry(file: Path | None):
 
     mesh = trimesh.load(str(file), force="mesh")
     return mg.StlMeshGeometry.from_stream(io.BytesIO(mesh.export(file_obj=None, file_type="stl")))
+
+
+@functools.lru_cache(maxsize=64)
+def _decimated_mesh(
+    file: str, mtime_ns: int, size: int, budget: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices (V, 3) float32, faces (F, 3) uint32) of ``file`` decimated to at most
+    ``budget`` faces, or None when it has no more than ``budget`` faces or trimesh cannot
+    read it (then the file is drawn as it is). Cached by file, modification time and size."""
+    try:
+        import trimesh
+
+        mesh = trimesh.load(file, force="mesh")
+        vertices = np.asarray(mesh.vertices, dtype=float)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+    except Exception:  # a format or a dependency trimesh lacks: meshcat reads the file
+        return None
+    if len(faces) <= budget:
+        return None
+    vertices, faces = _cluster_vertices(vertices, faces, budget)
+    return vertices.astype(np.float32), faces.astype(np.uint32)
+
+
+def _cluster_vertices(
+    vertices: np.ndarray, faces: np.ndarray, budget: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Decimate a triangle mesh by vertex clustering to at most ``budget`` faces.
+
+    The vertices are binned in a grid of cubic cells, each cell's vertices replaced by their
+    mean; the faces whose corners fall in fewer than three cells (and repeats) are dropped.
+    The finest grid (cells along the mesh's longest side, found by bisection) that leaves at
+    most ``budget`` faces is used."""
+    low = vertices.min(axis=0)
+    extent = float(np.max(vertices.max(axis=0) - low)) or 1.0
+
+    def collapse(cells: int) -> tuple[np.ndarray, np.ndarray]:
+        cell = np.minimum(np.floor((vertices - low) * (cells / extent)), cells).astype(np.int64)
+        key = (cell[:, 0] * (cells + 1) + cell[:, 1]) * (cells + 1) + cell[:, 2]
+        _, cluster = np.unique(key, return_inverse=True)
+        cluster = cluster.reshape(-1)
+        count = np.bincount(cluster)
+        merged = np.stack(
+            [np.bincount(cluster, weights=vertices[:, i]) / count for i in range(3)], axis=1
+        )
+        corners = cluster[faces]
+        keep = (
+            (corners[:, 0] != corners[:, 1])
+            & (corners[:, 1] != corners[:, 2])
+            & (corners[:, 0] != corners[:, 2])
+        )
+        corners = corners[keep]
+        ordered = np.sort(corners, axis=1)
+        size = int(cluster.max()) + 1
+        face_key = (ordered[:, 0] * size + ordered[:, 1]) * size + ordered[:, 2]
+        _, first = np.unique(face_key, return_index=True)
+        corners = corners[np.sort(first)]
+        used, remapped = np.unique(corners, return_inverse=True)
+        return merged[used], remapped.reshape(-1, 3)
+
+    coarse, fine = 1, 1024
+    best = collapse(coarse)
+    while fine - coarse > 1:
+        middle = (coarse + fine) // 2
+        candidate = collapse(middle)
+        if len(candidate[1]) <= budget:
+            coarse, best = middle, candidate
+        else:
+            fine = middle
+    return best
 
 
 def _trail(points: np.ndarray, color: int, size: float = 0.012) -> _SceneObject:
@@ -759,6 +851,115 @@ def _caption_png(lines: tuple[str, ...]) -> tuple[bytes, float]:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", facecolor="white")
     return buffer.getvalue(), width / height
+
+
+#: A buffer of a meshcat command this large (bytes) or larger is stored once in the page.
+_SHARED_BUFFER_BYTES = 4096
+#: One command of meshcat's static page (``meshcat.servers.zmqserver.create_command``).
+_PAGE_COMMAND = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
+    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
+    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
+)
+#: The page's decoder: `_share_buffers`' table of buffers and its commands' pieces.
+_PAGE_DECODER = """
+var flexmm_buffers = %s;
+var flexmm_decoded = {};
+function flexmm_bytes(text) {
+    var raw = atob(text);
+    var bytes = new Uint8Array(raw.length);
+    for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
+    return bytes;
+}
+function flexmm_command(pieces) {
+    var parts = pieces.map(function (piece) {
+        if (typeof piece !== "number") return flexmm_bytes(piece);
+        if (!(piece in flexmm_decoded)) flexmm_decoded[piece] = flexmm_bytes(flexmm_buffers[piece]);
+        return flexmm_decoded[piece];
+    });
+    var length = parts.reduce(function (total, part) { return total + part.length; }, 0);
+    var bytes = new Uint8Array(length);
+    var offset = 0;
+    for (var part of parts) { bytes.set(part, offset); offset += part.length; }
+    viewer.handle_command_bytearray(bytes);
+}
+"""
+
+
+def _large_buffers(item: Any) -> Iterator[bytes]:
+    """The large binary and text leaves of an unpacked meshcat command, in packing order."""
+    if isinstance(item, dict):
+        for key, value in item.items():
+            yield from _large_buffers(key)
+            yield from _large_buffers(value)
+    elif isinstance(item, (list, tuple)):
+        for value in item:
+            yield from _large_buffers(value)
+    elif isinstance(item, umsgpack.Ext):
+        if len(item.data) >= _SHARED_BUFFER_BYTES:
+            yield bytes(item.data)
+    elif isinstance(item, (bytes, bytearray)):
+        if len(item) >= _SHARED_BUFFER_BYTES:
+            yield bytes(item)
+    elif isinstance(item, str):
+        encoded = item.encode("utf-8")
+        if len(encoded) >= _SHARED_BUFFER_BYTES:
+            yield encoded
+
+
+def _share_buffers(html: str) -> str:
+    """meshcat's static page with every large buffer stored once.
+
+    meshcat's page replays each command from its own base64 msgpack blob, so a mesh drawn
+    twice (an arm link and its ghost) is in the page twice. Here each command is cut into
+    pieces: its large buffers (`_large_buffers`: a mesh file's bytes or text, a geometry's
+    vertex and index arrays) become references into one table, each distinct buffer
+    in it once, and the bytes between them stay literal; the page joins the pieces and
+    hands the same bytes to the viewer (``viewer.handle_command_bytearray``), in the
+    commands' order."""
+    table: dict[bytes, int] = {}
+
+    def command(match: re.Match[str]) -> str:
+        blob = base64.b64decode(match.group(1))
+        pieces: list[str | int] = []
+        start = 0
+        for buffer in _large_buffers(umsgpack.unpackb(blob)):
+            at = blob.find(buffer, start)
+            if at < 0:  # not stored verbatim (never seen): left in the literal bytes
+                continue
+            if at > start:
+                pieces.append(base64.b64encode(blob[start:at]).decode("ascii"))
+            pieces.append(table.setdefault(buffer, len(table)))
+            start = at + len(buffer)
+        if start < len(blob) or not pieces:
+            pieces.append(base64.b64encode(blob[start:]).decode("ascii"))
+        return f"flexmm_command({json.dumps(pieces)});"
+
+    body = _PAGE_COMMAND.sub(command, html)
+    first = body.find("flexmm_command(")
+    if first < 0:
+        return html
+    buffers = [base64.b64encode(buffer).decode("ascii") for buffer in table]
+    decoder = _PAGE_DECODER % json.dumps(buffers)
+    return body[:first] + decoder + body[first:]
+
+
+def _page_commands(html: str) -> list[bytes]:
+    """The msgpack bytes of every command a page replays: a `_share_buffers` page or
+    meshcat's own (for tests and inspection)."""
+    found = re.search(r"var flexmm_buffers = (\[.*?\]);\n", html, re.DOTALL)
+    if found is None:
+        return [base64.b64decode(blob) for blob in _PAGE_COMMAND.findall(html)]
+    buffers = [base64.b64decode(text) for text in json.loads(found.group(1))]
+    commands = []
+    for pieces in re.findall(r"flexmm_command\((\[.*?\])\);", html):
+        commands.append(
+            b"".join(
+                buffers[piece] if isinstance(piece, int) else base64.b64decode(piece)
+                for piece in json.loads(pieces)
+            )
+        )
+    return commands
 
 
 @contextlib.contextmanager

@@ -24,8 +24,6 @@ from flexmm.dynamics.motion_history import body_motion
 from flexmm.errors import FlexmmError
 from flexmm.studies.cases import case_system
 
-_COMMAND = re.compile(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)")
-
 
 @pytest.fixture(scope="module")
 def s5():
@@ -45,8 +43,9 @@ def s1():
 
 
 def _commands(html: str) -> list[dict]:
-    """The meshcat commands a static page replays (msgpack blobs in data: URLs)."""
-    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in _COMMAND.findall(html)]
+    """The meshcat commands a static page replays (msgpack blobs: in data: URLs, meshcat's
+    page, or pieces of a table of shared buffers, flexmm's)."""
+    return [umsgpack.unpackb(blob) for blob in viz._page_commands(html)]
 
 
 def _meshcat_servers() -> list[int]:
@@ -330,3 +329,59 @@ def test_show_draws_into_a_given_visualizer(s5_playback):
         assert s5_playback.show(vis) is vis
         commands = _commands(vis.static_html())
     assert any(c["type"] == "set_animation" for c in commands)
+
+
+#: Bound on the UR5-on-vehicle playback page, bytes: meshcat's viewer (0.85 MB of script),
+#: the animation (0.45 MB) and the seven UR5 meshes once each, five decimated to
+#: `viz.DISPLAY_FACE_BUDGET` faces (1 MB); it was 14.6 MB with every mesh in full, twice.
+UR5_PAGE_BOUND = 3_000_000
+
+
+@pytest.fixture(scope="module")
+def ur5_playback():
+    spec = flexmm.load_spec(flexmm.paper_spec_path().parent / "ur5_on_vehicle.toml")
+    system = flexmm.build_system(spec, flexmm.SystemOptions(locked=False, flexible=True))
+    return viz.Playback(system, flexmm.simulate(system, name="UR5"))
+
+
+def test_the_ur5_page_holds_each_mesh_once_and_is_small(ur5_playback, tmp_path):
+    html = ur5_playback.save_html(tmp_path / "ur5.html").read_text()
+    assert len(html.encode("utf-8")) < UR5_PAGE_BOUND
+    files = {
+        shape.mesh_file
+        for shapes in ur5_playback.visuals.values()
+        for shape in shapes
+        if shape.kind == "mesh"
+    }
+    assert len(files) == 7  # base, shoulder, upper arm, forearm, three wrists
+    for file in files:
+        geometry = viz._mesh_geometry(file).lower({})
+        buffers = list(viz._large_buffers(geometry))
+        assert buffers, file
+        for buffer in buffers:
+            assert html.count(base64.b64encode(buffer).decode()) == 1, file
+    # the upper arm is a tube in the robot, a mesh in the ghost: drawn decimated
+    upper_arm = next(s for s in ur5_playback.visuals["upper_arm_link"] if s.kind == "mesh")
+    lowered = viz._mesh_geometry(upper_arm.mesh_file).lower({})
+    assert lowered["type"] == "BufferGeometry"
+    faces = len(lowered["data"]["index"]["array"].data) // 12
+    assert 0.8 * viz.DISPLAY_FACE_BUDGET < faces <= viz.DISPLAY_FACE_BUDGET
+    # every mesh is still drawn, by the robot and by the ghost, and every link moves
+    commands = _commands(html)
+    objects = {c["path"] for c in commands if c["type"] == "set_object"}
+    expected = {f"/meshcat/{p}" for p in ur5_playback.scene_objects() if not p.startswith("/")}
+    assert expected <= objects
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    animated = {a["path"] for a in animation["animations"]}
+    assert {f"/meshcat/{p}" for p in ur5_playback.animated_transforms()} == animated
+
+
+def test_decimation_keeps_the_outline_within_the_budget():
+    trimesh = pytest.importorskip("trimesh")
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.1)  # 20 480 faces
+    vertices, faces = viz._cluster_vertices(
+        np.asarray(sphere.vertices), np.asarray(sphere.faces), 2000
+    )
+    assert 1000 < len(faces) <= 2000
+    assert faces.max() == len(vertices) - 1
+    np.testing.assert_allclose(np.linalg.norm(vertices, axis=1), 0.1, rtol=0.02)
