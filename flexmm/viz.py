@@ -747,8 +747,8 @@ def _decimated_mesh(
     try:
         import trimesh
 
-        mesh = trimesh.load(file, force="mesh")
-        vertices = np.asarray(mesh.vertices, dtype=float)
+        mesh: Any = trimesh.load(file, force="mesh")
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
         faces = np.asarray(mesh.faces, dtype=np.int64)
     except Exception:  # a format or a dependency trimesh lacks: meshcat reads the file
         return None
