@@ -123,20 +123,6 @@ def test_round_trip_is_bit_for_bit(tmp_path):
     assert list(loaded.extra) == list(rich_extra())
 
 
-def commit_by_hand(folder, arrays):
-    """Write ``arrays`` as the folder's npz and commit it in metadata.json, as save() would
-    (content-addressed name, sha256), without save()'s checks."""
-    scratch = folder / "scratch.npz"
-    np.savez(scratch, **arrays)
-    digest = hashlib.sha256(scratch.read_bytes()).hexdigest()
-    name = f"results-{digest[:16]}.npz"
-    os.replace(scratch, folder / name)
-    path = folder / METADATA_FILE
-    document = json.loads(path.read_text())
-    document.update(npz_file=name, npz_sha256=digest)
-    path.write_text(json.dumps(document))
-
-
 def test_load_result_function_matches_classmethod(tmp_path):
     result = make_result()
     result.save(tmp_path)
@@ -324,7 +310,7 @@ def test_load_newer_format_version(tmp_path):
         SimulationResult.load(tmp_path)
 
 
-def test_load_npz_lacking_an_array(tmp_path):
+def test_load_npz_lacking_an_array(tmp_path, commit_by_hand):
     # A consistent hash but an incomplete archive: written by hand, not by save().
     result = make_result()
     result.save(tmp_path)

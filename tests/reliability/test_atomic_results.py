@@ -7,7 +7,6 @@ corrupted and foreign results folders give a clear ResultsError.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import random
@@ -219,35 +218,18 @@ def test_malformed_metadata_is_refused(saved, text, expected):
         load_result(saved)
 
 
-def _recommit(folder: Path, arrays: dict, **changes) -> None:
-    """Store ``arrays`` as the npz and rewrite metadata.json with ``changes``, the npz's
-    true hash and its content-addressed name: a foreign but self-consistent folder."""
-    import hashlib
-
-    _npz(folder).unlink()
-    scratch = folder / "scratch.npz"
-    np.savez(scratch, **arrays)
-    digest = hashlib.sha256(scratch.read_bytes()).hexdigest()
-    name = f"results-{digest[:16]}.npz"
-    os.replace(scratch, folder / name)
-    path = folder / METADATA_FILE
-    document = json.loads(path.read_text())
-    document.update(changes, npz_file=name, npz_sha256=digest)
-    path.write_text(json.dumps(document))
-
-
-def test_a_foreign_npz_with_a_matching_hash_is_refused(saved):
-    _recommit(saved, {"weights": np.ones(3)})
+def test_a_foreign_npz_with_a_matching_hash_is_refused(saved, commit_by_hand):
+    commit_by_hand(saved, {"weights": np.ones(3)})
     with pytest.raises(ResultsError, match="lacks the arrays"):
         load_result(saved)
 
 
-def test_a_pickled_array_is_never_unpickled(saved):
+def test_a_pickled_array_is_never_unpickled(saved, commit_by_hand):
     with np.load(_npz(saved)) as archive:
         arrays = {name: archive[name] for name in archive.files}
     evil = np.empty(1, dtype=object)
     evil[0] = {"payload": 1}  # unpickling runs code; load must refuse, not unpickle
-    _recommit(saved, {"evil": evil, **arrays}, extra_arrays=["coordinates", "evil"])
+    commit_by_hand(saved, {"evil": evil, **arrays}, extra_arrays=["coordinates", "evil"])
     with pytest.raises(ResultsError, match="corrupt or unreadable"):
         load_result(saved)
 
@@ -259,11 +241,11 @@ def test_metadata_with_nan_is_refused(saved):
         load_result(saved)
 
 
-def test_inconsistent_stored_arrays_are_refused(saved):
+def test_inconsistent_stored_arrays_are_refused(saved, commit_by_hand):
     with np.load(_npz(saved)) as archive:
         arrays = {name: archive[name] for name in archive.files}
     arrays["tip_error"] = arrays["tip_error"] * 1e3  # an error stored in mm
-    _recommit(saved, arrays)
+    commit_by_hand(saved, arrays)
     with pytest.raises(ResultsError, match="stored result is invalid"):
         load_result(saved)
 
