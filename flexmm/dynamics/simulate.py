@@ -35,8 +35,8 @@ from flexmm.dynamics.validity import (
     RUNAWAY_FACTOR,
     THRESHOLDS,
     VALIDITY_MODES,
+    ValidityTracker,
     check_validity,
-    first_runaway,
     linearisation_validity,
 )
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
@@ -384,6 +384,7 @@ def simulate(
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
     sink = _RunSink(system, times, len(x0))
+    tracker = ValidityTracker(system)
     term_step = system.spec.simulation.term_step
     march(
         stream.blocks(),
@@ -397,12 +398,18 @@ def simulate(
         total_steps=len(times) - 1,
         nonlinear=nonlinear,
         group=max(1, round(term_step / step)),
-        runaway=lambda start, t, x: _stop_runaway(system, start, t, x),
+        runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
     )
     if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
         progress(1.0)
     meta = run_metadata(system, "perturbation", step, case=name)
-    report = linearisation_validity(system, times, sink.x)
+    # the march measured each block as it came; a run it did not march (every coordinate
+    # prescribed) is measured here
+    report = (
+        tracker.report()
+        if tracker.steps == len(times)
+        else linearisation_validity(system, times, sink.x)
+    )
     meta["validity"] = report.as_dict()
     check_validity(report, validity, source=name)
     extra = {"coordinates": sink.x[:, :n], "coordinate_rates": sink.v[:, :n]}
@@ -466,10 +473,13 @@ class _RunSink:
         self.outputs.add(start, configurations)
 
 
-def _stop_runaway(system: RobotSystem, start: int, times: np.ndarray, x: np.ndarray) -> None:
-    """A `DivergenceError` at the first step of the block (starting at grid step ``start``)
-    where the run left the linear model by `RUNAWAY_FACTOR` × an error threshold."""
-    runaway = first_runaway(system, x)
+def _stop_runaway(
+    system: RobotSystem, tracker: ValidityTracker, start: int, times: np.ndarray, x: np.ndarray
+) -> None:
+    """The block's measures into ``tracker``, and a `DivergenceError` at its first step
+    (grid step ``start`` + k) where the run left the linear model by `RUNAWAY_FACTOR` × an
+    error threshold."""
+    runaway = tracker.add(times, x)
     if runaway is not None:
         k, quantity, where, value = runaway
         raise DivergenceError(

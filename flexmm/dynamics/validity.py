@@ -47,6 +47,7 @@ __all__ = [
     "VALIDITY_MODES",
     "Measure",
     "ValidityReport",
+    "ValidityTracker",
     "check_validity",
     "first_runaway",
     "linearisation_validity",
@@ -130,10 +131,21 @@ class ValidityReport:
 RUNAWAY_FACTOR = 10.0
 
 
+def _link_lengths(system: RobotSystem) -> list[float]:
+    """Each flexible link's length: the largest distance between two of its FE nodes, m."""
+    lengths = []
+    for item in system.perturbation.flexible:
+        positions = item.link.body.node_positions
+        span = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2).max()
+        lengths.append(float(span))
+    return lengths
+
+
 def _histories(
-    system: RobotSystem, coordinates: np.ndarray
+    system: RobotSystem, coordinates: np.ndarray, lengths: list[float] | None = None
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Each quantity's value at every step (steps,) and where it is largest at that step."""
+    """Each quantity's value at every step (steps,) and where it is largest at that step;
+    ``lengths``: `_link_lengths` (computed if not given)."""
     pert = system.perturbation
     x = np.asarray(coordinates, dtype=float)[:, : pert.size]
     steps = len(x)
@@ -153,13 +165,10 @@ def _histories(
         full = np.zeros((steps, pert.n_full))
         full[:, pert.kept] = x
         rotations, deflections, link_names = [], [], []
-        for item in pert.flexible:
+        lengths = _link_lengths(system) if lengths is None else lengths
+        for item, length in zip(pert.flexible, lengths, strict=True):
             link = item.link
             nodes = (full[:, item.eta] @ link.psi.T).reshape(steps, -1, 6)  # nodal displacements
-            positions = link.body.node_positions
-            length = float(
-                np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2).max()
-            )
             rotations.append(np.linalg.norm(nodes[:, :, 3:], axis=2).max(axis=1))
             deflections.append(
                 np.linalg.norm(nodes[:, :, :3], axis=2).max(axis=1) / max(length, 1e-300)
@@ -176,21 +185,51 @@ def _histories(
     return out
 
 
+class ValidityTracker:
+    """A run's measures gathered as its coordinates come, block by block: each block is
+    checked for a runaway (`add`) and the run's largest values kept, so the report
+    (`report`) needs no second pass over the whole history."""
+
+    def __init__(self, system: RobotSystem):
+        self.system = system
+        self.steps = 0
+        self._lengths = _link_lengths(system)
+        self._largest: dict[str, Measure] = {}
+
+    def add(self, times: np.ndarray, coordinates: np.ndarray) -> tuple[int, str, str, float] | None:
+        """Take the next steps' ``coordinates`` (steps, ≥ n) at ``times`` (s); returns the
+        first step among them at which a measure passes `RUNAWAY_FACTOR` × its error
+        threshold, as (step index in ``coordinates``, quantity, where, value), or None."""
+        t = np.asarray(times, dtype=float)
+        first = None
+        for name, (values, where) in _histories(self.system, coordinates, self._lengths).items():
+            if values.size:
+                k = int(np.argmax(values))
+                kept = self._largest.get(name)
+                if kept is None or values[k] > kept.value:  # the earliest of equal largest
+                    self._largest[name] = Measure(float(values[k]), str(where[k]), float(t[k]))
+            if name not in THRESHOLDS:
+                continue
+            beyond = np.flatnonzero(~(values <= RUNAWAY_FACTOR * THRESHOLDS[name][1]))  # NaN
+            if beyond.size and (first is None or beyond[0] < first[0]):
+                k = int(beyond[0])
+                first = (k, name, str(where[k]), float(values[k]))
+        self.steps += len(t)
+        return first
+
+    def report(self) -> ValidityReport:
+        """The measures of the steps taken so far."""
+        return ValidityReport(dict(self._largest))
+
+
 def linearisation_validity(
     system: RobotSystem, times: np.ndarray, coordinates: np.ndarray
 ) -> ValidityReport:
     """The measures of a run of ``system``: ``coordinates`` (steps, ≥ n) the perturbation
     coordinates at ``times`` (s), any sensor states after them."""
-    t = np.asarray(times, dtype=float)
-    measures = {}
-    for name, (values, where) in _histories(system, coordinates).items():
-        k = int(np.argmax(values)) if values.size else 0
-        measures[name] = Measure(
-            float(values[k]) if values.size else 0.0,
-            str(where[k]) if values.size else "",
-            float(t[k]) if values.size else 0.0,
-        )
-    return ValidityReport(measures)
+    tracker = ValidityTracker(system)
+    tracker.add(times, coordinates)
+    return tracker.report()
 
 
 def first_runaway(
@@ -198,15 +237,7 @@ def first_runaway(
 ) -> tuple[int, str, str, float] | None:
     """The first step at which a measure passes `RUNAWAY_FACTOR` × its error threshold, as
     (step index in ``coordinates``, quantity, where, value); None if none does."""
-    first = None
-    for name, (values, where) in _histories(system, coordinates).items():
-        if name not in THRESHOLDS:
-            continue
-        beyond = np.flatnonzero(~(values <= RUNAWAY_FACTOR * THRESHOLDS[name][1]))  # NaN too
-        if beyond.size and (first is None or beyond[0] < first[0]):
-            k = int(beyond[0])
-            first = (k, name, str(where[k]), float(values[k]))
-    return first
+    return ValidityTracker(system).add(np.zeros(len(coordinates)), coordinates)
 
 
 def check_validity(report: ValidityReport, mode: str = "error", *, source: str = "run") -> None:

@@ -53,6 +53,10 @@ def test_the_measures_are_the_largest_values_of_the_coordinates():
     rotation = np.linalg.norm(coordinates[:, 3:6], axis=1)
     m = report.measures["vehicle_rotation_rad"]
     assert m.value == rotation.max() and m.time == result.t[np.argmax(rotation)]
+    # measured block by block during the march, the same as in one pass afterwards
+    assert dict(result.metadata["validity"]) == {
+        k: dict(v) if isinstance(v, dict) else v for k, v in report.as_dict().items()
+    }
 
 
 def test_a_soft_arm_far_beyond_small_deflections_is_a_named_validity_error():
