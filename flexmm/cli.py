@@ -6,6 +6,8 @@
     flexmm report [--out flexmm-report]    the reproduction report
     flexmm calibrate                        recompute the two calibrations
     flexmm cases                            list the cases
+    flexmm init ROBOT --out FILE [--fixed-base] [--flexible all|LINK,...] [--tip-link LINK]
+                [--vehicle-link LINK]      a first sidecar for any URDF robot
 
 Exit codes: 0 success, 2 bad input, 3 numerical failure, 1 internal error (a bug), 130
 interrupted. Errors go to stderr without a traceback unless ``--debug`` (accepted anywhere on
@@ -362,8 +364,10 @@ def _cmd_run(args) -> int:
     print(
         f"\n{who}: peak torques "
         + ", ".join(
-            f"{j} {p:.4g} / {lim:g} N·m"
-            for j, p, lim in zip(check.joints, check.peak, check.limit, strict=True)
+            f"{j} {p:.4g} / {lim:g} {'N' if prismatic else 'N·m'}"
+            for j, p, lim, prismatic in zip(
+                check.joints, check.peak, check.limit, system.models.prismatic, strict=True
+            )
         )
         + f" ({check.source})"
         + (
@@ -405,6 +409,41 @@ def _print_lift_off(result) -> None:
             f"  corner {c['corner']} ({c['name']}): normal force {c['min_normal_force_N']:.0f} "
             f"to {c['max_normal_force_N']:.0f} N"
         )
+
+
+def _cmd_init(args) -> int:
+    from flexmm.io import write_file_atomically
+    from flexmm.model.sidecar_init import init_sidecar
+
+    out = Path(args.out)
+    if out.suffix != ".toml":
+        raise ValueError(f"--out {args.out}: expected a sidecar file name ending in .toml")
+    if not out.parent.resolve().is_dir():
+        raise ValueError(f"--out {args.out}: the folder {out.parent} does not exist")
+    flexible: tuple[str, ...] | str = ()
+    if args.flexible:
+        names = tuple(n.strip() for n in args.flexible.split(",") if n.strip())
+        flexible = "all" if names == ("all",) else names
+    draft = init_sidecar(
+        args.robot,
+        out=out,
+        fixed_base=args.fixed_base,
+        flexible=flexible,
+        tip_link=args.tip_link,
+        vehicle_link=args.vehicle_link,
+    )
+    write_file_atomically(out, lambda handle: handle.write(draft.text.encode()))
+    print(f"wrote {out}: {len(draft.arm_joints)} arm joints ({', '.join(draft.arm_joints)})")
+    print(f"  tip link {draft.tip_link}; held joints: {', '.join(draft.held_joints) or 'none'}")
+    print(f"  flexible links: {', '.join(draft.flexible) or 'none'}")
+    for note in draft.notes:
+        print(f"  note: {note}")
+    print(
+        f"  run it: flexmm run S5 --spec {out}"
+        if not args.fixed_base
+        else f"  run it: flexmm run S4 --spec {out}"
+    )
+    return 0
 
 
 def _cmd_cases(args) -> int:
@@ -551,6 +590,31 @@ def _parser() -> argparse.ArgumentParser:
         "--model", default=None, help="URDF replacing the spec's model.urdf (default: the spec's)"
     )
     modes.set_defaults(func=_cmd_modes)
+
+    init = sub.add_parser("init", help="write a first sidecar for a URDF robot (runs as written)")
+    init.add_argument("robot", help="an example-robot-data robot name (e.g. panda) or a URDF file")
+    init.add_argument("--out", required=True, help="the sidecar file to write (.toml)")
+    init.add_argument(
+        "--fixed-base",
+        action="store_true",
+        help="weld the URDF's root to the ground (default: on the paper's vehicle)",
+    )
+    init.add_argument(
+        "--flexible",
+        default="",
+        help="'all' or comma-separated link names modelled as aluminium tubes "
+        "(default: none, rigid links)",
+    )
+    init.add_argument(
+        "--tip-link", default=None, help="the tip link (default: the end of the longest chain)"
+    )
+    init.add_argument(
+        "--vehicle-link",
+        default=None,
+        help="the robot's own mobile base as the vehicle, on springs at its wheels "
+        "(default: the paper's vehicle)",
+    )
+    init.set_defaults(func=_cmd_init)
 
     calibrate = sub.add_parser(
         "calibrate", help="recompute the two calibrations and write them as calibration files"

@@ -37,6 +37,8 @@ class PDController(Controller):
         feedforward_kind: "gravity", "none" or "inverse_dynamics".
         rigid_model: the fixed-base Pinocchio model used for feed-forward.
         arm_q, arm_v: arm joint indices in that model's q and v.
+        continuous: per joint, True for a continuous joint ((cos θ, sin θ) at arm_q and
+            arm_q + 1 in q).
     """
 
     kp: np.ndarray
@@ -45,6 +47,9 @@ class PDController(Controller):
     rigid_model: pin.Model = field(repr=False, compare=False)
     arm_q: np.ndarray = field(repr=False, compare=False)
     arm_v: np.ndarray = field(repr=False, compare=False)
+    continuous: np.ndarray = field(
+        default_factory=lambda: np.zeros(0, bool), repr=False, compare=False
+    )
     _data: pin.Data = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -55,7 +60,12 @@ class PDController(Controller):
             return np.zeros(len(self.kp))
         model, data = self.rigid_model, self._data
         q = pin.neutral(model)
-        q[self.arm_q] = command.q
+        c = self.continuous
+        if c.any():
+            q[self.arm_q[~c]] = command.q[~c]
+            q[self.arm_q[c]], q[self.arm_q[c] + 1] = np.cos(command.q[c]), np.sin(command.q[c])
+        else:
+            q[self.arm_q] = command.q
         if self.feedforward_kind == "gravity":
             tau = pin.computeGeneralizedGravity(model, data, q)
         else:
@@ -110,6 +120,7 @@ def design_pd(spec: ControlSpec, models: RobotModels, design_joints: np.ndarray)
         rigid_model=model,
         arm_q=models.arm_q_fixed,
         arm_v=models.arm_v_fixed,
+        continuous=models.continuous,
     )
 
 

@@ -92,7 +92,7 @@ def controlled_equilibrium(
     """Configuration (nq) where gravity, suspension and controller balance at rest."""
     model = models.model(locked)
     data = model.createData()
-    arm_q, arm_v = models.arm_q(locked), models.arm_v(locked)
+    arm_v = models.arm_v(locked)
     q: np.ndarray = q_start.copy()
     zero_j = np.zeros(models.n_joints)
     residual = np.zeros(model.nv)
@@ -106,13 +106,14 @@ def controlled_equilibrium(
             placement = pin.XYZQUATToSE3(q[:7])
             generalized[:6] = suspension.wrench(placement, np.zeros(6))
             tangent[:6, :6] += suspension.stiffness_at(placement)
-        state = MeasuredState(q[arm_q], zero_j, np.zeros(6), np.zeros(6))
+        joints = models.joint_values(locked, q, near=command.q)
+        state = MeasuredState(joints, zero_j, np.zeros(6), np.zeros(6))
         generalized[arm_v] = controller.torque(0.0, command, state)
         # d τ_ctrl / d q_joint by central differences: the controller is a black box here.
         h = 1e-7
         for k, iv in enumerate(arm_v):
-            qp = q[arm_q].copy()
-            qm = q[arm_q].copy()
+            qp = joints.copy()
+            qm = joints.copy()
             qp[k] += h
             qm[k] -= h
             tp = controller.torque(

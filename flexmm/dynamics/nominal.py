@@ -154,7 +154,6 @@ class NominalMotion:
         self.model = models.model(locked)
         self.data = self.model.createData()
         self.trajectory = trajectory
-        self.arm_q = models.arm_q(locked)
         self.arm_v = models.arm_v(locked)
         self._base = models.configuration(locked, np.zeros(models.n_joints), vehicle_pose)
         self.vehicle_path = None if locked else vehicle_path
@@ -176,7 +175,7 @@ class NominalMotion:
         """Nominal Pinocchio configurations (N, nq) at every time."""
         times = np.asarray(times, dtype=float)
         q = np.tile(self._base, (len(times), 1))
-        q[:, self.arm_q] = self.trajectory.many(times)[0]
+        self.models.set_joints(self.locked, q, self.trajectory.many(times)[0])
         if self.vehicle_path is not None:
             q[:, :7] = self.vehicle_path.poses(times)
         return q
@@ -188,7 +187,7 @@ class NominalMotion:
         q = np.tile(self._base, (len(times), 1))
         v = np.zeros((len(times), self.nv))
         a = np.zeros((len(times), self.nv))
-        q[:, self.arm_q] = cmd_q
+        self.models.set_joints(self.locked, q, cmd_q)
         v[:, self.arm_v] = cmd_qd
         a[:, self.arm_v] = cmd_qdd
         if self.vehicle_path is not None:

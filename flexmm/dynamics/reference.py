@@ -61,7 +61,7 @@ def simulate_reference(
         from flexmm.dynamics.controller import JointCommand
 
         tau_joint = controller.torque(
-            t, JointCommand(q_cmd, qd_cmd, qdd_cmd), measured_state(system, t, q, v)
+            t, JointCommand(q_cmd, qd_cmd, qdd_cmd), measured_state(system, t, q, v, q_cmd)
         )
         tau = np.zeros(model.nv)
         tau[arm_v] = tau_joint

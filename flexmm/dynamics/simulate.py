@@ -138,6 +138,14 @@ def run_metadata(system: RobotSystem, method: str, step: float, **extra: Any) ->
         "locked": system.locked,
         "gravity": system.gravity,
         "prescribed_joints": system.controller is None,
+        # their values are m and their efforts N, not rad and N·m
+        "prismatic_joints": [
+            name
+            for name, prismatic in zip(
+                system.models.joint_names, system.models.prismatic, strict=False
+            )
+            if prismatic
+        ],
         "spec": _jsonable(spec),
         "spec_sha256": _sha256(spec.file) if Path(spec.file).is_file() else None,
         "urdf_sha256": _sha256(spec.model.urdf),
@@ -246,7 +254,7 @@ class _Outputs:
         self.model = models.model(locked)
         self.data = self.model.createData()
         self.tip = models.tip_frame(locked)
-        self.arm_q = models.arm_q(locked)
+        self.models, self.locked = models, locked
         self.times = times
         n = len(times)
         self.q_cmd = system.trajectory.many(times)[0]
@@ -254,7 +262,7 @@ class _Outputs:
         self.q_ref = models.configuration(locked, self.q_target[0])  # vehicle at reference
         self.tip_actual = np.zeros((n, 3))
         self.tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
-        self.arm = np.zeros((n, len(self.arm_q)))
+        self.arm = np.zeros((n, models.n_joints))
         self.base = None if locked else np.zeros((n, 7))
 
     def add(self, start: int, configurations: np.ndarray) -> None:
@@ -266,11 +274,13 @@ class _Outputs:
             pin.forwardKinematics(model, data, q)
             self.tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
             # rigid forward kinematics of the (reference) command: elastic joints at rest
-            q_ref[self.arm_q] = self.q_target[k]
+            self.models.set_joints(self.locked, q_ref, self.q_target[k])
             pin.forwardKinematics(model, data, q_ref)
             self.tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
         stop = start + len(configurations)
-        self.arm[start:stop] = configurations[:, self.arm_q]
+        self.arm[start:stop] = self.models.joint_values(
+            self.locked, configurations, near=self.q_cmd[start:stop]
+        )
         if self.base is not None:
             self.base[start:stop] = configurations[:, :7]
 
@@ -634,12 +644,16 @@ def _static_equilibrium(
     )
 
 
-def measured_state(system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray) -> MeasuredState:
+def measured_state(
+    system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray, command: np.ndarray
+) -> MeasuredState:
     """What the joint sensors and an IMU would report in configuration (q, v) at time t;
     the vehicle deviation is taken from its nominal pose at t, like the perturbation
-    coordinates."""
+    coordinates. A continuous joint's angle is read within π of ``command`` (the joint
+    command at t, rad or m), as an encoder counting turns would."""
     models = system.models
-    arm_q, arm_v = models.arm_q(system.locked), models.arm_v(system.locked)
+    arm_v = models.arm_v(system.locked)
+    joints = models.joint_values(system.locked, q, near=command)
     if system.locked:
         deviation = np.zeros(6)
         twist = np.zeros(6)
@@ -647,4 +661,4 @@ def measured_state(system: RobotSystem, t: float, q: np.ndarray, v: np.ndarray) 
         nominal = system.nominal.vehicle_placement(t)
         deviation = pin.log6(nominal.actInv(pin.XYZQUATToSE3(q[:7]))).vector
         twist = v[:6] - system.nominal.vehicle_twist(t)
-    return MeasuredState(q[arm_q], v[arm_v], deviation, twist)
+    return MeasuredState(joints, v[arm_v], deviation, twist)

@@ -17,7 +17,9 @@ measures, over its whole history:
 * ``joint_deviation_rad``: the largest joint deviation from the command, rad; warn 0.245,
   error 0.775: sin θ ≈ θ, whose relative error θ²/6 is 1 % at 0.245 rad and 10 % at
   0.775 rad. (Measured: the rigid arm, locked, run ever faster, stays within 0.14 % of the
-  ABA reference up to a joint deviation of 0.036 rad; the PD keeps it far below.)
+  ABA reference up to a joint deviation of 0.036 rad; the PD keeps it far below.) Revolute
+  and continuous joints only: a prismatic joint's deviation moves its child along the axis,
+  linearly, and is not thresholded, like the vehicle's translation.
 
 (The elastica numbers: ``docs/reliability.md``, "The linearisation's validity".)
 
@@ -156,10 +158,14 @@ def _histories(
         vehicle = np.full(steps, "vehicle", dtype=object)
         out["vehicle_rotation_rad"] = (np.linalg.norm(xi[:, 3:], axis=1), vehicle)
         out["vehicle_translation_m"] = (np.linalg.norm(xi[:, :3], axis=1), vehicle)
-    if len(layout.joints):
-        deviation = np.abs(x[:, layout.joints])
+    revolute = ~system.models.prismatic if len(system.models.prismatic) else None
+    joints = np.asarray(layout.joints)
+    names = np.array(system.models.joint_names, dtype=object)
+    if revolute is not None and len(joints):
+        joints, names = joints[revolute], names[revolute]
+    if len(joints):
+        deviation = np.abs(x[:, joints])
         worst = np.argmax(deviation, axis=1)
-        names = np.array(system.models.joint_names, dtype=object)
         out["joint_deviation_rad"] = (deviation[np.arange(steps), worst], names[worst])
     if pert.flexible:
         full = np.zeros((steps, pert.n_full))

@@ -25,7 +25,7 @@ from lxml import etree
 from flexmm.errors import ModelError
 from flexmm.model.urdf_reader import read_urdf
 
-__all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_urdf"]
+__all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_interface", "flexible_urdf"]
 
 
 def elastic_joint_name(link: str) -> str:
@@ -49,7 +49,12 @@ class FlexibleInterface:
     distal_children: tuple[str, ...]
 
 
-def _interfaces(robot: yourdfpy.Robot, link: str, urdf: Path, tip_link: str) -> FlexibleInterface:
+def flexible_interface(
+    robot: yourdfpy.Robot, link: str, urdf: Path, tip_link: str
+) -> FlexibleInterface:
+    """The interface geometry of ``link`` as a flexible link of ``robot``, or a ModelError
+    saying why it cannot be one (not moved by one actuated joint, more than one movable
+    child, items away from its distal end, zero length, no inertial)."""
     parents = [j for j in robot.joints if j.child == link]
     if len(parents) != 1 or parents[0].type not in ("revolute", "continuous", "prismatic"):
         raise ModelError(f"{urdf}: flexible link '{link}' must be moved by one actuated joint")
@@ -108,7 +113,7 @@ def flexible_urdf(
     for link in links:
         if link not in names:
             raise ModelError(f"{urdf}: flexible link '{link}' is not a link of the URDF")
-        interface = _interfaces(robot, link, urdf, tip_link)
+        interface = flexible_interface(robot, link, urdf, tip_link)
         interfaces.append(interface)
         shift = np.eye(4)
         shift[:3, 3] = interface.distal

@@ -177,6 +177,8 @@ def check_joint_limits(
     found = []
     for i, name in enumerate(models.joint_names):
         lo, hi = float(lower[i]), float(upper[i])
+        if models.continuous[i]:  # no position limit: Pinocchio's (cos, sin) bounds
+            lo, hi = -math.inf, math.inf
         if math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < UNLIMITED:
             hit = _violation(name, "position", times, q[:, i], lo, hi)
             if hit is not None:

@@ -7,15 +7,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
 
 import numpy as np
 import yourdfpy
-from lxml import etree
 from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
-from flexmm.model.urdf_reader import read_urdf
+from flexmm.model.urdf_reader import read_urdf, urdf_text
 
 __all__ = ["VehicleBody", "arm_urdf_path", "mounted_urdf"]
 
@@ -115,10 +113,4 @@ def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
         joints=[mount, *robot.joints],
         materials=list(robot.materials),
     )
-    urdf = yourdfpy.URDF(
-        robot=combined,
-        build_scene_graph=False,
-        load_meshes=False,
-        filename_handler=yourdfpy.filename_handler_null,
-    )
-    return cast(str, etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode"))
+    return urdf_text(combined)

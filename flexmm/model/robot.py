@@ -28,6 +28,9 @@ from flexmm.model.urdf_check import check_urdf
 
 __all__ = ["RobotModels", "build_models"]
 
+#: Pinocchio's prismatic joint models (axis along x, y, z, or any).
+_PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
 
 @dataclass(frozen=True)
 class RobotModels:
@@ -40,6 +43,12 @@ class RobotModels:
         vehicle_frame_floating: frame id of the vehicle's body frame in ``floating``.
         arm_q_floating, arm_v_floating: indices of the arm joints in q and v of ``floating``.
         arm_q_fixed, arm_v_fixed: the same in ``fixed``.
+        continuous: per arm joint, True for a continuous joint. Pinocchio gives it two
+            position coordinates (cos θ, sin θ) at ``arm_q`` and ``arm_q + 1`` and one
+            velocity: nq ≠ nv. Joint angles in and out of flexmm are θ (`set_joints`,
+            `joint_values`); the perturbation coordinates are velocities, so they are the
+            same for every joint type.
+        prismatic: per arm joint, True for a prismatic joint (its value in m, not rad).
     """
 
     floating: pin.Model
@@ -51,10 +60,43 @@ class RobotModels:
     arm_v_floating: np.ndarray
     arm_q_fixed: np.ndarray
     arm_v_fixed: np.ndarray
+    continuous: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    prismatic: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
 
     @property
     def n_joints(self) -> int:
         return len(self.joint_names)
+
+    def set_joints(self, locked: bool, q: np.ndarray, joints: ArrayLike) -> None:
+        """Write the arm's joint values ``joints`` (..., n_joints; rad or m) into the
+        configurations ``q`` (..., nq), in place: θ for a 1-coordinate joint, (cos θ,
+        sin θ) for a continuous one."""
+        joints = np.asarray(joints, dtype=float)
+        idx = self.arm_q(locked)
+        c = self.continuous
+        if not c.any():
+            q[..., idx] = joints
+            return
+        q[..., idx[~c]] = joints[..., ~c]
+        q[..., idx[c]] = np.cos(joints[..., c])
+        q[..., idx[c] + 1] = np.sin(joints[..., c])
+
+    def joint_values(
+        self, locked: bool, q: np.ndarray, near: ArrayLike | None = None
+    ) -> np.ndarray:
+        """The arm's joint values (..., n_joints; rad or m) in configurations ``q`` (...,
+        nq). A continuous joint's angle atan2(sin θ, cos θ) is taken within π of ``near``
+        (e.g. the command), so that it does not jump by 2π; in (−π, π] without it."""
+        idx = self.arm_q(locked)
+        values = np.array(q[..., idx], dtype=float)
+        c = self.continuous
+        if c.any():
+            angle = np.arctan2(q[..., idx[c] + 1], q[..., idx[c]])
+            if near is not None:
+                centre = np.asarray(near, dtype=float)[..., c]
+                angle = centre + np.angle(np.exp(1j * (angle - centre)))
+            values[..., c] = angle
+        return values
 
     def model(self, locked: bool) -> pin.Model:
         return self.fixed if locked else self.floating
@@ -87,23 +129,28 @@ class RobotModels:
         q = pin.neutral(model)
         if not locked and base is not None:
             q[:7] = base
-        q[self.arm_q(locked)] = joints
+        self.set_joints(locked, q, joints)
         return cast(np.ndarray, q)
 
 
 def _indices(
     model: pin.Model, names: Sequence[str], urdf: str | Path
-) -> tuple[np.ndarray, np.ndarray]:
-    q_idx, v_idx = [], []
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q and v indices of the arm joints, and which are continuous (nq 2, nv 1)."""
+    q_idx, v_idx, continuous = [], [], []
     for name in names:
         if not model.existJointName(name):
             raise ModelError(f"{urdf}: joint '{name}' not found in the Pinocchio model")
         joint = model.joints[model.getJointId(name)]
-        if joint.nq != 1 or joint.nv != 1:
-            raise ModelError(f"{urdf}: joint '{name}' is not a 1-DOF revolute joint")
+        if joint.nv != 1 or joint.nq not in (1, 2):
+            raise ModelError(
+                f"{urdf}: joint '{name}' has {joint.nq} position and {joint.nv} velocity "
+                "coordinates; an arm joint is revolute, continuous or prismatic (1 DOF)"
+            )
         q_idx.append(joint.idx_q)
         v_idx.append(joint.idx_v)
-    return np.array(q_idx), np.array(v_idx)
+        continuous.append(joint.nq == 2)
+    return np.array(q_idx, dtype=int), np.array(v_idx, dtype=int), np.array(continuous, bool)
 
 
 def _check_actuated(model: pin.Model, names: Sequence[str], urdf: str | Path, n_base: int) -> None:
@@ -117,8 +164,9 @@ def _check_actuated(model: pin.Model, names: Sequence[str], urdf: str | Path, n_
     ]
     if extra:
         raise ModelError(
-            f"{urdf}: movable joints {extra} are not listed in model.arm_joints; list them or "
-            "make them fixed in the URDF"
+            f"{urdf}: movable joints {extra} are neither in model.arm_joints nor held; list "
+            "each either in model.arm_joints (actuated, base to tip) or in model.held_joints "
+            "= {name = value} (held at the value, rad or m; `flexmm init` writes both)"
         )
 
 
@@ -161,10 +209,12 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
     names = spec.model.arm_joints
     _check_actuated(floating, names, urdf, n_base=1)
     _check_actuated(fixed, names, urdf, n_base=0)
-    q_fl, v_fl = _indices(floating, names, urdf)
-    q_fx, v_fx = _indices(fixed, names, urdf)
+    q_fl, v_fl, continuous = _indices(floating, names, urdf)
+    q_fx, v_fx, _ = _indices(fixed, names, urdf)
+    kinds = [fixed.joints[fixed.getJointId(name)].shortname() for name in names]
+    prismatic = np.array([k in _PRISMATIC for k in kinds], dtype=bool)
     tip = spec.model.tip_link
-    if not floating.existFrame(tip):
+    if not floating.existFrame(tip, pin.BODY):
         raise ModelError(f"{urdf}: tip link '{tip}' has no frame in the Pinocchio model")
     for model in (floating, fixed):
         for j in range(1, model.njoints):
@@ -176,10 +226,12 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
         floating=floating,
         fixed=fixed,
         joint_names=tuple(names),
-        tip_frame_floating=floating.getFrameId(tip),
-        tip_frame_fixed=fixed.getFrameId(tip),
+        tip_frame_floating=floating.getFrameId(tip, pin.BODY),  # a joint may share the name
+        tip_frame_fixed=fixed.getFrameId(tip, pin.BODY),
         arm_q_floating=q_fl,
         arm_v_floating=v_fl,
         arm_q_fixed=q_fx,
         arm_v_fixed=v_fx,
+        continuous=continuous,
+        prismatic=prismatic,
     )

@@ -20,6 +20,7 @@ import numpy as np
 
 from flexmm.errors import MISSING, ModelError, SpecError, shorten
 from flexmm.model.corner_law import CornerLaw
+from flexmm.model.held_joints import HELD_JOINT_TYPES, held_urdf
 from flexmm.model.urdf_check import check_urdf
 
 if sys.version_info >= (3, 11):
@@ -71,12 +72,16 @@ class ModelSpec:
             the arm's own URDF file (its meshes are resolved from it).
         vehicle_link: root link of the URDF, the vehicle body.
         tip_link: link whose origin is the payload point (the "tip").
-        arm_joints: the actuated revolute joints, base to tip.
+        arm_joints: the actuated joints (revolute, continuous or prismatic), base to tip.
+        held_joints: (name, value) of the movable joints held still at a value (rad, or m
+            for a prismatic joint), in the URDF's order: gripper fingers, a torso, wheels
+            (`flexmm.model.held_joints`); they are fixed joints in ``urdf_text``.
         gravity: gravity acceleration in the world frame, m/s².
         arm: with ``model.arm``, the arm mounted on ``vehicle.body`` (an example-robot-data
             name or a URDF path).
-        urdf_text: with ``model.arm`` and ``vehicle.body``, the combined URDF (vehicle body
-            + arm), built in memory: nothing is written while a spec is parsed.
+        urdf_text: the URDF flexmm uses when it is not the file's: with ``model.arm`` and
+            ``vehicle.body``, the combined URDF (vehicle body + arm); with held joints, the
+            URDF with them fixed. Built in memory: nothing is written while a spec is parsed.
     """
 
     urdf: Path
@@ -86,6 +91,7 @@ class ModelSpec:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     arm: str | None = None
     urdf_text: str | None = field(default=None, repr=False)
+    held_joints: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -585,6 +591,30 @@ def _urdf_names(
     return set(summary.links), summary.joint_types, summary.root
 
 
+#: URDF joint types an arm joint may have (`flexmm.model.robot` builds them).
+ARM_JOINT_TYPES = ("revolute", "continuous", "prismatic")
+
+
+def _held_joints(
+    m: _Table, joints: Mapping[str, str], arm_joints: tuple[str, ...]
+) -> tuple[tuple[str, float], ...]:
+    """model.held_joints: {joint = value} (rad, or m for a prismatic joint), checked
+    against the URDF's joint types; the values' limits are checked by `held_urdf`."""
+    t = m.table("held_joints", required=False)
+    held = []
+    for name in list(t.data):
+        kind = joints.get(name)
+        if kind is None:
+            raise t.fail(name, f"a joint of the URDF{t._near(name, joints)}", name)
+        if kind not in HELD_JOINT_TYPES:
+            raise t.fail(name, f"a movable joint ({', '.join(HELD_JOINT_TYPES)}); it is {kind}")
+        if name in arm_joints:
+            raise t.fail(name, "a joint that is not also in model.arm_joints", name)
+        held.append((name, t.number(name, low=-1e6, high=1e6)))
+    t.finish()
+    return tuple(held)
+
+
 def with_urdf(spec: RobotSpec, urdf: str | Path) -> RobotSpec:
     """``spec`` with its URDF replaced by the file ``urdf`` (a mounted arm's text dropped),
     checked as the spec's own is: safe XML, a tree, meshes inside their folders, and the
@@ -606,7 +636,15 @@ def with_urdf(spec: RobotSpec, urdf: str | Path) -> RobotSpec:
             f"a URDF with the spec's links and joints ({', '.join(missing)} missing)",
             path.name,
         )
-    model = replace(spec.model, urdf=path, urdf_text=None)
+    text = None
+    if spec.model.held_joints:  # the new file's joints are held as the spec holds them
+        try:
+            text = held_urdf(path, None, dict(spec.model.held_joints))
+        except ModelError as exc:
+            raise SpecError(
+                str(path), "model.held_joints", f"joints held within their limits ({exc})"
+            ) from exc
+    model = replace(spec.model, urdf=path, urdf_text=text)
     return replace(spec, model=model)
 
 
@@ -707,17 +745,26 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         urdf = (base / urdf_name).resolve()
     except (OSError, RuntimeError) as exc:  # e.g. a symlink loop
         raise m.fail("urdf", f"a resolvable file path ({exc})", urdf_name) from exc
+    links, joints, root = _urdf_names(urdf, file, urdf_text)
+    arm_joints = m.strings("arm_joints")
+    held = _held_joints(m, joints, arm_joints)
+    if held:
+        try:
+            urdf_text = held_urdf(urdf, urdf_text, dict(held))
+        except ModelError as exc:
+            raise m.fail("held_joints", f"joints held within their limits ({exc})") from exc
+        links, joints, root = _urdf_names(urdf, file, urdf_text)
     model = ModelSpec(
         urdf=urdf,
         vehicle_link=m.string("vehicle_link"),
         tip_link=m.string("tip_link"),
-        arm_joints=m.strings("arm_joints"),
+        arm_joints=arm_joints,
         gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY),
         arm=arm,
         urdf_text=urdf_text,
+        held_joints=held,
     )
     m.finish()
-    links, joints, root = _urdf_names(urdf, file, urdf_text)
     if model.vehicle_link not in links:
         raise m.fail(
             "vehicle_link",
@@ -731,14 +778,16 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
             "tip_link", f"a link of {urdf.name} ({', '.join(sorted(links))})", model.tip_link
         )
     for name in model.arm_joints:
-        if joints.get(name) not in ("revolute", "continuous"):
+        if joints.get(name) not in ARM_JOINT_TYPES:
+            movable = sorted(k for k, v in joints.items() if v in ARM_JOINT_TYPES)
             raise m.fail(
                 "arm_joints",
-                f"revolute joints of {urdf.name} ({', '.join(sorted(joints))}); "
-                f"'{name}' is {joints.get(name, 'not a joint')}",
+                f"revolute, continuous or prismatic joints of {urdf.name} "
+                f"({', '.join(movable)}); '{name}' is {joints.get(name, 'not a joint')}",
                 list(model.arm_joints),
             )
     n = len(model.arm_joints)
+    prismatic = [name for name in model.arm_joints if joints[name] == "prismatic"]
 
     vehicle = top.table("vehicle", required=False)
     vehicle.used.add("body")  # read with model.arm (`_arm_urdf`)
@@ -774,14 +823,27 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
     mo = top.table("motion", required=False)  # poses only for the A → B command
 
     def pose(key: str) -> tuple[float, ...] | None:
-        if not mo.has(key):
-            mo.used.add(key)
+        """motion.pose_X (SI: rad, m for prismatic joints) or motion.pose_X_deg (degrees,
+        for arms without prismatic joints)."""
+        deg = f"{key}_deg"
+        mo.used.update((key, deg))
+        if mo.has(key) and mo.has(deg):
+            raise mo.fail(deg, f"either motion.{key} (rad, m) or motion.{deg}, not both")
+        if mo.has(key):
+            return mo.numbers(key, length=n, bound=math.radians(MAX_POSE_DEG))
+        if not mo.has(deg):
             return None
-        return tuple(math.radians(v) for v in mo.numbers(key, length=n, bound=MAX_POSE_DEG))
+        if prismatic:
+            raise mo.fail(
+                deg,
+                f"motion.{key} in SI units (rad, and m for the prismatic joints "
+                f"{', '.join(prismatic)}) instead: a prismatic joint has no degrees",
+            )
+        return tuple(math.radians(v) for v in mo.numbers(deg, length=n, bound=MAX_POSE_DEG))
 
     motion = MotionSpec(
-        pose_a=pose("pose_a_deg"),
-        pose_b=pose("pose_b_deg"),
+        pose_a=pose("pose_a"),
+        pose_b=pose("pose_b"),
         duration=mo.number("duration", 2.5, low=0.0, high=3600.0, low_open=True),
         profile=mo.string("profile", "quintic", PROFILES),
         settle=mo.number("settle", 0.5, low=0.0, high=3600.0),
@@ -828,9 +890,17 @@ def load_spec(path: str | Path) -> RobotSpec:
     if len(raw) > MAX_SPEC_BYTES:
         raise SpecError(str(path), "<file>", f"a sidecar of at most {MAX_SPEC_BYTES} bytes")
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise SpecError(str(path), "<file>", f"UTF-8 text ({exc})") from exc
+    return load_spec_text(text, path)
+
+
+def load_spec_text(text: str, path: str | Path) -> RobotSpec:
+    """Read and validate sidecar TOML ``text`` as if it were the file ``path`` (relative
+    paths are taken from its folder)."""
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(str(path), "<file>", f"valid TOML ({exc})") from exc
     except RecursionError as exc:  # tomllib recurses once per nested array or inline table

@@ -54,6 +54,23 @@ SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 _MOVING_TYPES = ("revolute", "continuous", "prismatic", "floating", "planar")
 _LIMITED_TYPES = ("revolute", "prismatic")
+
+#: Why a URDF joint type is refused, said in the message that refuses it.
+_UNSUPPORTED_WHY = {
+    "floating": (
+        "a floating joint makes its child a second free body, and flexmm's only free body "
+        "is the vehicle (the URDF's root link, on its own 6-DOF suspension); an arm has no "
+        "actuator for it. Make the joint fixed, or for a robot whose URDF starts at a "
+        "floating base, give the body the arm sits on as the vehicle (flexmm init "
+        "--vehicle-link LINK)"
+    ),
+    "planar": (
+        "a planar joint is an unactuated 3-DOF joint (x, y and yaw in a plane): flexmm's "
+        "arm joints are 1-DOF actuated joints and its only free body is the vehicle on its "
+        "suspension. Make the joint fixed (a mobile base: use it as the vehicle with flexmm "
+        "init --vehicle-link LINK), or replace it by revolute/prismatic joints"
+    ),
+}
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _FORBIDDEN_MARKUP = (b"<!DOCTYPE", b"<!ENTITY")
 _REL_TOL = 1e-9
@@ -299,9 +316,7 @@ def _joint(
             f"{where}: type '{kind}' is not a URDF joint type ({', '.join(URDF_JOINT_TYPES)})"
         )
     if kind not in allowed:
-        raise ModelError(
-            f"{where}: flexmm does not support {kind} joints (supported: {', '.join(allowed)})"
-        )
+        raise ModelError(f"{where}: {_UNSUPPORTED_WHY.get(kind, 'flexmm does not support it')}")
     ends = {}
     for end in ("parent", "child"):
         item = element.find(end)

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import cast
 
 import yourdfpy
+from lxml import etree
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_check import check_urdf
 
-__all__ = ["read_urdf"]
+__all__ = ["read_urdf", "urdf_text"]
 
 
 def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -> yourdfpy.Robot:
@@ -33,3 +35,14 @@ def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -
     except Exception as exc:  # yourdfpy raises many kinds
         raise ModelError(f"{path}: not a readable URDF ({exc})") from exc
     return model.robot
+
+
+def urdf_text(robot: yourdfpy.Robot) -> str:
+    """URDF text of a yourdfpy robot (meshes' file names written as they are)."""
+    urdf = yourdfpy.URDF(
+        robot=robot,
+        build_scene_graph=False,
+        load_meshes=False,
+        filename_handler=yourdfpy.filename_handler_null,
+    )
+    return cast(str, etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode"))

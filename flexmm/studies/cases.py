@@ -387,8 +387,9 @@ def case_quantities(result: SimulationResult) -> dict[str, tuple[str, float]]:
             "mm",
             1e3 * float(result.extra["tip_error_vehicle_frame"].max()),
         )
+    prismatic = set(result.metadata.get("prismatic_joints", ()))
     for name, peak in zip(result.joint_names, result.peak_joint_torque, strict=False):
-        out[f"peak_torque_{name}"] = ("N·m", float(peak))
+        out[f"peak_torque_{name}"] = ("N" if name in prismatic else "N·m", float(peak))
     if not result.metadata.get("locked", True):
         pose = result.vehicle_pose
         # swings (largest − smallest over the run) of the pose relative to the unloaded

@@ -48,7 +48,7 @@ MALFORMED = {
     "zero_axis.urdf": ["joint 'joint1'", "<axis xyz> is zero"],
     "missing_limit.urdf": ["joint 'joint1'", "needs <limit"],
     "inverted_limit.urdf": ["joint 'joint1'", "lower 1 is above upper -1"],
-    "planar_joint.urdf": ["joint 'joint1'", "does not support planar joints"],
+    "planar_joint.urdf": ["joint 'joint1'", "a planar joint is an unactuated 3-DOF joint"],
     "unknown_joint_type.urdf": ["joint 'joint1'", "type 'hinge' is not a URDF joint type"],
     "missing_joint_type.urdf": ["joint 'joint1'", "has no type"],
     "unnamed_link.urdf": ["link number 2", "has no name"],
@@ -161,7 +161,7 @@ def test_flexmms_own_elastic_joints_pass_the_check(paper_spec):
     text, _ = flexible_urdf(paper_spec.model.urdf, ("link1", "link2", "link3"), "payload")
     models = build_models(paper_spec, text)
     assert models.fixed.nv == 3 + 3 * 6
-    with pytest.raises(ModelError, match="does not support floating joints"):
+    with pytest.raises(ModelError, match="a floating joint makes its child a second free body"):
         check_urdf(paper_spec.model.urdf, text=text)
 
 
