@@ -593,7 +593,9 @@ def _parser() -> argparse.ArgumentParser:
 
     init = sub.add_parser("init", help="write a first sidecar for a URDF robot (runs as written)")
     init.add_argument("robot", help="an example-robot-data robot name (e.g. panda) or a URDF file")
-    init.add_argument("--out", required=True, help="the sidecar file to write (.toml)")
+    init.add_argument(
+        "--out", required=True, help="the sidecar file to write, .toml (default: none, required)"
+    )
     init.add_argument(
         "--fixed-base",
         action="store_true",

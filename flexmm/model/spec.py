@@ -745,8 +745,10 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         urdf = (base / urdf_name).resolve()
     except (OSError, RuntimeError) as exc:  # e.g. a symlink loop
         raise m.fail("urdf", f"a resolvable file path ({exc})", urdf_name) from exc
-    links, joints, root = _urdf_names(urdf, file, urdf_text)
+    vehicle_link, tip_link = m.string("vehicle_link"), m.string("tip_link")
     arm_joints = m.strings("arm_joints")
+    gravity = m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY)
+    links, joints, root = _urdf_names(urdf, file, urdf_text)
     held = _held_joints(m, joints, arm_joints)
     if held:
         try:
@@ -756,10 +758,10 @@ def parse_spec(data: Mapping[str, Any], file: str | Path = "<spec>") -> RobotSpe
         links, joints, root = _urdf_names(urdf, file, urdf_text)
     model = ModelSpec(
         urdf=urdf,
-        vehicle_link=m.string("vehicle_link"),
-        tip_link=m.string("tip_link"),
+        vehicle_link=vehicle_link,
+        tip_link=tip_link,
         arm_joints=arm_joints,
-        gravity=m.numbers("gravity", [0.0, 0.0, -9.81], length=3, bound=MAX_GRAVITY),
+        gravity=gravity,
         arm=arm,
         urdf_text=urdf_text,
         held_joints=held,
