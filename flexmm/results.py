@@ -98,13 +98,15 @@ class SimulationResult:
 
     Attributes:
         t: (n,) time, s, strictly increasing.
-        q_cmd: (n, nj) commanded joint angles, rad.
-        q: (n, nj) actual joint angles, rad.
+        q_cmd: (n, nj) commanded joint values, rad (m for a prismatic joint).
+        q: (n, nj) actual joint values, rad (m for a prismatic joint); a continuous joint's
+            angle is unwrapped along the command (it may leave (−π, π]).
         tip_position: (n, 3) actual payload point, world frame, metres.
         tip_position_cmd: (n, 3) commanded payload point (rigid forward kinematics of ``q_cmd``,
             vehicle at its initial static equilibrium), world frame, metres.
         tip_error: (n,) ``|tip_position - tip_position_cmd|``, metres.
-        joint_torque: (n, nj) actuator torques, N·m.
+        joint_torque: (n, nj) actuator torques, N·m (forces, N, for a prismatic joint;
+            ``metadata["prismatic_joints"]`` names them).
         vehicle_pose: (n, 6) x, y, z in metres, then small rotations about X, Y, Z in rad,
             relative to the vehicle's unloaded reference pose.
         joint_names: names of the nj joints, in column order.
