@@ -46,6 +46,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -472,6 +474,14 @@ def _fmt(values: Sequence[float] | np.ndarray, digits: int = 4) -> str:
     return "[" + ", ".join(f"{v:.{digits}g}" if v != 0 else "0.0" for v in values) + "]"
 
 
+def _wrapped_list(key: str, items: Sequence[str]) -> list[str]:
+    """``key = [items]`` on one line, or one item a line when that is over 95 characters."""
+    line = f"{key} = [" + ", ".join(items) + "]"
+    if len(line) <= 95:
+        return [line]
+    return [f"{key} = [", *(f"    {item}," for item in items), "]"]
+
+
 def _toml_string(value: str) -> str:
     return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
@@ -490,9 +500,9 @@ def init_sidecar(
     tip_link: str | None = None,
     vehicle_link: str | None = None,
 ) -> SidecarDraft:
-    """A sidecar for ``robot`` (an example-robot-data name or a URDF path, relative to the
-    folder of ``out``), by the module's rules. ``flexible``: "all" or link names. The text
-    is checked by reading it back as the spec it is (`flexmm.model.spec.parse_spec`).
+    """A sidecar for ``robot`` (an example-robot-data name or a URDF path; the sidecar
+    ``out`` names it relative to its own folder), by the module's rules. ``flexible``:
+    "all" or link names. The text is checked by reading it back as the spec it is.
 
     Raises:
         ModelError: a URDF flexmm cannot model (the message says why), an unknown link.
@@ -503,7 +513,10 @@ def init_sidecar(
     out = Path(out)
     if fixed_base and vehicle_link is not None:
         raise ValueError("--fixed-base and --vehicle-link: give one of them")
-    urdf = arm_urdf_path(robot, out.resolve().parent)
+    folder = out.resolve().parent
+    if Path(robot).is_file():  # a URDF path given from here: written relative to the sidecar
+        robot = os.path.relpath(Path(robot).resolve(), folder)
+    urdf = arm_urdf_path(robot, folder)
     parsed = read_urdf(urdf)
     tree = _Tree(parsed, str(urdf))
     notes: list[str] = []
@@ -598,7 +611,7 @@ def init_sidecar(
     if tip_link is None:
         lines[-1] += "  # the tool point after the last arm joint"
     lines.append("# the movable joints from the base to the tip, base first")
-    lines.append("arm_joints = [" + ", ".join(_toml_string(a) for a in arm) + "]")
+    lines += _wrapped_list("arm_joints", [_toml_string(a) for a in arm])
     if held_values:
         lines.append("")
         lines.append("# movable joints not in the arm, held still at their neutral value (rad; m")
@@ -622,7 +635,7 @@ def init_sidecar(
             "damping_ratio = 0.65          # the paper's, every rigid-body mode",
             'design_pose = "A"',
             f"# the wheel and caster contacts in the '{tree.root}' frame, m",
-            "corners = [" + ", ".join(_fmt(c) for c in corners) + "]",
+            *_wrapped_list("corners", [_fmt(c) for c in corners]),
         ]
     else:
         lines += [
@@ -682,7 +695,8 @@ def init_sidecar(
         ]
     if notes:
         lines.append("")
-        lines += [f"# {note}" for note in notes]
+        for note in notes:
+            lines += textwrap.wrap(note, 92, initial_indent="# ", subsequent_indent="#   ")
     text_out = "\n".join(lines) + "\n"
     load_spec_text(text_out, out.resolve())  # it runs as written: read back as a spec
     return SidecarDraft(
