@@ -3,6 +3,7 @@
 The building blocks, in the order a user meets them::
 
     spec = flexmm.load_spec(flexmm.paper_spec_path())              # URDF + sidecar
+    draft = flexmm.init_sidecar("panda", out="panda.toml")         # or any robot's first one
     options = flexmm.SystemOptions(locked=True, flexible=True)     # what this run models
     system = flexmm.build_system(spec, options)                    # the sidecar's PD
     result = flexmm.simulate(system)                               # perturbation method
@@ -36,7 +37,8 @@ if TYPE_CHECKING:
     from flexmm.dynamics.trajectory import CallableTrajectory, PointToPoint, SampledTrajectory
     from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ModelError, SpecError
     from flexmm.model.paper_arm import paper_spec_path
-    from flexmm.model.robot import RobotModels, build_models
+    from flexmm.model.robot import build_models
+    from flexmm.model.sidecar_init import init_sidecar
     from flexmm.model.spec import RobotSpec, load_spec
     from flexmm.results import SimulationResult, load_result
 
@@ -56,7 +58,6 @@ _WHERE = {
     "PDController": "flexmm.control.pd",
     "Plant": "flexmm.dynamics.system",
     "PointToPoint": "flexmm.dynamics.trajectory",
-    "RobotModels": "flexmm.model.robot",
     "RobotSpec": "flexmm.model.spec",
     "RobotSystem": "flexmm.dynamics.system",
     "SampledTrajectory": "flexmm.dynamics.trajectory",
@@ -71,6 +72,7 @@ _WHERE = {
     "close_loop": "flexmm.dynamics.system",
     "load_result": "flexmm.results",
     "load_spec": "flexmm.model.spec",
+    "init_sidecar": "flexmm.model.sidecar_init",
     "natural_frequencies": "flexmm.dynamics.modes",
     "paper_spec_path": "flexmm.model.paper_arm",
     "simulate": "flexmm.dynamics.simulate",
@@ -89,7 +91,6 @@ __all__ = [
     "PDController",
     "Plant",
     "PointToPoint",
-    "RobotModels",
     "RobotSpec",
     "RobotSystem",
     "SampledTrajectory",
@@ -102,6 +103,7 @@ __all__ = [
     "build_plant",
     "build_system",
     "close_loop",
+    "init_sidecar",
     "load_result",
     "load_spec",
     "natural_frequencies",
