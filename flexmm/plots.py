@@ -2,7 +2,8 @@
 
 Only matplotlib's object-oriented API is used (``matplotlib.figure.Figure``, never pyplot), so
 the functions work headless, in scripts and in Jupyter without touching the global backend. In
-a notebook, a returned Figure displays itself when it is the cell's last value.
+a notebook, a returned figure displays itself as a PNG when it is the cell's last value
+(`NotebookFigure`: a Figure that pyplot does not manage has no display of its own).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "TIP_ERROR_UNITS",
+    "NotebookFigure",
     "PlotError",
     "describe",
     "plot_joint_angles",
@@ -45,6 +47,18 @@ TIP_ERROR_UNITS: Mapping[str, tuple[float, str]] = {
 _TIME_LABEL = "Time [s]"
 _MAX_GRID_COLUMNS = 3
 _PANEL_SIZE = (4.0, 2.6)  # inches per subplot of a joint grid
+
+
+class NotebookFigure(Figure):
+    """A matplotlib Figure that Jupyter shows as a PNG image (``_repr_png_``), without
+    pyplot or an inline backend."""
+
+    def _repr_png_(self) -> bytes:
+        import io
+
+        buffer = io.BytesIO()
+        self.savefig(buffer, format="png", dpi=100)
+        return buffer.getvalue()
 
 
 class PlotError(FlexmmError, ValueError):
@@ -76,7 +90,7 @@ def plot_tip_error(
         )
     factor, unit_label = TIP_ERROR_UNITS[unit]
     if ax is None:
-        ax = Figure(figsize=(6.4, 3.6), layout="constrained").add_subplot()
+        ax = NotebookFigure(figsize=(6.4, 3.6), layout="constrained").add_subplot()
         title = f"Tip error: {describe(results)}" if title is None else title
     if title:
         ax.set_title(title)
@@ -210,7 +224,7 @@ def _common_joint_names(results: Mapping[str, SimulationResult]) -> tuple[str, .
 
 def _empty_figure(fig: Figure | None, figsize: tuple[float, float]) -> Figure:
     if fig is None:
-        return Figure(figsize=figsize, layout="constrained")
+        return NotebookFigure(figsize=figsize, layout="constrained")
     if fig.axes:
         raise PlotError("fig must be empty; the plot lays out its own subplots")
     return fig

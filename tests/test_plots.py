@@ -62,6 +62,21 @@ def legend_texts(ax) -> list[str]:
 # -- tip error ----------------------------------------------------------------------------------
 
 
+def test_a_figure_shows_itself_in_a_notebook_as_a_png(cases):
+    """Jupyter displays an object through its ``_repr_png_``: the figure is drawn, not its
+    ``<Figure size ...>`` text."""
+    from PIL import Image
+
+    png = plot_tip_error(cases)._repr_png_()
+    assert png.startswith(b"\x89PNG")
+    import io
+
+    image = Image.open(io.BytesIO(png))
+    assert image.size == (640, 360)  # 6.4 x 3.6 in at 100 dpi
+    pixels = np.asarray(image.convert("L"))
+    assert (pixels < 128).mean() > 0.005  # lines and labels drawn
+
+
 def test_tip_error_one_line_per_case(cases):
     fig = plot_tip_error(cases)
     assert isinstance(fig, Figure)
