@@ -1,6 +1,8 @@
 """Command line: a thin layer over the public API.
 
     flexmm paper [--out DIR] [--json]       the paper's cases, comparison table, figures
+                                            (--spec of another robot: compared with itself,
+                                            its JSON rows without the "paper" key)
     flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference] [--html]
     flexmm modes [--pose B] [--joints clamped|controlled] [--base locked|suspension]
     flexmm report [--out flexmm-report]    the reproduction report
@@ -32,12 +34,16 @@ from flexmm.errors import DivergenceError, FlexmmError, FlexmmWarning, ValidityE
 __all__ = ["main"]
 
 
-def _format_table(rows) -> str:
-    header = ("case", "quantity", "unit", "paper", "flexmm")
-    lines = [
+def _format_table(rows, paper: bool = True) -> str:
+    """The rows as a text table; without ``paper``, no paper column (another robot's)."""
+    header: tuple[str, ...] = ("case", "quantity", "unit", "paper", "flexmm")
+    lines: list[tuple[str, ...]] = [
         (r.case, r.quantity, r.unit, "—" if r.paper is None else f"{r.paper:g}", f"{r.flexmm:.4g}")
         for r in rows
     ]
+    if not paper:
+        header = (*header[:3], header[4])
+        lines = [(*line[:3], line[4]) for line in lines]
     widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(header)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
     out = [fmt.format(*header), fmt.format(*("-" * w for w in widths))]
@@ -131,12 +137,18 @@ def _progress(quiet: bool):
 
 def _cmd_paper(args) -> int:
     from flexmm.io import staged_folder
-    from flexmm.studies.paper import file_name, run_paper_study
-    from flexmm.studies.paper_report import paper_figures
+    from flexmm.studies.paper import file_name, is_paper_robot, run_paper_study
+    from flexmm.studies.paper_report import paper_figures, self_comparison_table
 
     out = _out(args.out)
     spec = _load(args.spec, None)
     _check_run_length(spec, args.step)
+    paper = is_paper_robot(spec)
+    if args.extended and not paper:
+        raise FlexmmError(
+            f"--extended: the control study is the paper's robot's (its sensors, gains and "
+            f"lift-off case S5L are chosen for it), not {spec.file}'s"
+        )
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
     control = _run_control_study(spec, args) if args.extended else None
     with staged_folder(out) as stage:  # every case folder appears complete, or not at all
@@ -147,12 +159,23 @@ def _cmd_paper(args) -> int:
         if control is not None:
             figures.extend(out / p.name for p in _save_control_study(control, stage))
     if args.json:
-        table: list[dict[str, Any]] | dict[str, Any] = [dataclasses.asdict(r) for r in rows]
+        # another robot's rows have no "paper" key: it is not compared with the paper
+        table: list[dict[str, Any]] | dict[str, Any] = [
+            {k: v for k, v in dataclasses.asdict(r).items() if paper or k != "paper"} for r in rows
+        ]
         if control is not None:
             table = {"paper": table, "control": control.as_dicts()}
         print(json.dumps(table, indent=2))
     else:
-        print(_format_table(rows))
+        print(_format_table(rows, paper))
+        if not paper:
+            pairs = study.self_comparison()
+            for varied, title in (
+                ("links", "rigid vs flexible links"),
+                ("vehicle", "locked vs suspension"),
+            ):
+                print(f"\n{spec.file} against itself, {title}:\n")
+                print("\n".join(self_comparison_table(pairs, varied)))
         if control is not None:
             from flexmm.studies.control_report import control_table
 
@@ -191,14 +214,17 @@ def _save_control_study(study, out: Path) -> list[Path]:
 def _cmd_report(args) -> int:
     from flexmm.io import staged_folder
     from flexmm.studies.control import run_control_study
-    from flexmm.studies.paper import run_paper_study
+    from flexmm.studies.paper import is_paper_robot, run_paper_study
     from flexmm.studies.paper_report import write_report
 
     out = _out(args.out)
     spec = _load(args.spec, None)
     _check_run_length(spec, args.step)
     study = run_paper_study(spec, step=args.step, progress=_progress(args.quiet))
-    control = run_control_study(spec, progress=_progress(args.quiet))
+    # the control study is the paper's robot's: another robot's report says it is not run
+    control = (
+        run_control_study(spec, progress=_progress(args.quiet)) if is_paper_robot(spec) else None
+    )
     with staged_folder(out) as stage:
         report = write_report(study, stage, control=control)
     print(f"report written to {out / report.name}")
@@ -432,9 +458,17 @@ def _parser() -> argparse.ArgumentParser:
     paper = sub.add_parser("paper", help="run the paper's cases and compare with its results")
     paper.add_argument("--out", default="flexmm-paper", help="output folder (default: %(default)s)")
     paper.add_argument(
-        "--json", action="store_true", help="print the comparison as JSON (default: a table)"
+        "--json",
+        action="store_true",
+        help="print the comparison as JSON, a list of rows (another robot's without the "
+        '"paper" key; default: a table)',
     )
-    paper.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
+    paper.add_argument(
+        "--spec",
+        default=None,
+        help="sidecar TOML; another robot than the paper's is compared with its own rigid "
+        "and locked cases (default: the paper's robot)",
+    )
     paper.add_argument(
         "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
     )
@@ -445,7 +479,8 @@ def _parser() -> argparse.ArgumentParser:
         "--extended",
         action="store_true",
         help="also run S5 with the controllers beyond the paper (compensation, vehicle and "
-        "end-point feedback), their torques, actuator limits and stability (default: off)",
+        "end-point feedback), their torques, actuator limits and stability; the paper's robot "
+        "only (default: off)",
     )
     paper.set_defaults(func=_cmd_paper)
 
@@ -506,7 +541,12 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument(
         "--out", default="flexmm-report", help="folder of the report (default: %(default)s)"
     )
-    report.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's robot)")
+    report.add_argument(
+        "--spec",
+        default=None,
+        help="sidecar TOML; another robot's report compares it with its own rigid and locked "
+        "cases (default: the paper's robot)",
+    )
     report.add_argument(
         "--step", type=_positive_seconds, default=None, help="time step, s (default: the spec's)"
     )

@@ -186,3 +186,50 @@ def test_report_writes_into_its_own_folder_by_default():
 
     args = _parser().parse_args(["report"])
     assert args.out == "flexmm-report"
+
+
+@pytest.fixture()
+def short_ur5(tmp_path):
+    """The UR5 sidecar with a 1.0 s manoeuvre and 0.2 s settling (the study in seconds)."""
+    from flexmm.model.paper_arm import models_dir
+
+    text = (models_dir() / "ur5_on_vehicle.toml").read_text()
+    assert "duration = 2.5" in text and "settle = 0.5" in text
+    spec = tmp_path / "ur5_short.toml"
+    spec.write_text(
+        text.replace("duration = 2.5", "duration = 1.0").replace("settle = 0.5", "settle = 0.2")
+    )
+    return spec
+
+
+def test_paper_for_another_robot_compares_it_with_itself(short_ur5, tmp_path, capsys):
+    out = tmp_path / "json"
+    assert main(["paper", "--json", "--quiet", "--spec", str(short_ur5), "--out", str(out)]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    for row in rows:  # another robot's rows have no "paper" key
+        assert set(row) == {"case", "quantity", "unit", "flexmm"}
+    cases = {row["case"] for row in rows}
+    assert "S4 [as_specified]" in cases and not any("reported_errors" in c for c in cases)
+    text = tmp_path / "text"
+    assert main(["paper", "--quiet", "--spec", str(short_ur5), "--out", str(text)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.splitlines()[0].split() == ["case", "quantity", "unit", "flexmm"]
+    assert "| rigid | flexible | flexible − rigid |" in printed
+    index = {(r["case"], r["quantity"]): r["flexmm"] for r in rows}
+    s1, s4 = index[("S1", "max_tip_error")], index[("S4 [as_specified]", "max_tip_error")]
+    assert f"| S1 → S4 [as_specified] | max_tip_error | mm | {s1:.4g} | {s4:.4g} |" in printed
+
+
+def test_paper_extended_for_another_robot_exits_2_before_any_run(short_ur5, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["paper", "--extended", "--spec", str(short_ur5), "--out", str(out)]) == 2
+    assert "paper's robot" in capsys.readouterr().err
+    assert not (out / "S1").exists()  # refused before the first case ran
+
+
+def test_report_for_another_robot_names_it_without_the_control_study(short_ur5, tmp_path):
+    out = tmp_path / "report"
+    assert main(["report", "--quiet", "--spec", str(short_ur5), "--out", str(out)]) == 0
+    text = (out / "README.md").read_text()
+    assert text.startswith("# ur5 (ur5_short.toml) compared with itself")
+    assert "| paper |" not in text and "Beyond the paper" not in text

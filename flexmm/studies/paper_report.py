@@ -2,6 +2,11 @@
 (``flexmm report --out DIR``: DIR/README.md and its PNGs). The computation is
 `flexmm.studies.paper`.
 
+For the paper's robot the report compares every case with the paper's numbers. For another
+robot (``flexmm report --spec FILE``) it names the robot and compares it with itself: each
+flexible case with its rigid case, the locked vehicle with the suspension
+(`self_comparison_table`); no paper values.
+
 Use::
 
     figures = paper_figures(study, out)
@@ -15,16 +20,19 @@ from pathlib import Path
 
 from flexmm.io import write_file_atomically
 from flexmm.model.spec import RobotSpec
-from flexmm.studies.cases import CALIBRATIONS, run_case
+from flexmm.studies.cases import CALIBRATIONS, case_quantities, run_case
 from flexmm.studies.paper import (
     FLEXIBLE_CASES,
+    OWN_CALIBRATION,
     RIGID_CASES,
     PaperStudy,
+    SelfComparisonRow,
     convergence_study,
     label,
+    robot_name,
 )
 
-__all__ = ["paper_figures", "write_report"]
+__all__ = ["cases_table", "paper_figures", "self_comparison_table", "write_report"]
 
 
 def paper_figures(study: PaperStudy, out: Path) -> list[Path]:
@@ -73,6 +81,50 @@ def _table(rows) -> list[str]:
     return lines
 
 
+def cases_table(rows) -> list[str]:
+    """Markdown lines: every row's case, quantity, unit and value, no paper column (the
+    table of a robot other than the paper's)."""
+    lines = ["| case | quantity | unit | value |", "|---|---|---|---|"]
+    lines += [f"| {r.case} | {r.quantity} | {r.unit} | {r.flexmm:.4g} |" for r in rows]
+    return lines
+
+
+#: Column headings of a `SelfComparisonRow`'s two cases, their difference and ratio, by
+#: what the pair varies.
+_PAIR_COLUMNS = {
+    "links": ("rigid", "flexible", "flexible − rigid", "flexible / rigid"),
+    "vehicle": (
+        "locked vehicle",
+        "on the suspension",
+        "suspension − locked",
+        "suspension / locked",
+    ),
+}
+
+
+def _ratio(row: SelfComparisonRow) -> str:
+    return "—" if math.isnan(row.ratio) else f"{row.ratio:.4g}"
+
+
+def self_comparison_table(rows: list[SelfComparisonRow], varied: str) -> list[str]:
+    """Markdown lines of the ``varied`` ("links" or "vehicle") rows of
+    `PaperStudy.self_comparison`: the two cases' values, their difference and ratio
+    (columns "rigid", "flexible", "flexible − rigid", ... or "locked vehicle", "on the
+    suspension", "suspension − locked", ...)."""
+    held = "vehicle" if varied == "links" else "links"
+    lines = [
+        f"| {held} | cases | quantity | unit | " + " | ".join(_PAIR_COLUMNS[varied]) + " |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if r.varied == varied:
+            lines.append(
+                f"| {r.held} | {r.reference_case} → {r.case} | {r.quantity} | {r.unit} | "
+                f"{r.reference:.4g} | {r.value:.4g} | {r.difference:+.4g} | {_ratio(r)} |"
+            )
+    return lines
+
+
 def _coordinates(spec: RobotSpec, locked: bool) -> int:
     """Perturbation coordinates of the flexible model of ``spec``."""
     from flexmm.dynamics.system import SystemOptions, build_plant
@@ -95,6 +147,8 @@ def _interface_section(study: PaperStudy) -> list[str]:
     from flexmm.studies.cases import case_system
 
     spec = study.spec
+    paper = study.paper_robot
+    checked = "reported_errors" if paper else OWN_CALIBRATION
     kept = ", ".join(f"{f.link} {' '.join(f.boundary_dofs)}" for f in spec.flexible)
     text = [
         "## Interface DOFs of the flexible links",
@@ -109,10 +163,10 @@ def _interface_section(study: PaperStudy) -> list[str]:
         "|---|---|" + "---|" * len(DOF_NAMES),
     ]
     for case in ("S3", "S4"):
-        check = interface_participation(case_system(case, spec, "reported_errors"))
+        check = interface_participation(case_system(case, spec, checked))
         for i, link in enumerate(check.links):
             cells = " | ".join(f"{100 * x:.2f} %" for x in check.share[i])
-            text.append(f"| {label(case, 'reported_errors')} | {link} | {cells} |")
+            text.append(f"| {label(case, checked)} | {link} | {cells} |")
     bending = with_boundary_dofs(spec, bending_only_dofs(spec))
     rows = []
     for cal in study.lowest_frequency_hz:
@@ -121,10 +175,22 @@ def _interface_section(study: PaperStudy) -> list[str]:
                 warnings.simplefilter("ignore", FlexmmWarning)  # dropped on purpose here
                 held = run_case(case, bending, calibration=cal).max_tip_error
             full = study.results[label(case, cal)].max_tip_error
+            change = 100 * (full / held - 1)
             rows.append(
                 f"| {label(case, cal)} | {1e3 * held:.4g} | {1e3 * full:.4g} | "
-                f"{100 * (full / held - 1):+.1f} % |"
+                + (f"{change:+.1f} % |" if paper else f"{change:+.2g} % |")
             )
+    if not paper:
+        return [
+            *text,
+            "",
+            "Holding each link's stretch and twist rigid (the four bending DOFs only), same links:",
+            "",
+            "| case | max tip error, bending only [mm] | all six [mm] | change |",
+            "|---|---|---|---|",
+            *rows,
+            "",
+        ]
     text += [
         "",
         "Holding each link's stretch and twist rigid (the four bending DOFs only, which the "
@@ -146,10 +212,144 @@ def _interface_section(study: PaperStudy) -> list[str]:
     return text
 
 
+def _convergence_rows(study: PaperStudy) -> list[str]:
+    return [
+        f"| {cal} | {p.elements} | {p.modes} | {p.coordinates} | "
+        f"{1e3 * p.max_tip_error:.4f} | {p.lowest_frequency_hz:.4f} |"
+        for cal in study.lowest_frequency_hz
+        for p in convergence_study(study.spec, cal)
+    ]
+
+
+def _link_text(link) -> str:
+    joint = (
+        "rigid joint"
+        if link.joint_stiffness is None
+        else f"joint stiffness {max(link.joint_stiffness[3:]):.3g} N·m/rad"
+    )
+    return (
+        f"`{link.link}` (tube {1e3 * link.outer_diameter:g} / {1e3 * link.inner_diameter:g} mm, "
+        f"E = {link.youngs_modulus:.3g} Pa, {link.elements} elements, {link.normal_modes} "
+        f"modes, {joint})"
+    )
+
+
+def _own_report(study: PaperStudy, rows, figures: list[Path], extended: list[str]) -> list[str]:
+    """The report of a robot other than the paper's: the robot against itself."""
+    spec = study.spec
+    name = robot_name(spec)
+    pairs = study.self_comparison()
+    res = study.results
+
+    def q(case: str, quantity: str = "max_tip_error") -> float:
+        return case_quantities(res[case])[quantity][1]
+
+    def versus(case: str, reference: str, quantity: str = "max_tip_error") -> str:
+        a, b = q(case, quantity), q(reference, quantity)
+        ratio = f", {a / b:.3g} ×" if b != 0 else ""
+        return f"{a:.4g} mm against {b:.4g} mm ({a - b:+.4g} mm{ratio})"
+
+    motion = spec.motion
+    control = spec.control
+    bullets = []
+    for cal, freq in study.lowest_frequency_hz.items():
+        s3, s4, s5 = (label(case, cal) for case in FLEXIBLE_CASES)
+        bullets += [
+            f"* **Flexible links on the locked vehicle** ({s4} against S1): "
+            f"{versus(s4, 'S1')}; without gravity ({s3}) {versus(s3, 'S1')}, the links' "
+            "flexing under the motion's own loads. Lowest natural frequency of the flexible "
+            f"arm {freq:.2f} Hz (joints clamped, base locked, pose B).",
+            f"* **Flexible links on the suspension** ({s5} against S5R): {versus(s5, 'S5R')}; "
+            "in the vehicle frame (the arm's own error) "
+            f"{versus(s5, 'S5R', 'max_tip_error_vehicle_frame')}.",
+            f"* **The suspension, flexible links** ({s5} against {s4}): {versus(s5, s4)}.",
+        ]
+    bullets += [
+        f"* **The suspension, rigid links** (S5R against S1): {versus('S5R', 'S1')}; in the "
+        f"vehicle frame {q('S5R', 'max_tip_error_vehicle_frame'):.4g} mm: the rest is the "
+        f"vehicle's motion (swing {q('S5R', 'vehicle_translation_swing'):.3g} mm, tilt "
+        f"{q('S5R', 'vehicle_rotation_swing'):.3g}°, yaw {q('S5R', 'vehicle_yaw_swing'):.3g}°).",
+        f"* **Feed-forward** (S2, none, against S1, {control.feedforward}; rigid, locked): "
+        f"{versus('S2', 'S1')}.",
+    ]
+    links = "; ".join(_link_text(link) for link in spec.flexible) or "none"
+    return [
+        f"# {name} compared with itself: flexible vs rigid links, locked vehicle vs suspension",
+        "",
+        f"Regenerate with `flexmm report --spec {spec.file} --out DIR`. The cases S1–S5 and "
+        f"S5R (`flexmm cases`) run on {name}, which is not the paper's robot: it is "
+        "compared with itself, each flexible case with the rigid case on the same vehicle "
+        "and the locked vehicle with the vehicle on its suspension. Its flexible links are "
+        f"as its sidecar gives them (calibration `{OWN_CALIBRATION}`; the paper's "
+        "calibrations are fitted to the paper's robot). Tip error: distance of the tip "
+        f"(`{spec.model.tip_link}`) from the rigid forward kinematics of the commanded joint "
+        "angles with the vehicle at its initial static equilibrium; "
+        "`max_tip_error_vehicle_frame` uses the vehicle's actual pose instead (the arm's own "
+        "error).",
+        "",
+        "## The robot",
+        "",
+        f"* Arm joints {', '.join(f'`{j}`' for j in spec.model.arm_joints)}; manoeuvre A → B "
+        f"in {motion.duration:g} s ({motion.profile}), then {motion.settle:g} s at rest.",
+        f"* Flexible links: {links}.",
+        f"* Controller: joint PD of {control.bandwidth:g} Hz bandwidth, damping ratio "
+        f"{control.damping_ratio:g}, {control.feedforward} feed-forward (S2: none).",
+        "",
+        "## Flexible vs rigid links",
+        "",
+        *self_comparison_table(pairs, "links"),
+        "",
+        "S3 (no gravity) is compared with S1 in its tip error only: S1's feed-forward cancels "
+        "the rigid arm's weight, so its error is the motion's, which S3 adds the flexing to; "
+        "S1's torques carry the weight, S3's do not.",
+        "",
+        "## Locked vehicle vs on its suspension",
+        "",
+        *self_comparison_table(pairs, "vehicle"),
+        "",
+        "## What the comparison shows",
+        "",
+        *bullets,
+        "",
+        "## Every case's quantities",
+        "",
+        *cases_table(rows),
+        "",
+        *_interface_section(study),
+        "## Convergence in elements and modes (S4)",
+        "",
+        "Elements per link and fixed-interface modes of the links that keep modes, asked in "
+        "whole bending pairs (the coordinates column counts what is kept); the sidecar's own "
+        f"mesh has {_coordinates(spec, False)} coordinates on the suspension, "
+        f"{_coordinates(spec, True)} locked.",
+        "",
+        "| calibration | elements | modes | coordinates | S4 max tip error [mm] | "
+        "lowest frequency [Hz] |",
+        "|---|---|---|---|---|---|",
+        *_convergence_rows(study),
+        "",
+        *(
+            extended
+            or [
+                "The control study (`flexmm paper --extended`) is not run for this robot: its "
+                "controllers' sensors and gains, and its lift-off case S5L, are chosen for the "
+                "paper's robot.",
+                "",
+            ]
+        ),
+        "## Figures",
+        "",
+        *[f"![{p.stem}]({p.name})" for p in figures],
+        "",
+    ]
+
+
 def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
     """Write ``folder/README.md`` (table, figures, explanation of each difference, and with
     ``control`` — a `flexmm.studies.control.ControlStudy` — the controllers beyond the paper)
-    and the figures beside it; returns the report's path."""
+    and the figures beside it; returns the report's path. For another robot than the
+    paper's (`flexmm.studies.paper.is_paper_robot`) the report is titled with its name and
+    compares it with itself (`PaperStudy.self_comparison`), without the paper's numbers."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figures = paper_figures(study, folder)
@@ -159,6 +359,10 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
 
         extended = control_report(control, control_figure(control, folder))
     rows = study.rows()
+    if not study.paper_robot:
+        text = _own_report(study, rows, figures, extended)
+        body = "\n".join(text).encode()
+        return write_file_atomically(folder / "README.md", lambda stream: stream.write(body))
     rep = "reported_errors"
     des = "design_rule"
 
@@ -240,12 +444,7 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
         "| calibration | elements | modes | coordinates | S4 max tip error [mm] | "
         "lowest frequency [Hz] |",
         "|---|---|---|---|---|---|",
-        *[
-            f"| {cal} | {p.elements} | {p.modes} | {p.coordinates} | "
-            f"{1e3 * p.max_tip_error:.4f} | {p.lowest_frequency_hz:.4f} |"
-            for cal in study.lowest_frequency_hz
-            for p in convergence_study(study.spec, cal)
-        ],
+        *_convergence_rows(study),
         "",
         *extended,
         "## Figures",
