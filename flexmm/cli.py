@@ -253,10 +253,9 @@ def _calibration(value: str | None, spec):
 def _default_calibration(spec) -> str:
     """reported_errors for the paper's own sidecar, as_specified for any other: a user's
     tubes are run as the user wrote them."""
-    from flexmm.model.paper_arm import paper_spec_path
+    from flexmm.studies.paper import is_paper_robot
 
-    paper = Path(spec.file).resolve() == paper_spec_path().resolve()
-    return "reported_errors" if paper else "as_specified"
+    return "reported_errors" if is_paper_robot(spec) else "as_specified"
 
 
 def _cmd_modes(args) -> int:
@@ -381,7 +380,13 @@ def _cmd_run(args) -> int:
                 )
             )
         figures = [out / p.name for p in figures]
-    print(_format_table(compare_with_paper({case.name: results[case.name]})))
+    from flexmm.studies.paper import is_paper_robot
+
+    paper_robot = is_paper_robot(spec)
+    rows = compare_with_paper({case.name: results[case.name]})
+    if not paper_robot:  # the paper's numbers are the paper's robot's, not this one's
+        rows = [dataclasses.replace(row, paper=None) for row in rows]
+    print(_format_table(rows, paper_robot))
     _print_lift_off(results[case.name])
     from flexmm.dynamics.actuators import actuator_check
 
