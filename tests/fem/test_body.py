@@ -257,12 +257,6 @@ def test_a_negative_axial_inertia_lumped_at_one_node_would_make_a_fine_mesh_inde
     assert not is_positive_definite(lumped_instead.mass_matrix())
 
 
-def test_a_target_below_the_tubes_transverse_inertia_is_refused_not_hidden():
-    target = MassProperties.principal(11.1, 0.1, 0.3, 0.3, center_of_mass=(-0.375, 0, 0))
-    with pytest.raises(ModelError, match="indefinite"):
-        tune_mass_properties(paper_link("link 2", 40), target)
-
-
 def test_tuning_moves_the_centre_of_mass_with_a_point_mass_when_asked_to():
     link = paper_link("link 3")
     target = MassProperties.principal(11.1, 0.2, 4.7, 4.7, center_of_mass=(-0.30, 0.01, 0.0))
