@@ -53,7 +53,14 @@ def arm_urdf_path(arm: str, base: Path) -> Path:
             f"arm '{arm}': neither a URDF file under {base} nor an example-robot-data robot "
             f"(known: {', '.join(sorted(loaders))})"
         )
-    path = Path(loaders[arm]().df_path).resolve()
+    loader = loaders[arm]
+    # example-robot-data's table maps "ur3" to its UR5 loader: the loader class named after
+    # the robot, when there is one, is the robot's own
+    named = {c.__name__.lower(): c for c in vars(robots_loader).values() if isinstance(c, type)}
+    own = named.get(arm.replace("_", "").lower() + "loader")
+    if own is not None and issubclass(own, robots_loader.RobotLoader):
+        loader = own
+    path = Path(loader().df_path).resolve()
     if path.suffix != ".urdf" or not path.is_file():
         raise ModelError(f"arm '{arm}': example-robot-data gives {path}, not a URDF file")
     return path

@@ -35,11 +35,12 @@ next to the value it sets:
   next joint, or the tip), wall thickness D/10 (inner diameter 0.8 D: a thin-walled
   structural tube). Their outer diameter D gives the tube a fraction f of the link's mass
   (the rest is the nonstructural mass of motors and covers, added by the mass tuning):
-  f = 0.5, lowered until the tube's inertia about the link's centre of mass stays within
-  90 % of the link's own in every direction (so a physical mass correction exists), and at
-  least 0.05. "all" takes every arm link that can carry a tube: one whose interface
-  geometry `flexible_interface` accepts and whose tube is at least 5 cm long and 3
-  diameters long (shorter is not a beam); the others are listed with the reason.
+  f = 0.5, lowered (× 0.8 a step, at least 0.05) until the mass tuning reaches the link's
+  mass, centre of mass and inertia exactly with physical corrections (a tube heavier than
+  the link's inertia allows about some axis has none). "all" takes every arm link that can
+  carry a tube: one whose interface geometry `flexible_interface` accepts and whose tube
+  is at least 5 cm long and 3 diameters long (shorter is not a beam); the others are
+  listed with the reason.
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ TUBE_MODULUS = 69e9
 TUBE_INNER_RATIO = 0.8
 TUBE_MASS_FRACTION = 0.5
 TUBE_MIN_MASS_FRACTION = 0.05
-TUBE_INERTIA_MARGIN = 0.9
+TUBE_POISSON = 0.33
+TUBE_ELEMENTS = 8
 MIN_TUBE_LENGTH = 0.05
 MIN_TUBE_SLENDERNESS = 3.0
 
@@ -434,40 +436,43 @@ def _tube(
     tree: _Tree, link: str, length: float, direction: np.ndarray
 ) -> tuple[float, float] | None:
     """(outer diameter D, mass fraction f) of the link's tube by the module's rule; None
-    when the link has no inertial."""
+    when the link has no inertial. f = 0.5, then × 0.8 until the FE tube's mass tuning
+    (`flexmm.fem.tune_mass_properties`) reaches the link's mass properties exactly."""
+    import warnings
+
+    from flexmm.fem.body import straight_link
+    from flexmm.fem.mass_properties import MassProperties
+    from flexmm.fem.material import Material
+    from flexmm.fem.section import circular_tube
+    from flexmm.fem.tuning import tune_mass_properties
+
     inertial = tree.links[link].inertial
     if inertial is None or inertial.mass is None or inertial.mass <= 0:
         return None
     mass = float(inertial.mass)
     origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
     rotation = origin[:3, :3]
-    inertia = rotation @ np.asarray(inertial.inertia, float) @ rotation.T
-    com = origin[:3, 3]
-    axis = direction / np.linalg.norm(direction)
-    centre = axis * length / 2
-    offset = centre - com
-    ratio = TUBE_INNER_RATIO
+    target = MassProperties(
+        mass, origin[:3, 3], rotation @ np.asarray(inertial.inertia, float) @ rotation.T
+    )
+    material = Material.from_poisson_ratio(TUBE_MODULUS, TUBE_POISSON, TUBE_DENSITY)
+    area_factor = math.pi / 4 * (1 - TUBE_INNER_RATIO**2)
+    end = direction / np.linalg.norm(direction) * length
 
-    def tube_inertia(fraction: float) -> tuple[float, np.ndarray]:
-        m = fraction * mass
-        area_factor = math.pi / 4 * (1 - ratio**2)
-        diameter = math.sqrt(m / (TUBE_DENSITY * length * area_factor))
-        r2 = (diameter / 2) ** 2 * (1 + ratio**2)
-        axial = m * r2 / 2
-        transverse = m * (r2 / 4 + length**2 / 12)
-        own = transverse * np.eye(3) + (axial - transverse) * np.outer(axis, axis)
-        shifted = own + m * (offset @ offset * np.eye(3) - np.outer(offset, offset))
-        return diameter, shifted
+    def diameter_of(fraction: float) -> float:
+        return math.sqrt(fraction * mass / (TUBE_DENSITY * length * area_factor))
 
     fraction = TUBE_MASS_FRACTION
     while fraction > TUBE_MIN_MASS_FRACTION:
-        diameter, shifted = tube_inertia(fraction)
-        if np.linalg.eigvalsh(TUBE_INERTIA_MARGIN * inertia - shifted).min() >= 0.0:
-            break
+        diameter = diameter_of(fraction)
+        section = circular_tube(diameter, TUBE_INNER_RATIO * diameter, TUBE_POISSON)
+        body = straight_link(np.zeros(3), end, TUBE_ELEMENTS, section, material, name=link)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an unreached target: try a lighter tube
+            if tune_mass_properties(body, target, name=link).report.reached:
+                return diameter, fraction
         fraction *= 0.8
-    fraction = max(fraction, TUBE_MIN_MASS_FRACTION)
-    diameter, _ = tube_inertia(fraction)
-    return diameter, fraction
+    return diameter_of(TUBE_MIN_MASS_FRACTION), TUBE_MIN_MASS_FRACTION
 
 
 def _fmt(values: Sequence[float] | np.ndarray, digits: int = 4) -> str:
@@ -685,7 +690,7 @@ def init_sidecar(
             f"# an aluminium tube {length * 1e3:.0f} mm long, the joint to the distal interface,",
             f"# carrying {fraction:.0%} of the link's mass (the rest: motors, covers)",
             f"[flexible.{_key(link)}]",
-            "elements = 8",
+            f"elements = {TUBE_ELEMENTS}",
             "normal_modes = 2              # the first bending pair",
             f"outer_diameter = {diameter:.4g}",
             f"inner_diameter = {TUBE_INNER_RATIO * diameter:.4g}     # wall D/10",

@@ -95,3 +95,19 @@ def test_an_arm_without_a_vehicle_body_runs_on_a_fixed_base(tmp_path):
     result = simulate(build_system(spec, SystemOptions(flexible=True)))
     assert 0 < result.max_tip_error < 0.05
     assert np.all(result.vehicle_pose == 0.0)
+
+
+def test_ur3_is_the_ur3s_urdf_not_the_ur5s():
+    """example-robot-data's table maps "ur3" to its UR5 loader; the UR3Loader's file wins:
+    the UR3's shoulder is 0.1519 m high, the UR5's 0.089159 m."""
+    from pathlib import Path
+
+    import yourdfpy
+
+    from flexmm.model.mounting import arm_urdf_path
+
+    path = arm_urdf_path("ur3", Path("."))
+    assert path.name == "ur3_robot.urdf"
+    robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False).robot
+    lift = next(j for j in robot.joints if j.name == "shoulder_pan_joint")
+    assert abs(lift.origin[2, 3] - 0.1519) < 1e-9
