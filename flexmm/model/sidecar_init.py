@@ -88,6 +88,7 @@ TUBE_MASS_FRACTION = 0.5
 TUBE_MIN_MASS_FRACTION = 0.05
 TUBE_POISSON = 0.33
 TUBE_ELEMENTS = 8
+TUBE_NORMAL_MODES = 2
 MIN_TUBE_LENGTH = 0.05
 MIN_TUBE_SLENDERNESS = 3.0
 
@@ -434,13 +435,16 @@ def _duration(model: pin.Model, pose_a: np.ndarray, pose_b: np.ndarray) -> float
 
 def _tube(
     tree: _Tree, link: str, length: float, direction: np.ndarray
-) -> tuple[float, float] | None:
-    """(outer diameter D, mass fraction f) of the link's tube by the module's rule; None
-    when the link has no inertial. f = 0.5, then × 0.8 until the FE tube's mass tuning
-    (`flexmm.fem.tune_mass_properties`) reaches the link's mass properties exactly."""
+) -> tuple[float, float, int] | None:
+    """(outer diameter D, mass fraction f, normal modes) of the link's tube by the module's
+    rule; None when the link has no inertial. f = 0.5, then × 0.8 until the FE tube's mass
+    tuning (`flexmm.fem.tune_mass_properties`) reaches the link's mass properties exactly;
+    the normal modes: the first two, or the whole degenerate group the second belongs to
+    (as `flexmm.fem.craig_bampton` keeps them)."""
     import warnings
 
     from flexmm.fem.body import straight_link
+    from flexmm.fem.craig_bampton import craig_bampton
     from flexmm.fem.mass_properties import MassProperties
     from flexmm.fem.material import Material
     from flexmm.fem.section import circular_tube
@@ -463,16 +467,20 @@ def _tube(
         return math.sqrt(fraction * mass / (TUBE_DENSITY * length * area_factor))
 
     fraction = TUBE_MASS_FRACTION
-    while fraction > TUBE_MIN_MASS_FRACTION:
+    while True:
         diameter = diameter_of(fraction)
         section = circular_tube(diameter, TUBE_INNER_RATIO * diameter, TUBE_POISSON)
         body = straight_link(np.zeros(3), end, TUBE_ELEMENTS, section, material, name=link)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an unreached target: try a lighter tube
-            if tune_mass_properties(body, target, name=link).report.reached:
-                return diameter, fraction
+            tuned = tune_mass_properties(body, target, name=link)
+        if tuned.report.reached or fraction * 0.8 < TUBE_MIN_MASS_FRACTION:
+            break
         fraction *= 0.8
-    return diameter_of(TUBE_MIN_MASS_FRACTION), TUBE_MIN_MASS_FRACTION
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the count kept is what is asked for: no warning
+        reduced = craig_bampton(tuned.body, ("start", "end"), TUBE_NORMAL_MODES)
+    return diameter, fraction, reduced.n_modes
 
 
 def _fmt(values: Sequence[float] | np.ndarray, digits: int = 4) -> str:
@@ -572,7 +580,7 @@ def init_sidecar(
         candidates = list(flexible)
         explicit = True
     held_robot = read_urdf(urdf, text, warn=False)
-    tubes: list[tuple[str, float, float, float]] = []
+    tubes: list[tuple[str, float, float, float, int]] = []
     for link in candidates:
         if link not in tree.links:
             raise ModelError(f"{urdf}: flexible link '{link}' is not a link of the URDF")
@@ -588,7 +596,7 @@ def init_sidecar(
         if sized is None:
             notes.append(f"{link} is rigid: it has no mass")
             continue
-        diameter, fraction = sized
+        diameter, fraction, modes = sized
         if not explicit and (length < MIN_TUBE_LENGTH or length < MIN_TUBE_SLENDERNESS * diameter):
             notes.append(
                 f"{link} is rigid: its tube would be {length * 1e3:.0f} mm long and "
@@ -596,7 +604,7 @@ def init_sidecar(
                 f"{MIN_TUBE_LENGTH * 1e3:.0f} mm and {MIN_TUBE_SLENDERNESS:g} diameters long)"
             )
             continue
-        tubes.append((link, diameter, fraction, length))
+        tubes.append((link, diameter, fraction, length, modes))
 
     lines = [
         f"# flexmm sidecar for {parsed.name} ({robot}), written by `flexmm init`.",
@@ -684,14 +692,14 @@ def init_sidecar(
     lines.append("                              # half the URDF's velocity limits")
     lines.append('profile = "quintic"')
     lines.append(f"settle = {SETTLE:g}")
-    for link, diameter, fraction, length in tubes:
+    for link, diameter, fraction, length, modes in tubes:
         lines += [
             "",
             f"# an aluminium tube {length * 1e3:.0f} mm long, the joint to the distal interface,",
             f"# carrying {fraction:.0%} of the link's mass (the rest: motors, covers)",
             f"[flexible.{_key(link)}]",
             f"elements = {TUBE_ELEMENTS}",
-            "normal_modes = 2              # the first bending pair",
+            f"normal_modes = {modes}              # the first two modes' whole group",
             f"outer_diameter = {diameter:.4g}",
             f"inner_diameter = {TUBE_INNER_RATIO * diameter:.4g}     # wall D/10",
             f"youngs_modulus = {TUBE_MODULUS:g}",

@@ -127,7 +127,9 @@ def robot_matrix(
 ) -> tuple[MatrixRow, ...]:
     """Every robot on the vehicle and on a fixed base, then the mobile base robot."""
     rows = []
-    jobs = [(robot, setup, None) for robot in robots for setup in ("vehicle", "fixed")]
+    jobs: list[tuple[str, str, str | None]] = [
+        (robot, setup, None) for robot in robots for setup in ("vehicle", "fixed")
+    ]
     if mobile_base is not None:
         jobs.append((mobile_base[0], "own base", mobile_base[1]))
     for robot, setup, link in jobs:
