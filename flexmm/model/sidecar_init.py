@@ -39,8 +39,8 @@ next to the value it sets:
   mass, centre of mass and inertia exactly with physical corrections (a tube heavier than
   the link's inertia allows about some axis has none). "all" takes every arm link that can
   carry a tube: one whose interface geometry `flexible_interface` accepts and whose tube
-  is at least 5 cm long and 3 diameters long (shorter is not a beam); the others are
-  listed with the reason.
+  is at least 5 cm long and 3 diameters long (shorter is not a beam) and whose mass
+  tuning is reached; the others are listed with the reason.
 """
 
 from __future__ import annotations
@@ -435,12 +435,13 @@ def _duration(model: pin.Model, pose_a: np.ndarray, pose_b: np.ndarray) -> float
 
 def _tube(
     tree: _Tree, link: str, length: float, direction: np.ndarray
-) -> tuple[float, float, int] | None:
-    """(outer diameter D, mass fraction f, normal modes) of the link's tube by the module's
-    rule; None when the link has no inertial. f = 0.5, then × 0.8 until the FE tube's mass
-    tuning (`flexmm.fem.tune_mass_properties`) reaches the link's mass properties exactly;
-    the normal modes: the first two, or the whole degenerate group the second belongs to
-    (as `flexmm.fem.craig_bampton` keeps them)."""
+) -> tuple[float, float, int, bool] | None:
+    """(outer diameter D, mass fraction f, normal modes, whether the tuning reaches the
+    link) of the link's tube by the module's rule; None when the link has no inertial.
+    f = 0.5, then × 0.8 until the FE tube's mass tuning (`flexmm.fem.tune_mass_properties`)
+    reaches the link's mass properties exactly; the normal modes: the first two, or the
+    whole degenerate group the second belongs to (as `flexmm.fem.craig_bampton` keeps
+    them)."""
     import warnings
 
     from flexmm.fem.body import straight_link
@@ -480,7 +481,7 @@ def _tube(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the count kept is what is asked for: no warning
         reduced = craig_bampton(tuned.body, ("start", "end"), TUBE_NORMAL_MODES)
-    return diameter, fraction, reduced.n_modes
+    return diameter, fraction, reduced.n_modes, tuned.report.reached
 
 
 def _fmt(values: Sequence[float] | np.ndarray, digits: int = 4) -> str:
@@ -596,7 +597,15 @@ def init_sidecar(
         if sized is None:
             notes.append(f"{link} is rigid: it has no mass")
             continue
-        diameter, fraction, modes = sized
+        diameter, fraction, modes, reached = sized
+        if not explicit and not reached:
+            notes.append(
+                f"{link} is rigid: no tube from its joint to its distal interface, down to "
+                f"{TUBE_MIN_MASS_FRACTION:.0%} of its mass, carries its mass properties with "
+                "physical corrections (its centre of mass or inertia is too far from the "
+                "tube's; tube_start/tube_end nearer its centre of mass may)"
+            )
+            continue
         if not explicit and (length < MIN_TUBE_LENGTH or length < MIN_TUBE_SLENDERNESS * diameter):
             notes.append(
                 f"{link} is rigid: its tube would be {length * 1e3:.0f} mm long and "
