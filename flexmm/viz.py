@@ -564,7 +564,15 @@ class Playback:
     # -- meshcat --
 
     def populate(self, vis: meshcat.Visualizer) -> None:
-        """Draw the scene into ``vis`` (objects, first-frame transforms, camera, animation)."""
+        """Draw the scene into ``vis``: the objects, the camera, then the animation.
+
+        A moving path gets no transform of its own: the animation alone places it (meshcat
+        applies its first frame as soon as it plays). meshcat's replays of a scene put the
+        animation first (its server keeps it at the root of the scene tree: the static
+        page, a browser that connects to a running server) and, in meshcat's own page or
+        over its websocket, apply one command at a time while the animation plays: a
+        first-frame transform applied after the animation's last frame would hold its
+        object at frame 0 while the rest of the scene has moved on."""
         vis[_ROOT].delete()
         vis[CAPTION_PATH].delete()
         self._stage(vis)
@@ -575,8 +583,6 @@ class Playback:
                 vis[path].set_object(item.geometry, item.material)
             if not np.allclose(item.transform, np.eye(4)):
                 vis[path].set_transform(item.transform)
-        for path, placements in self.animated_transforms().items():
-            vis[path].set_transform(placements[0])
         vis.set_animation(self.animation(), play=True, repetitions=1)
 
     def _stage(self, vis: meshcat.Visualizer) -> None:
@@ -625,11 +631,11 @@ class Playback:
         with the scene and the animation; the server is started and stopped here.
 
         Each large buffer (a mesh's data), which meshcat's export repeats in every command
-        that draws it (the arm and its ghost), is stored once in the page
-        (`_share_buffers`)."""
+        that draws it (the arm and its ghost), is stored once in the page, and the animation
+        is replayed last, once the whole scene is in place (`_rewrite_page`)."""
         with _temporary_visualizer() as vis:
             self.populate(vis)
-            html = _share_buffers(vis.static_html())
+            html = _rewrite_page(vis.static_html())
         title = " - ".join(self.caption[:2]).replace("<", "").replace("&", "and")
         return html.replace("<title>MeshCat</title>", f"<title>{title}</title>", 1)
 
@@ -861,7 +867,7 @@ _PAGE_COMMAND = re.compile(
     r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
     r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
 )
-#: The page's decoder: `_share_buffers`' table of buffers and its commands' pieces.
+#: The page's decoder: `_rewrite_page`'s table of buffers and its commands' pieces.
 _PAGE_DECODER = """
 var flexmm_buffers = %s;
 var flexmm_decoded = {};
@@ -907,23 +913,30 @@ def _large_buffers(item: Any) -> Iterator[bytes]:
             yield encoded
 
 
-def _share_buffers(html: str) -> str:
-    """meshcat's static page with every large buffer stored once.
+def _rewrite_page(html: str) -> str:
+    """meshcat's static page with every large buffer stored once and the animation last.
 
     meshcat's page replays each command from its own base64 msgpack blob, so a mesh drawn
     twice (an arm link and its ghost) is in the page twice. Here each command is cut into
     pieces: its large buffers (`_large_buffers`: a mesh file's bytes or text, a geometry's
     vertex and index arrays) become references into one table, each distinct buffer
     in it once, and the bytes between them stay literal; the page joins the pieces and
-    hands the same bytes to the viewer (``viewer.handle_command_bytearray``), in the
-    commands' order."""
+    hands the same bytes to the viewer (``viewer.handle_command_bytearray``), one command
+    after the other in a single script.
+
+    meshcat's export puts the animation first (its server keeps it at the root of the
+    scene tree), so the animation's clock would start before any object is drawn and run
+    while the meshes are decoded: a page slow to load would skip the start of the motion,
+    and a command applied after the animation's last frame would leave its object behind.
+    Here the animation is the last command: it starts with every object in place."""
     table: dict[bytes, int] = {}
 
-    def command(match: re.Match[str]) -> str:
-        blob = base64.b64decode(match.group(1))
+    def command(blob_text: str) -> tuple[str, bool]:
+        blob = base64.b64decode(blob_text)
+        unpacked = umsgpack.unpackb(blob)
         pieces: list[str | int] = []
         start = 0
-        for buffer in _large_buffers(umsgpack.unpackb(blob)):
+        for buffer in _large_buffers(unpacked):
             at = blob.find(buffer, start)
             if at < 0:  # not stored verbatim (never seen): left in the literal bytes
                 continue
@@ -933,19 +946,30 @@ def _share_buffers(html: str) -> str:
             start = at + len(buffer)
         if start < len(blob) or not pieces:
             pieces.append(base64.b64encode(blob[start:]).decode("ascii"))
-        return f"flexmm_command({json.dumps(pieces)});"
+        animation = isinstance(unpacked, dict) and unpacked.get("type") == "set_animation"
+        return f"flexmm_command({json.dumps(pieces)});", animation
 
-    body = _PAGE_COMMAND.sub(command, html)
-    first = body.find("flexmm_command(")
-    if first < 0:
+    parts: list[str] = []
+    animations: list[str] = []
+    position = 0
+    for match in _PAGE_COMMAND.finditer(html):
+        parts.append(html[position : match.start()])
+        statement, animation = command(match.group(1))
+        (animations if animation else parts).append(statement)
+        position = match.end()
+    if not position:
         return html
+    parts += animations
+    parts.append(html[position:])
+    body = "".join(parts)
+    first = body.find("flexmm_command(")
     buffers = [base64.b64encode(buffer).decode("ascii") for buffer in table]
     decoder = _PAGE_DECODER % json.dumps(buffers)
     return body[:first] + decoder + body[first:]
 
 
 def _page_commands(html: str) -> list[bytes]:
-    """The msgpack bytes of every command a page replays: a `_share_buffers` page or
+    """The msgpack bytes of every command a page replays: a `_rewrite_page` page or
     meshcat's own (for tests and inspection)."""
     found = re.search(r"var flexmm_buffers = (\[.*?\]);\n", html, re.DOTALL)
     if found is None:

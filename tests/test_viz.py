@@ -315,6 +315,17 @@ def test_exported_html_holds_the_scene_and_the_animation(s5_playback, tmp_path):
     assert "/meshcat/flexmm/ghost/link3" in animated
 
 
+def test_the_page_places_moving_objects_by_its_animation_alone(s5_playback):
+    # the animation is the page's last command, and no other command places a moving path:
+    # the scene does not depend on the order meshcat replays it in (the browser test shows
+    # the page's placements)
+    commands = _commands(s5_playback.static_html())
+    assert [c["type"] for c in commands].index("set_animation") == len(commands) - 1
+    moving = {f"/meshcat/{path}" for path in s5_playback.animated_transforms()}
+    placed = {c["path"] for c in commands if c["type"] == "set_transform"}
+    assert placed and not placed & moving
+
+
 def test_jupyter_returns_a_static_cell(s5_playback):
     before = _meshcat_servers()
     cell = s5_playback.jupyter(height=300)
