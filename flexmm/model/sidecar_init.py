@@ -35,12 +35,20 @@ next to the value it sets:
   next joint, or the tip), wall thickness D/10 (inner diameter 0.8 D: a thin-walled
   structural tube). Their outer diameter D gives the tube a fraction f of the link's mass
   (the rest is the nonstructural mass of motors and covers, added by the mass tuning):
-  f = 0.5, lowered (× 0.8 a step, at least 0.05) until the mass tuning reaches the link's
+  f = 0.5, lowered (× 0.8 a step, down to 0.05) until the mass tuning reaches the link's
   mass, centre of mass and inertia exactly with physical corrections (a tube heavier than
-  the link's inertia allows about some axis has none). "all" takes every arm link that can
-  carry a tube: one whose interface geometry `flexible_interface` accepts and whose tube
-  is at least 5 cm long and 3 diameters long (shorter is not a beam) and whose mass
-  tuning is reached; the others are listed with the reason.
+  the link's inertia allows about some axis has none) and the tube is at least 3
+  diameters long. "all" takes every arm link that can carry a tube: one whose interface
+  geometry `flexible_interface` accepts, whose tube is at least 5 cm long and 3 diameters
+  long (shorter is not a beam), whose mass tuning is reached, and whose centre of mass
+  lies beyond the first quarter of the span from its joint to its distal interface (else
+  it is a housing at its joint, not a beam across the span: the Panda's link 2, whose span
+  is its link 3's); the others are listed with the reason. Where the link's centre of
+  mass lies off the straight line to the interface (a UR upper arm's elbow offset), a
+  second tube is tried along the line from the joint through the centre of mass, up to the
+  interface's projection on it (``tube_end``, the offset rigid), when the projection is at
+  least half the span; the one whose tuning is reached with the larger mass share is
+  written.
 """
 
 from __future__ import annotations
@@ -87,6 +95,7 @@ TUBE_INNER_RATIO = 0.8
 TUBE_MASS_FRACTION = 0.5
 TUBE_MIN_MASS_FRACTION = 0.05
 TUBE_POISSON = 0.33
+COM_LINE_MIN = 0.25
 TUBE_ELEMENTS = 8
 TUBE_NORMAL_MODES = 2
 MIN_TUBE_LENGTH = 0.05
@@ -435,11 +444,12 @@ def _duration(model: pin.Model, pose_a: np.ndarray, pose_b: np.ndarray) -> float
 
 def _tube(
     tree: _Tree, link: str, length: float, direction: np.ndarray
-) -> tuple[float, float, int, bool] | None:
+) -> tuple[float, float, int, bool, bool] | None:
     """(outer diameter D, mass fraction f, normal modes, whether the tuning reaches the
-    link) of the link's tube by the module's rule; None when the link has no inertial.
-    f = 0.5, then × 0.8 until the FE tube's mass tuning (`flexmm.fem.tune_mass_properties`)
-    reaches the link's mass properties exactly; the normal modes: the first two, or the
+    link, whether the tube is slender) of the link's tube by the module's rule; None when
+    the link has no inertial. f = 0.5, then × 0.8 until the FE tube's mass tuning
+    (`flexmm.fem.tune_mass_properties`) reaches the link's mass properties exactly and the
+    tube is `MIN_TUBE_SLENDERNESS` diameters long; the normal modes: the first two, or the
     whole degenerate group the second belongs to (as `flexmm.fem.craig_bampton` keeps
     them)."""
     import warnings
@@ -475,13 +485,14 @@ def _tube(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an unreached target: try a lighter tube
             tuned = tune_mass_properties(body, target, name=link)
-        if tuned.report.reached or fraction * 0.8 < TUBE_MIN_MASS_FRACTION:
+        slender = length >= MIN_TUBE_SLENDERNESS * diameter
+        if (tuned.report.reached and slender) or fraction * 0.8 < TUBE_MIN_MASS_FRACTION:
             break
         fraction *= 0.8
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the count kept is what is asked for: no warning
         reduced = craig_bampton(tuned.body, ("start", "end"), TUBE_NORMAL_MODES)
-    return diameter, fraction, reduced.n_modes, tuned.report.reached
+    return diameter, fraction, reduced.n_modes, tuned.report.reached, slender
 
 
 def _fmt(values: Sequence[float] | np.ndarray, digits: int = 4) -> str:
@@ -581,7 +592,7 @@ def init_sidecar(
         candidates = list(flexible)
         explicit = True
     held_robot = read_urdf(urdf, text, warn=False)
-    tubes: list[tuple[str, float, float, float, int]] = []
+    tubes: list[tuple[str, float, float, float, int, np.ndarray | None]] = []
     for link in candidates:
         if link not in tree.links:
             raise ModelError(f"{urdf}: flexible link '{link}' is not a link of the URDF")
@@ -592,12 +603,40 @@ def init_sidecar(
                 raise
             notes.append(f"{link} is rigid: {str(exc).split(': ', 1)[-1]}")
             continue
-        length = float(np.linalg.norm(interface.distal))
-        sized = _tube(tree, link, length, np.asarray(interface.distal, float))
+        distal = np.asarray(interface.distal, dtype=float)
+        options: list[tuple[np.ndarray, bool]] = [(distal, False)]
+        inertial = tree.links[link].inertial
+        if inertial is not None and inertial.origin is not None:
+            com = np.asarray(inertial.origin, float)[:3, 3]
+            reach = float(np.linalg.norm(distal))
+            share = float(com @ distal) / reach**2
+            if not explicit and share < COM_LINE_MIN:
+                notes.append(
+                    f"{link} is rigid: its centre of mass is {share:.0%} of the way from its "
+                    "joint to its distal interface: a housing at the joint, not a beam "
+                    "across the span"
+                )
+                continue
+            if np.linalg.norm(com) >= COM_LINE_MIN * reach:
+                axis = com / np.linalg.norm(com)
+                along = float(distal @ axis)
+                offset = float(np.linalg.norm(distal - along * axis))
+                if along >= 0.5 * reach and offset > 1e-3 * reach:
+                    options.append((along * axis, True))
+        sized, end, along_com = None, distal, False
+        for candidate, on_com_line in options:
+            found = _tube(tree, link, float(np.linalg.norm(candidate)), candidate)
+            if found is not None and (
+                sized is None
+                or (found[3] and found[4], found[3], found[1])
+                > (sized[3] and sized[4], sized[3], sized[1])
+            ):
+                sized, end, along_com = found, candidate, on_com_line
         if sized is None:
             notes.append(f"{link} is rigid: it has no mass")
             continue
-        diameter, fraction, modes, reached = sized
+        length = float(np.linalg.norm(end))
+        diameter, fraction, modes, reached, slender = sized
         if not explicit and not reached:
             notes.append(
                 f"{link} is rigid: no tube from its joint to its distal interface, down to "
@@ -606,14 +645,14 @@ def init_sidecar(
                 "tube's; tube_start/tube_end nearer its centre of mass may)"
             )
             continue
-        if not explicit and (length < MIN_TUBE_LENGTH or length < MIN_TUBE_SLENDERNESS * diameter):
+        if not explicit and (length < MIN_TUBE_LENGTH or not slender):
             notes.append(
                 f"{link} is rigid: its tube would be {length * 1e3:.0f} mm long and "
                 f"{diameter * 1e3:.0f} mm across, not a beam (a tube is at least "
                 f"{MIN_TUBE_LENGTH * 1e3:.0f} mm and {MIN_TUBE_SLENDERNESS:g} diameters long)"
             )
             continue
-        tubes.append((link, diameter, fraction, length, modes))
+        tubes.append((link, diameter, fraction, length, modes, end if along_com else None))
 
     lines = [
         f"# flexmm sidecar for {parsed.name} ({robot}), written by `flexmm init`.",
@@ -701,10 +740,15 @@ def init_sidecar(
     lines.append("                              # half the URDF's velocity limits")
     lines.append('profile = "quintic"')
     lines.append(f"settle = {SETTLE:g}")
-    for link, diameter, fraction, length, modes in tubes:
+    for link, diameter, fraction, length, modes, tube_end in tubes:
+        where = (
+            "the joint to the distal interface"
+            if tube_end is None
+            else "along the joint's line to the centre of mass, to the interface's height"
+        )
         lines += [
             "",
-            f"# an aluminium tube {length * 1e3:.0f} mm long, the joint to the distal interface,",
+            f"# an aluminium tube {length * 1e3:.0f} mm long, {where},",
             f"# carrying {fraction:.0%} of the link's mass (the rest: motors, covers)",
             f"[flexible.{_key(link)}]",
             f"elements = {TUBE_ELEMENTS}",
@@ -715,6 +759,8 @@ def init_sidecar(
             f"density = {TUBE_DENSITY:g}",
             "damping_ratio = 0.02",
         ]
+        if tube_end is not None:
+            lines.append(f"tube_end = {_fmt(tube_end, 6)}   # the offset to the interface is rigid")
     if notes:
         lines.append("")
         for note in notes:
