@@ -23,7 +23,14 @@ from pathlib import Path
 
 from flexmm.errors import FlexmmError
 
-__all__ = ["MATRIX_ROBOTS", "MOBILE_BASE", "MatrixRow", "matrix_markdown", "robot_matrix"]
+__all__ = [
+    "MATRIX_ROBOTS",
+    "MOBILE_BASE",
+    "MatrixRow",
+    "matrix_document",
+    "matrix_markdown",
+    "robot_matrix",
+]
 
 #: The serial arms of example-robot-data (issue 12's list).
 MATRIX_ROBOTS = (
@@ -58,6 +65,7 @@ class MatrixRow:
         run_s: wall time of ``flexmm run``, s.
         flexible: the links init made flexible.
         message: the run's error message, or "".
+        notes: what init said of its choices (links left rigid and why).
     """
 
     robot: str
@@ -69,11 +77,12 @@ class MatrixRow:
     run_s: float
     flexible: tuple[str, ...]
     message: str = ""
+    notes: tuple[str, ...] = ()
 
 
-def _run(argv: list[str]) -> tuple[int, str, float]:
+def _run(argv: list[str]) -> tuple[int, str, float, tuple[str, ...]]:
     """``flexmm ARGV`` in a new process, as a user runs it: (exit code, its last error
-    line, wall time in s)."""
+    line, wall time in s, the "note:" lines it printed)."""
     start = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-m", "flexmm.cli", *argv], capture_output=True, text=True, check=False
@@ -81,7 +90,12 @@ def _run(argv: list[str]) -> tuple[int, str, float]:
     seconds = time.perf_counter() - start
     lines = [line for line in done.stderr.splitlines() if line.startswith("flexmm: ")]
     failures = [line for line in lines if not line.startswith("flexmm: warning")]
-    return done.returncode, (failures or [""])[-1], seconds
+    notes = tuple(
+        line.strip().removeprefix("note: ")
+        for line in done.stdout.splitlines()
+        if line.strip().startswith("note: ")
+    )
+    return done.returncode, (failures or [""])[-1], seconds, notes
 
 
 def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = None) -> MatrixRow:
@@ -100,7 +114,7 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
         init.append("--fixed-base")
     if vehicle_link is not None:
         init += ["--vehicle-link", vehicle_link]
-    code, message, _ = _run(init)
+    code, message, _, notes = _run(init)
     if code != 0:
         return MatrixRow(robot, setup, case, code, None, None, 0.0, (), f"init: {message}")
     spec = load_spec(sidecar)
@@ -109,13 +123,13 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
     argv = ["run", case, "--spec", str(sidecar), "--out", str(out), "--quiet"]
     if setup != "fixed":
         argv.append("--html")
-    code, message, seconds = _run(argv)
+    code, message, seconds, _ = _run(argv)
     tip = 1e3 * float(load_result(out / case).max_tip_error) if code == 0 else None
     lowest = None
     if flexible:
         with contextlib.suppress(FlexmmError):
             lowest = lowest_frequency(spec)
-    return MatrixRow(robot, setup, case, code, tip, lowest, seconds, flexible, message)
+    return MatrixRow(robot, setup, case, code, tip, lowest, seconds, flexible, message, notes)
 
 
 def robot_matrix(
@@ -161,10 +175,56 @@ def matrix_markdown(rows: Iterable[MatrixRow]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def matrix_document(rows: Iterable[MatrixRow], machine: str) -> str:
+    """`docs/robots.md`: the table, what was run, and init's notes per robot."""
+    rows = tuple(rows)
+    lines = [
+        "# Robots",
+        "",
+        "Every serial arm of example-robot-data, and one robot on its own mobile base, as a",
+        "new user runs them:",
+        "",
+        "```bash",
+        "flexmm init ROBOT --flexible all --out ROBOT.toml && "
+        "flexmm run S5 --spec ROBOT.toml --html",
+        "flexmm init ROBOT --flexible all --fixed-base --out ROBOT.toml && "
+        "flexmm run S4 --spec ROBOT.toml",
+        f"flexmm init {MOBILE_BASE[0]} --vehicle-link {MOBILE_BASE[1]} --flexible all "
+        f"--out {MOBILE_BASE[0]}.toml && flexmm run S5 --spec {MOBILE_BASE[0]}.toml --html",
+        "```",
+        "",
+        "The rules `flexmm init` follows (arm joints, held joints, tip, poses, tubes, vehicle)",
+        "are in `flexmm/model/sidecar_init.py`'s docstring. \"vehicle\": S5 on the paper's",
+        'vehicle and suspension targets; "fixed": S4 on a fixed base; "own base": S5 on',
+        "the robot's own base, on springs at its wheels. The lowest frequency is the flexible",
+        "arm's, joints clamped, base locked, at pose B (the quantity of the paper's 30 Hz rule).",
+        "Run time: `flexmm run` as a new process, wall clock, including its start and the",
+        "playback page. Tip errors are the perturbation model's with aluminium tubes sized by",
+        "init's rule, not the robots' real links: they compare arms with each other, they do",
+        "not predict a real UR5 or Panda.",
+        "",
+        machine,
+        "",
+        matrix_markdown(rows),
+        "## Links init left rigid, and why",
+        "",
+    ]
+    seen = set()
+    for row in rows:
+        if row.robot in seen or not row.notes:
+            continue
+        seen.add(row.robot)
+        lines.append(f"* **{row.robot}**: " + "; ".join(row.notes))
+    return "\n".join(lines) + "\n"
+
+
 def _main(argv: list[str]) -> int:
     import argparse
+    import os
     import platform
     import tempfile
+
+    from flexmm.io import write_file_atomically
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=None, help="Markdown file (default: stdout)")
@@ -176,15 +236,15 @@ def _main(argv: list[str]) -> int:
                 f"{r.robot:>14} {r.setup:<9} exit {r.exit_code} {r.run_s:5.1f} s", file=sys.stderr
             ),
         )
-    table = matrix_markdown(rows)
-    header = (
-        f"Measured on {platform.machine()} ({platform.processor() or 'cpu'}), "
-        f"python {platform.python_version()}, by `python -m flexmm.studies.robot_matrix`.\n\n"
+    machine = (
+        f"Measured by `python -m flexmm.studies.robot_matrix --out docs/robots.md` on "
+        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}."
     )
+    text = matrix_document(rows, machine)
     if args.out is None:
-        print(header + table)
+        print(text)
     else:
-        Path(args.out).write_text(header + table)
+        write_file_atomically(args.out, lambda handle: handle.write(text.encode()))
     return 0 if all(r.exit_code == 0 for r in rows) else 1
 
 
