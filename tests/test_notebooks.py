@@ -21,6 +21,7 @@ def test_the_documented_notebooks_exist():
     names = {path.name for path in NOTEBOOKS}
     assert {
         "01_paper_reproduction.ipynb",
+        "02_robot_variants.ipynb",
         "03_design_study.ipynb",
         "04_beyond_the_paper.ipynb",
     } <= names
@@ -52,6 +53,7 @@ def test_notebook_runs_and_its_claims_hold(path, tmp_path):
     printed = "".join(o.get("text", "") for o in last.outputs if o.output_type == "stream")
     assert "all claims hold" in printed or path.name not in {
         "01_paper_reproduction.ipynb",
+        "02_robot_variants.ipynb",
         "03_design_study.ipynb",
         "04_beyond_the_paper.ipynb",
     }
