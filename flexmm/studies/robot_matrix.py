@@ -214,7 +214,8 @@ def matrix_document(rows: Iterable[MatrixRow], machine: str) -> str:
         if row.robot in seen or not row.notes:
             continue
         seen.add(row.robot)
-        lines.append(f"* **{row.robot}**: " + "; ".join(row.notes))
+        lines.append(f"* **{row.robot}**")
+        lines += [f"  * {note}" for note in row.notes]
     return "\n".join(lines) + "\n"
 
 
