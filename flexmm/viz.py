@@ -9,8 +9,9 @@ per-frame transforms):
 * every flexible link along its deformed centreline, as a chain of short cylinders
   (one per beam element, each moved by its own transform) through its FE nodes, instead of
   the link's rigid URDF visuals;
-* the commanded ("ghost") arm, semi-transparent and thinner (`GHOST_SCALE`), so that it
-  hides inside the actual arm where they coincide and shows where the arm strays: the
+* the commanded ("ghost") arm, semi-transparent and thinner (each shape `GHOST_SCALE`
+  times its size about its own centre, on the commanded link's full-size shape), so that
+  it hides inside the actual arm where they coincide and shows where the arm strays: the
   rigid forward kinematics of the commanded angles, vehicle at its initial pose;
 * the path of the drawn payload (red) and the commanded one (blue), as dense trails of
   points, and ground lines at the vehicle's foot;
@@ -48,7 +49,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -96,8 +97,10 @@ TARGET_DRAWN_DISPLACEMENT = 0.05
 #: Colour (0xRRGGBB) and opacity of the commanded arm.
 GHOST_COLOR = 0x3399FF
 GHOST_OPACITY = 0.45
-#: The commanded arm's shapes are drawn this much thinner (scaled about their own centres):
-#: hidden inside the actual arm where the two coincide, it shows where the arm strays.
+#: The commanded arm's shapes are drawn this much thinner, each scaled about its own centre
+#: (a box's, cylinder's or sphere's origin; the centre of a mesh's bounding box, from the
+#: vertices drawn), so each sits centred on its link's full-size shape: hidden inside the
+#: actual arm where the two coincide, it shows where the arm strays.
 GHOST_SCALE = 0.6
 #: Colours of the drawn payload's path and of the commanded payload path.
 TIP_PATH_COLOR = 0xE0201B
@@ -708,19 +711,43 @@ def _shape_object(
     opacity: float | None = None,
     scale: float = 1.0,
 ) -> _SceneObject:
+    """The scene object of ``shape``, placed in its link frame and drawn ``scale`` times its
+    size about its own centre: a box's, cylinder's or sphere's origin, a mesh's
+    `_mesh_centre` (so that a scaled shape stays centred on the full-size one)."""
     material = _material(shape.rgba, color=color, opacity=opacity)
-    transform = np.asarray(shape.origin, dtype=float) @ np.diag([scale, scale, scale, 1.0])
+    transform = np.asarray(shape.origin, dtype=float)
+    if shape.kind == "mesh":
+        geometry = _mesh_geometry(shape.mesh_file)
+        centre = _mesh_centre(shape.mesh_file)  # the mesh file's frame, before its scale
+        transform = transform @ np.diag([*shape.size, 1.0]) @ _scaling_about(centre, scale)
+        return _SceneObject(geometry, material, transform)
+    transform = transform @ _scaling_about(np.zeros(3), scale)
     if shape.kind == "box":
         geometry = mg.Box(list(shape.size))
     elif shape.kind == "sphere":
         geometry = mg.Sphere(shape.size[0])
-    elif shape.kind == "cylinder":
+    else:
         geometry = mg.Cylinder(shape.size[1], shape.size[0])  # meshcat's axis is y, URDF's z
         transform = transform @ _Y_TO_Z
-    else:
-        geometry = _mesh_geometry(shape.mesh_file)
-        transform = transform @ np.diag([*shape.size, 1.0])
     return _SceneObject(geometry, material, transform)
+
+
+def _scaling_about(centre: np.ndarray, scale: float) -> np.ndarray:
+    """(4, 4) uniform scaling by ``scale`` that keeps the point ``centre`` (3,) fixed."""
+    transform = np.diag([scale, scale, scale, 1.0])
+    transform[:3, 3] = (1.0 - scale) * np.asarray(centre, dtype=float)
+    return transform
+
+
+def _mesh_centre(file: Path | None) -> np.ndarray:
+    """(3,) centre of the bounding box of the vertices a mesh file is drawn with (the
+    decimated ones, or the file's as trimesh reads it), in the file's frame (before the
+    URDF's scale); the file's origin when trimesh cannot read it."""
+    if file is None:
+        raise FlexmmError("a mesh visual without a file")
+    stat = file.stat()
+    mesh = _display_mesh(str(file), stat.st_mtime_ns, stat.st_size, DISPLAY_FACE_BUDGET)
+    return np.zeros(3) if mesh is None else mesh.centre.copy()
 
 
 def _mesh_geometry(file: Path | None):
@@ -743,13 +770,33 @@ def _mesh_geometry(file: Path | None):
     return mg.StlMeshGeometry.from_stream(io.BytesIO(mesh.export(file_obj=None, file_type="stl")))
 
 
-@functools.lru_cache(maxsize=64)
 def _decimated_mesh(
     file: str, mtime_ns: int, size: int, budget: int
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """(vertices (V, 3) float32, faces (F, 3) uint32) of ``file`` decimated to at most
     ``budget`` faces, or None when it has no more than ``budget`` faces or trimesh cannot
-    read it (then the file is drawn as it is). Cached by file, modification time and size."""
+    read it (then the file is drawn as it is)."""
+    mesh = _display_mesh(file, mtime_ns, size, budget)
+    if mesh is None or mesh.vertices is None or mesh.faces is None:
+        return None
+    return mesh.vertices, mesh.faces
+
+
+class _DisplayMesh(NamedTuple):
+    """What a mesh file is drawn with: its decimation (``vertices`` (V, 3) float32, ``faces``
+    (F, 3) uint32; both None when the file is drawn as it is) and ``centre`` (3,), the
+    centre of the bounding box of the vertices drawn, in the file's frame."""
+
+    vertices: np.ndarray | None
+    faces: np.ndarray | None
+    centre: np.ndarray
+
+
+@functools.lru_cache(maxsize=64)
+def _display_mesh(file: str, mtime_ns: int, size: int, budget: int) -> _DisplayMesh | None:
+    """``file`` read by trimesh once and decimated to at most ``budget`` faces if it has
+    more; None when trimesh cannot read it (or it has no vertices). Cached by file,
+    modification time and size."""
     try:
         import trimesh
 
@@ -758,10 +805,14 @@ def _decimated_mesh(
         faces = np.asarray(mesh.faces, dtype=np.int64)
     except Exception:  # a format or a dependency trimesh lacks: meshcat reads the file
         return None
-    if len(faces) <= budget:
+    if not len(vertices):
         return None
+    if len(faces) <= budget:
+        return _DisplayMesh(None, None, 0.5 * (vertices.min(axis=0) + vertices.max(axis=0)))
     vertices, faces = _cluster_vertices(vertices, faces, budget)
-    return vertices.astype(np.float32), faces.astype(np.uint32)
+    drawn = vertices.astype(np.float32)  # the page's vertices
+    centre = 0.5 * (drawn.min(axis=0).astype(float) + drawn.max(axis=0).astype(float))
+    return _DisplayMesh(drawn, faces.astype(np.uint32), centre)
 
 
 def _cluster_vertices(

@@ -199,7 +199,7 @@ def test_tube_segments_follow_the_nodes(s5):
     for name, tube in playback.tubes.items():
         nodes = playback.motion.flexible_nodes[name]
         for s, (i, j) in enumerate(tube.pairs):
-            placement = moving[f"flexmm/tubes/{name}/segment{s:02d}"]  # (N, 4, 4)
+            placement = moving[f"flexmm/tubes/{name}/segment{s:02d}"]  # (N, 4, 4), every frame
             half = np.array([0.0, 0.5 * tube.lengths[s], 0.0, 1.0])
             start = placement @ (half * [1, -1, 1, 1])
             end = placement @ half
@@ -385,6 +385,55 @@ def test_the_ur5_page_holds_each_mesh_once_and_is_small(ur5_playback, tmp_path):
     (animation,) = [c for c in commands if c["type"] == "set_animation"]
     animated = {a["path"] for a in animation["animations"]}
     assert {f"/meshcat/{p}" for p in ur5_playback.animated_transforms()} == animated
+
+
+def _drawn_centre(shape: viz.VisualShape, geometry) -> np.ndarray:
+    """Centre of the bounding box of what the page draws for ``shape``, in the geometry's
+    own frame: a decimated mesh's vertices, a mesh file's as trimesh reads them; a box's,
+    cylinder's or sphere's origin."""
+    if shape.kind != "mesh":
+        return np.zeros(3)
+    if isinstance(geometry, viz.mg.TriangularMeshGeometry):
+        vertices = np.asarray(geometry.vertices, dtype=float)
+    else:
+        trimesh = pytest.importorskip("trimesh")
+        vertices = np.asarray(trimesh.load(str(shape.mesh_file), force="mesh").vertices)
+    return 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+
+
+#: The shapes of each test playback's ghost, by kind.
+SHAPES_OF_THE_GHOST = {"ur5": {"mesh": 7}, "s5": {"cylinder": 3, "sphere": 4}}
+
+
+@pytest.mark.parametrize("which", ["ur5", "s5"])
+def test_each_ghost_shape_is_scaled_about_its_own_centre(which, request):
+    # the UR5's meshes (the upper arm's, its wrist discs) are off their link frames' origins:
+    # a ghost part scaled about the frame's origin sits away from its link (up to 8.5 cm);
+    # about its own centre, it sits centred on the commanded link's full-size shape
+    playback = request.getfixturevalue(f"{which}_playback")
+    objects = playback.scene_objects()
+    moving = playback.animated_transforms()
+    frames = playback.motion.frames
+    checked: dict[str, int] = {}
+    for name in playback.ghost_links():
+        commanded = playback.motion.commanded[:, frames.index(name)]  # (N, 4, 4), every frame
+        for shape in playback.visuals[name]:
+            ghost = objects[f"flexmm/ghost/{name}/{shape.name}"]
+            centre = np.append(_drawn_centre(shape, ghost.geometry), 1.0)
+            full_size = np.asarray(shape.origin, dtype=float)
+            if shape.kind == "mesh":
+                full_size = full_size @ np.diag([*shape.size, 1.0])
+            expected = (commanded @ full_size @ centre)[:, :3]  # the link's shape's centre
+            drawn = (moving[f"flexmm/ghost/{name}"] @ ghost.transform @ centre)[:, :3]
+            error = np.abs(drawn - expected).max()
+            assert error < 1e-6, f"ghost {name}/{shape.name}: its centre is {error:.3g} m off"
+            # the same shape, drawn smaller: GHOST_SCALE times the full-size shape's axes
+            reference = viz._shape_object(shape)
+            np.testing.assert_allclose(
+                ghost.transform[:3, :3], viz.GHOST_SCALE * reference.transform[:3, :3], atol=1e-12
+            )
+            checked[shape.kind] = checked.get(shape.kind, 0) + 1
+    assert checked == SHAPES_OF_THE_GHOST[which]
 
 
 def test_decimation_keeps_the_outline_within_the_budget():

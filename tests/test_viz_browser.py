@@ -7,7 +7,9 @@
 * in the page of a mesh robot (the UR5 on the vehicle, both flexible links), every object
   the playback moves is placed by the page where Python placed it: the world placement of
   each three.js object (its matrixWorld) as the autoplay leaves it, after a late replay of
-  the scene, and at two animation times, against flexmm's placements.
+  the scene, and at two animation times, against flexmm's placements; and each ghost mesh,
+  drawn smaller, is centred on its commanded link's full-size mesh (the centre of the
+  page's own geometry, as three.js holds it).
 """
 
 from __future__ import annotations
@@ -269,3 +271,28 @@ def test_every_moving_object_follows_the_animation(ur5_page):
         moved = [path for path in python if np.abs(python[path] - first[path]).max() > 1e-3]
         assert len(moved) >= 30
         _assert_placed_as_in_python(page, python, f"at frame {frame}")
+
+
+def test_every_ghost_part_sits_centred_on_its_commanded_link(ur5_page):
+    # each ghost mesh, drawn `GHOST_SCALE` times its size, is centred where the commanded
+    # link's full-size mesh is centred: the page's own geometry (a decimated mesh's
+    # vertices, or a mesh file as three.js reads it) has the centre flexmm scales it about
+    playback, frames, report = ur5_page
+    shift = np.eye(4)
+    shift[:3, 3] = -playback.bounds()[0]
+    index = playback.motion.frames.index
+    checked = 0
+    for name in playback.ghost_links():
+        for shape in playback.visuals[name]:
+            path = f"/meshcat/flexmm/ghost/{name}/{shape.name}/<object>"
+            centre = np.array(report["centres"][path])
+            np.testing.assert_allclose(centre, flexmm.viz._mesh_centre(shape.mesh_file), atol=1e-6)
+            full_size = shape.origin @ np.diag([*shape.size, 1.0])
+            for frame, page in zip(frames, report["seek"], strict=True):
+                drawn = np.array(page[path]).reshape(4, 4).T @ np.append(centre, 1.0)
+                commanded = playback.motion.commanded[frame, index(name)]
+                expected = shift @ commanded @ full_size @ np.append(centre, 1.0)
+                error = float(np.abs(drawn - expected).max())
+                assert error < PLACEMENT_TOLERANCE, f"{path} at frame {frame}: {error:.3g} m off"
+            checked += 1
+    assert checked == 7  # the UR5's seven meshes

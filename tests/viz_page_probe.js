@@ -11,8 +11,8 @@
 //   * after the scene's commands are applied again, as meshcat replays a scene to a
 //     browser that connects to a running server while (or after) its animation plays,
 //   * at two animation times (the page's own time slider: animator.seek),
-// and writes them, with the log and the path of each animation's target, as JSON into
-// <pre id="flexmm-probe">.
+// and writes them, with the log, the path of each animation's target and the centre of
+// each mesh's bounding box (its geometry's own frame), as JSON into <pre id="flexmm-probe">.
 
 //! HOOK
 var flexmm_probe = {log: [], commands: [], handle: viewer.handle_command.bind(viewer)};
@@ -48,7 +48,16 @@ viewer.handle_command = function (cmd) {
     var wait = setInterval(function () {
         if (!animator.actions.length || animator.playing) return;  // not loaded, or playing
         clearInterval(wait);
-        var report = {after_autoplay: placements(), log: probe.log, seek: []};
+        var report = {after_autoplay: placements(), log: probe.log, seek: [], centres: {}};
+        for (var [path, node] of nodes()) {
+            var geometry = node.object.isMesh && node.object.geometry;
+            if (!geometry) continue;
+            geometry.computeBoundingBox();
+            var box = geometry.boundingBox;
+            report.centres[path] = ["x", "y", "z"].map(function (axis) {
+                return 0.5 * (box.min[axis] + box.max[axis]);
+            });
+        }
         var targets = new Map(nodes().map(function (entry) { return [entry[1].object, entry[0]]; }));
         report.targets = animator.actions.map(function (a) { return targets.get(a._localRoot) || null; });
         for (var cmd of probe.commands) if (cmd.type !== "set_animation") probe.handle(cmd);
