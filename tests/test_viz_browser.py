@@ -296,3 +296,41 @@ def test_every_ghost_part_sits_centred_on_its_commanded_link(ur5_page):
                 assert error < PLACEMENT_TOLERANCE, f"{path} at frame {frame}: {error:.3g} m off"
             checked += 1
     assert checked == 7  # the UR5's seven meshes
+
+
+@pytest.fixture(scope="module")
+def panda_page(tmp_path_factory):
+    """A robot from `flexmm init` (the Panda: its fingers held, a link flexible, its
+    meshes from example-robot-data) on the vehicle, and what its page shows."""
+    folder = tmp_path_factory.mktemp("panda-playback")
+    draft = flexmm.init_sidecar("panda", out=folder / "panda.toml", flexible="all")
+    (folder / "panda.toml").write_text(draft.text)
+    spec = flexmm.load_spec(folder / "panda.toml")
+    system = flexmm.build_system(spec, flexmm.SystemOptions(locked=False, flexible=True))
+    playback = flexmm.viz.Playback(system, flexmm.simulate(system, name="panda"))
+    page = playback.save_html(folder / "panda.html")
+    times = playback.frame_times() - playback.frame_times()[0]
+    frames = [len(times) // 3, (2 * len(times)) // 3]
+    probed = _probed_page(page, folder / "panda-probed.html", [float(times[k]) for k in frames])
+    dom = folder / "panda-dom.html"
+    arguments = [f"--virtual-time-budget={PROBE_BUDGET}", "--dump-dom", probed.as_uri()]
+    marker = '<pre id="flexmm-probe">{'
+    _chromium(arguments, folder / "chromium-profile", dom, stdout=True, marker=marker.encode())
+    found = re.search(r'<pre id="flexmm-probe">(\{.*?)</pre>', dom.read_text(), re.DOTALL)
+    assert found is not None
+    return playback, frames, json.loads(html.unescape(found.group(1)))
+
+
+def test_an_init_robot_with_held_fingers_plays_as_python_places_it(panda_page):
+    playback, frames, report = panda_page
+    moving = {f"/meshcat/{path}" for path in playback.animated_transforms()}
+    assert set(report["targets"]) == moving
+    drawn = _python_placements(playback, 0)
+    names = " ".join(drawn)
+    assert "finger" in names  # the held fingers are drawn, and move with the hand
+    for frame, page in zip(frames, report["seek"], strict=True):
+        _assert_placed_as_in_python(page, _python_placements(playback, frame), f"frame {frame}")
+    last = len(playback.frame_times()) - 1
+    _assert_placed_as_in_python(
+        report["after_autoplay"], _python_placements(playback, last), "after the autoplay"
+    )
