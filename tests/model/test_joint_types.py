@@ -203,3 +203,20 @@ def test_floating_and_planar_joints_are_refused_with_the_reason(tmp_path, kind, 
     )
     with pytest.raises(ModelError, match=why):
         _spec(tmp_path, urdf)
+
+
+def test_a_continuous_joint_across_pi_agrees_with_the_nonlinear_aba_reference(tmp_path):
+    """Pinocchio's ABA integrates (cos θ, sin θ) on the circle; the perturbation method
+    linearises about the command: the two tip errors agree to the linearisation's order."""
+    spec = _spec(tmp_path, _urdf("continuous"), name="continuous")
+    system = flexmm.build_system(
+        spec,
+        flexmm.SystemOptions(locked=True),
+        trajectory=PointToPoint((2.6, 0.4), (4.2, -0.3), 1.0),
+    )
+    linear = flexmm.simulate(system, step=2e-3)
+    reference = flexmm.simulate_reference(system, output_step=2e-3)
+    assert reference.q[:, 0].max() > np.pi + 0.5  # the reference crosses π as well
+    peak = linear.max_tip_error
+    assert abs(reference.max_tip_error - peak) < 0.02 * peak
+    np.testing.assert_allclose(reference.tip_error, linear.tip_error, rtol=0, atol=0.05 * peak)
