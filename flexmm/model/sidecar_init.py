@@ -76,6 +76,10 @@ __all__ = ["END_EFFECTOR_WORDS", "TIP_WORDS", "SidecarDraft", "contact_corners",
 #: Words in a movable joint's name that make it an end effector's joint, held, not an arm
 #: joint (lower case).
 END_EFFECTOR_WORDS = ("gripper", "finger", "jaw", "hand", "claw", "thumb", "knuckle")
+#: Words in a link's name that make it a ground contact of a mobile base (lower case).
+CONTACT_WORDS = ("wheel", "caster", "foot", "toe")
+#: Smallest box or cylinder taken as a base's footprint, m (smaller: a marker or sensor).
+MIN_FOOTPRINT = 0.05
 #: Words in a link's name that make it the tip (tool point), in order of preference.
 TIP_WORDS = ("tcp", "end_effector", "ee_link", "tool", "ee")
 
@@ -244,17 +248,18 @@ def _radius(link: yourdfpy.Link) -> float | None:
 
 
 def contact_corners(tree: _Tree, vehicle: str, arm_links: set[str]) -> list[list[float]]:
-    """Ground contacts of a mobile base, in the root link's frame, m: one per wheel or caster
-    (a subtree whose top link's name holds "wheel" or "caster", not part of the arm), at
+    """Ground contacts of a mobile base, in the root link's frame, m: one per wheel, caster
+    or foot (a subtree whose top link's name holds one of `CONTACT_WORDS`, not the arm's), at
     its lowest link's origin lowered by its cylinder or sphere radius; a contact of unknown
     radius is put at the ground height of the others (or of a root named "footprint",
     z = 0, by the ROS convention). Then the bottom corners of the
-    vehicle link's box or cylinder when there are fewer than 3. ModelError when neither
+    vehicle link's box or cylinder (at least `MIN_FOOTPRINT` across) when there are fewer
+    than 3. ModelError when neither
     gives 3 points not on one line."""
     placements = _chain_transforms(tree, tree.root)
 
     def rolling(name: str) -> bool:
-        return "wheel" in name.lower() or "caster" in name.lower()
+        return any(word in name.lower() for word in CONTACT_WORDS)
 
     groups: list[list[str]] = []
     stack = [vehicle]
@@ -299,6 +304,8 @@ def contact_corners(tree: _Tree, vehicle: str, arm_links: set[str]) -> list[list
             half = np.array([r, r, float(geometry.cylinder.length) / 2])
         else:
             continue
+        if 2 * min(half[:2]) < MIN_FOOTPRINT:  # a marker, not the base's footprint
+            continue
         origin = placements[vehicle] @ origin
         box = [
             origin @ np.array([sx * half[0], sy * half[1], -half[2], 1.0])
@@ -306,8 +313,9 @@ def contact_corners(tree: _Tree, vehicle: str, arm_links: set[str]) -> list[list
         ]
         return [[float(c) for c in point[:3]] for point in box]
     raise ModelError(
-        f"{tree.source}: vehicle link '{vehicle}' has no wheel or caster links (names with "
-        "'wheel' or 'caster') and no box or cylinder geometry to take a footprint from; "
+        f"{tree.source}: vehicle link '{vehicle}' has no wheel, caster or foot links (names "
+        f"with {', '.join(repr(w) for w in CONTACT_WORDS)}) and no box or cylinder geometry "
+        "to take a footprint from; "
         "write [vehicle.suspension] corners = [[x, y, z], ...] by hand (the ground contacts "
         "in the vehicle frame, m)"
     )
