@@ -19,7 +19,8 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "robots.md"
 @pytest.fixture(scope="module")
 def matrix(tmp_path_factory):
     folder = tmp_path_factory.mktemp("matrix")
-    return folder, {(row.robot, row.setup): row for row in robot_matrix(folder)}
+    rows = robot_matrix(folder, workers=2)  # two cores: the rows two at a time
+    return folder, {(row.robot, row.setup): row for row in rows}
 
 
 @pytest.mark.parametrize("setup", ["vehicle", "fixed"])

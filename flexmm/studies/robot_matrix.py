@@ -16,6 +16,7 @@ import contextlib
 import math
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -46,6 +47,9 @@ MATRIX_ROBOTS = (
     "bravo7_no_ee",
     "talos_arm",
 )
+#: Work done in this process rather than a new one (reading a spec, frequencies): one row at
+#: a time when rows run in threads.
+_IN_PROCESS = threading.Lock()
 #: A robot with its own mobile base, and its base link.
 MOBILE_BASE = ("tiago_pro", "base_link")
 
@@ -117,17 +121,22 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
     code, message, _, notes = _run(init)
     if code != 0:
         return MatrixRow(robot, setup, case, code, None, None, 0.0, (), f"init: {message}")
-    spec = load_spec(sidecar)
+    with _IN_PROCESS:
+        spec = load_spec(sidecar)
     flexible = tuple(f.link for f in spec.flexible)
     out = folder / name
     argv = ["run", case, "--spec", str(sidecar), "--out", str(out), "--quiet"]
     if setup != "fixed":
         argv.append("--html")
     code, message, seconds, _ = _run(argv)
-    tip = 1e3 * float(load_result(out / case).max_tip_error) if code == 0 else None
+    tip = None
+    if code == 0:
+        with _IN_PROCESS:
+            tip = 1e3 * float(load_result(out / case).max_tip_error)
     lowest = None
     if flexible:
-        with contextlib.suppress(FlexmmError):
+        # in this process: one at a time (warnings filters and BLAS are process-wide)
+        with _IN_PROCESS, contextlib.suppress(FlexmmError):
             lowest = lowest_frequency(spec)
     return MatrixRow(robot, setup, case, code, tip, lowest, seconds, flexible, message, notes)
 
@@ -138,20 +147,29 @@ def robot_matrix(
     *,
     mobile_base: tuple[str, str] | None = MOBILE_BASE,
     progress: Callable[[MatrixRow], None] | None = None,
+    workers: int = 1,
 ) -> tuple[MatrixRow, ...]:
-    """Every robot on the vehicle and on a fixed base, then the mobile base robot."""
-    rows = []
+    """Every robot on the vehicle and on a fixed base, then the mobile base robot, in that
+    order. ``workers``: rows run at once (each is its own processes; more than one makes
+    the run times of a row longer than alone, so `docs/robots.md` is measured with 1)."""
     jobs: list[tuple[str, str, str | None]] = [
         (robot, setup, None) for robot in robots for setup in ("vehicle", "fixed")
     ]
     if mobile_base is not None:
         jobs.append((mobile_base[0], "own base", mobile_base[1]))
-    for robot, setup, link in jobs:
-        row = matrix_row(robot, setup, Path(folder), link)
-        rows.append(row)
+
+    def run(job: tuple[str, str, str | None]) -> MatrixRow:
+        row = matrix_row(job[0], job[1], Path(folder), job[2])
         if progress is not None:
             progress(row)
-    return tuple(rows)
+        return row
+
+    if workers <= 1:
+        return tuple(run(job) for job in jobs)
+    from concurrent.futures import ThreadPoolExecutor  # threads wait on the processes
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return tuple(pool.map(run, jobs))
 
 
 def _number(value: float | None, fmt: str) -> str:
