@@ -405,19 +405,21 @@ def _march(
 
 def _inverse(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Batched inverse with a condition check (1-norm estimate ‖A‖ ‖A⁻¹‖)."""
-    finite = np.isfinite(effective).all(axis=(1, 2))
-    if not finite.all():
-        k = int(np.argmin(finite))
-        raise DivergenceError(
-            float(times[k]), k, "system matrix", float("nan"), "the system matrix is not finite"
-        )
+    ones = np.ones(effective.shape[-1])
+    norm = (ones @ np.abs(effective)).max(axis=1)  # the largest column sum
+    if not np.isfinite(norm).all():  # a matrix not finite, or one beyond 1e308
+        finite = np.isfinite(effective).all(axis=(1, 2))
+        if not finite.all():
+            k = int(np.argmin(finite))
+            raise DivergenceError(
+                float(times[k]), k, "system matrix", float("nan"), "the system matrix is not finite"
+            )
     try:
         inverse = np.linalg.inv(effective)
     except np.linalg.LinAlgError:
         inverse = None
     if inverse is not None:
-        norm = np.abs(effective).sum(axis=1).max(axis=1)
-        norm_inv = np.abs(inverse).sum(axis=1).max(axis=1)
+        norm_inv = (ones @ np.abs(inverse)).max(axis=1)
         condition = norm * norm_inv
         bad = ~np.isfinite(condition) | (condition > 1e13)
     if inverse is None or bad.any():

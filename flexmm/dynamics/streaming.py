@@ -64,6 +64,8 @@ __all__ = ["DIRECT_MAX", "Block", "TermStream", "march"]
 DIRECT_MAX = 48
 #: Iterations of the refined solve before a step is solved directly.
 MAX_REFINE = 40
+#: Elements of the column chunks of a spline fit (kept in cache).
+_CHUNK = 32768
 _FIELDS = ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v")
 _T = TypeVar("_T")
 # (x, v, a) of the free coordinates; a block's (M, C, K, F) on them
@@ -185,7 +187,7 @@ class TermStream:
             lo = first if i0 == 0 else int(np.searchsorted(self.times, knots[i0] - 1e-12))
             hi = stop if i1 == m else int(np.searchsorted(self.times, knots[i1] - 1e-12))
             hi = min(hi, stop)
-            interpolate = _Interpolant(buffer)
+            interpolate = _Interpolant(buffer, (i0 - j0, i1 - j0))
             for start in range(lo, hi, max_steps):
                 end = min(start + max_steps, hi)
                 yield start, self._noisy(start, interpolate(self.times[start:end]))
@@ -216,10 +218,12 @@ def _stack(rows: Sequence[TermHistory]) -> TermHistory:
 class _Interpolant:
     """The C² cubic spline (not-a-knot) through a window of samples, all varying fields
     fitted together (as `TermHistory.resampled` does for a piece); a field constant over
-    the window is broadcast."""
+    the window is broadcast. ``core`` (i0, i1): the intervals it is evaluated on (default
+    all), the others only shape the fit."""
 
-    def __init__(self, samples: TermHistory):
+    def __init__(self, samples: TermHistory, core: tuple[int, int] | None = None):
         self.count = len(samples.t)
+        i0, i1 = (0, self.count - 1) if core is None else core
         self.constant: dict[str, np.ndarray] = {}
         self.varying: list[str] = []
         for name in _FIELDS:
@@ -229,13 +233,18 @@ class _Interpolant:
             else:
                 self.varying.append(name)
         self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
-        self.knots = np.asarray(samples.t, dtype=float)
+        knots = np.asarray(samples.t, dtype=float)
+        self.knots = knots[i0 : i1 + 1]
         self.coefficients: np.ndarray | None = None
         if self.varying:
-            stacked = np.concatenate(
-                [getattr(samples, n).reshape(self.count, -1) for n in self.varying], axis=1
-            )
-            self.coefficients = not_a_knot_coefficients(self.knots, stacked)
+            sizes = [int(np.prod(self.shapes[name])) for name in self.varying]
+            self.coefficients = np.empty((i1 - i0, 4, sum(sizes)))
+            start = 0
+            for name, size in zip(self.varying, sizes, strict=True):
+                values = getattr(samples, name).reshape(self.count, size)
+                part = self.coefficients[:, :, start : start + size]
+                not_a_knot_coefficients(knots, values, (i0, i1), out=part)
+                start += size
 
     def __call__(self, times: np.ndarray) -> TermHistory:
         fields = {
@@ -266,39 +275,77 @@ class _Interpolant:
         return out
 
 
-def not_a_knot_coefficients(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def not_a_knot_coefficients(
+    x: np.ndarray,
+    y: np.ndarray,
+    intervals: tuple[int, int] | None = None,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
     """Coefficients (intervals, 4, columns) of the C² cubic spline with not-a-knot ends
     through (x_i, y_i), x (m,) increasing, y (m, columns), m ≥ 4: on [x_i, x_{i+1}],
     y = c₀ d³ + c₁ d² + c₂ d + c₃, d = x − x_i. The slopes s solve the tridiagonal system of
     C² continuity (scipy's ``CubicSpline``, the same equations),
     dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
-    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}."""
+    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}; the slopes
+    are linear in y, s = W y, W (m × m) solved once and applied as one product.
+
+    ``intervals`` (i0, i1): only the intervals i0 .. i1 − 1 (default all), written into
+    ``out`` (i1 − i0, 4, columns) if given."""
     m = len(x)
+    i0, i1 = (0, m - 1) if intervals is None else intervals
+    if out is None:
+        out = np.empty((i1 - i0, 4, y.shape[1]))
     if m < 4:
         spline = CubicSpline(x, y, axis=0)
-        return np.ascontiguousarray(np.moveaxis(spline.c, 0, 1))
+        out[...] = np.moveaxis(spline.c, 0, 1)[i0:i1]
+        return out
     dx = np.diff(x)
-    chord = np.diff(y, axis=0) / dx[:, None]
+    slopes = _slope_map(x)[i0 : i1 + 1]
+    inv_dx = (1 / dx[i0:i1])[:, None]
+    # a few columns at a time, so that the passes below stay in cache
+    width = max(64, _CHUNK // m)
+    for lo in range(0, y.shape[1], width):
+        hi = min(lo + width, y.shape[1])
+        part = y[:, lo:hi]
+        slope = slopes @ part
+        chord = np.subtract(part[i0 + 1 : i1 + 1], part[i0:i1])
+        chord *= inv_dx
+        t = slope[:-1] + slope[1:]
+        t -= 2 * chord
+        t *= inv_dx
+        np.multiply(t, inv_dx, out=out[:, 0, lo:hi])
+        np.subtract(chord, slope[:-1], out=out[:, 1, lo:hi])
+        out[:, 1, lo:hi] *= inv_dx
+        out[:, 1, lo:hi] -= t
+        out[:, 2, lo:hi] = slope[:-1]
+        out[:, 3, lo:hi] = part[i0:i1]
+    return out
+
+
+def _slope_map(x: np.ndarray) -> np.ndarray:
+    """W (m × m): the not-a-knot spline's slopes at the knots x are W y (m ≥ 4)."""
+    m = len(x)
+    dx = np.diff(x)
     band = np.zeros((3, m))
     band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
     band[0, 2:] = dx[:-1]
     band[2, :-2] = dx[1:]
-    rhs = np.empty_like(y)
+    d0, d1 = x[2] - x[0], x[-1] - x[-3]
+    band[1, 0], band[0, 1] = dx[1], d0
+    band[1, -1], band[2, -2] = dx[-2], d1
+    # the right-hand side's map from y: chords δ_i = (y_{i+1} − y_i) / dx_i
+    chord = np.zeros((m - 1, m))
+    index = np.arange(m - 1)
+    chord[index, index + 1] = 1 / dx
+    chord[index, index] = -1 / dx
+    rhs = np.empty((m, m))
     rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
-    d = x[2] - x[0]
-    band[1, 0], band[0, 1] = dx[1], d
-    rhs[0] = ((dx[0] + 2 * d) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d
-    d = x[-1] - x[-3]
-    band[1, -1], band[2, -2] = dx[-2], d
-    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d + dx[-1]) * dx[-2] * chord[-1]) / d
-    slope = scipy.linalg.solve_banded((1, 1), band, rhs, overwrite_b=True, check_finite=False)
-    out = np.empty((m - 1, 4, y.shape[1]))
-    t = (slope[:-1] + slope[1:] - 2 * chord) / dx[:, None]
-    np.divide(t, dx[:, None], out=out[:, 0])
-    np.subtract((chord - slope[:-1]) / dx[:, None], t, out=out[:, 1])
-    out[:, 2] = slope[:-1]
-    out[:, 3] = y[:-1]
-    return out
+    rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
+    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
+    slopes: np.ndarray = scipy.linalg.solve_banded(
+        (1, 1), band, rhs, overwrite_b=True, check_finite=False
+    )
+    return slopes
 
 
 def march(
@@ -457,52 +504,77 @@ def _coefficients(h: float) -> tuple[float, float, float, float]:
 def _direct(
     matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 128
 ) -> _State:
-    """Batched E_k⁻¹ and the transition z_{k+1} = T_k z_k + b_k on z = (x, v, a):
-    a_{k+1} = E⁻¹F − E⁻¹K x − E⁻¹(hK + C) v − E⁻¹((½ − β)h²K + (1 − γ)hC) a, then
-    v_{k+1} = v + (1 − γ)h a + γh a_{k+1}, x_{k+1} = x + h v + (½ − β)h² a + βh² a_{k+1};
-    ``sub`` steps at a time (cache-sized)."""
+    """Batched S_k = E_k⁻¹, G_k = S_k [K_k C_k] and g_k = S_k F_k, and the step as one product
+    a step on the predictor p = (x̃, ṽ) of the next step: a_k = g_k − G_k p_{k−1},
+    x_k = x̃ + βh² a_k, v_k = ṽ + γh a_k and
+    p_k = (x̃ + h ṽ + (βh² + γh² + (½ − β)h²) a_k, ṽ + (γh + (1 − γ)h) a_k), i.e.
+    (p_k, 1, a_k) = T_k (p_{k−1}, 1) with T_k (3n + 1) × (2n + 1); ``sub`` steps at a time
+    (cache-sized)."""
     m, c, k, f = matrices
     gh, bh2, c1, c2 = _coefficients(h)
+    l1, l2 = bh2 + h * gh + c1, gh + c2
     steps, nf = f.shape
-    eye = np.eye(nf)
-    base = np.zeros((3 * nf, 3 * nf))  # T without the new acceleration's share
-    base[:nf, :nf], base[:nf, nf : 2 * nf], base[:nf, 2 * nf :] = eye, h * eye, c1 * eye
-    base[nf : 2 * nf, nf : 2 * nf], base[nf : 2 * nf, 2 * nf :] = eye, c2 * eye
-    out = np.empty((steps, 3 * nf + 1))
-    z = np.concatenate([*state, [1.0]])
-    # the augmented transition [[T, b], [0, 1]] on (z, 1), a buffer reused by every
-    # sub-block: rows x, v, a; its a rows are a_{k+1} = s_f + [−S_K, −(hS_K + S_C),
-    # −((½ − β)h²S_K + (1 − γ)hS_C)] z, the x and v rows add βh² and γh times them to base
-    size = 3 * nf + 1
-    buffer = np.zeros((min(sub, steps), size, size))
-    buffer[:, -1, -1] = 1.0
-    rx, rv, ra = slice(0, nf), slice(nf, 2 * nf), slice(2 * nf, 3 * nf)
+    np2 = 2 * nf
+    rone, ra = np2, slice(np2 + 1, 3 * nf + 1)
+    rx, rv = slice(0, nf), slice(nf, np2)
+    # p_k without its a_k share, (x̃ + h ṽ, ṽ): 3n entries of T_k, by their flat indices
+    diagonal = np.arange(nf)
+    rows = np.concatenate([diagonal, diagonal, nf + diagonal])
+    columns = np.concatenate([diagonal, nf + diagonal, nf + diagonal])
+    flat = rows * (np2 + 1) + columns
+    shift = np.concatenate([np.ones(nf), np.full(nf, h), np.ones(nf)])
+    x, v, a = state
+    out = np.empty((steps + 1, 3 * nf + 1))  # rows (p, 1, a); row 0 the predictor of state
+    out[0, rx] = x + h * v + c1 * a
+    out[0, rv] = v + c2 * a
+    out[0, rone] = 1.0
+    size = min(sub, steps)
+    buffer = np.zeros((size, 3 * nf + 1, np2 + 1))
+    buffer[:, rone, -1] = 1.0
+    effective = np.empty((size, nf, nf))
+    scratch = np.empty((size, nf, nf))
+    negative = np.empty((size, nf, np2 + 1))  # −[K C], F
     for lo in range(0, steps, sub):
         hi = min(lo + sub, steps)
-        transition = buffer[: hi - lo]
-        ck, kk = c[lo:hi], k[lo:hi]
-        inverse = _on_grid(lo, _inverses, m[lo:hi] + gh * ck + bh2 * kk, times[lo:hi])
-        # a_{k+1} = E⁻¹ [−K, −(hK + C), −((½ − β)h²K + (1 − γ)hC), F] (z, 1): one product
-        rhs = np.concatenate([-kk, -(h * kk + ck), -(c1 * kk + c2 * ck), f[lo:hi, :, None]], 2)
+        s = hi - lo
+        transition, e, neg = buffer[:s], effective[:s], negative[:s]
+        np.multiply(c[lo:hi], gh, out=e)
+        e += m[lo:hi]
+        e += np.multiply(k[lo:hi], bh2, out=scratch[:s])
+        inverse = _on_grid(lo, _inverses, e, times[lo:hi])
+        np.negative(k[lo:hi], out=neg[:, :, rx])
+        np.negative(c[lo:hi], out=neg[:, :, rv])
+        neg[:, :, -1] = f[lo:hi]
         new = transition[:, ra]
-        np.matmul(inverse, rhs, out=new)
-        np.multiply(new, bh2, out=transition[:, rx])
-        transition[:, rx, : 3 * nf] += base[rx]
-        np.multiply(new, gh, out=transition[:, rv])
-        transition[:, rv, : 3 * nf] += base[rv]
+        np.matmul(inverse, neg, out=new)  # a_k = (−G_k, g_k) (p_{k−1}, 1)
+        np.multiply(new, l1, out=transition[:, rx])
+        np.multiply(new, l2, out=transition[:, rv])
+        transition.reshape(s, -1)[:, flat] += shift
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is located later
             for j in range(lo, hi):
-                np.matmul(transition[j - lo], out[j - 1] if j else z, out=out[j])
-    return out[:, :nf], out[:, nf : 2 * nf], out[:, 2 * nf : 3 * nf]
+                np.matmul(transition[j - lo], out[j, : np2 + 1], out=out[j + 1])
+    with np.errstate(over="ignore", invalid="ignore"):
+        accs = out[1:, ra]
+        xs = out[:-1, rx] + bh2 * accs
+        vs = out[:-1, rv] + gh * accs
+    return xs, vs, np.ascontiguousarray(accs)
 
 
-def _refined(matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int) -> _State:
+def _refined(
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int, sub: int = 64
+) -> _State:
     """E inverted once per term interval (its middle step), each step's acceleration by
-    a ← a + E_j⁻¹ (r − E_k a) (module docstring)."""
+    a ← a + E_j⁻¹ (r − E_k a) (module docstring), from the extrapolation 2a_{k−1} − a_{k−2}
+    of the previous steps' (a closer start: one to two iterations fewer)."""
     m, c, k, f = matrices
     gh, bh2, c1, c2 = _coefficients(h)
     steps, nf = f.shape
-    effective = m + gh * c + bh2 * k
+    effective = np.multiply(c, gh)  # E = M + γh C + βh² K, ``sub`` steps of scratch
+    scratch = np.empty((min(sub, steps), nf, nf))
+    for lo in range(0, steps, sub):
+        hi = min(lo + sub, steps)
+        effective[lo:hi] += m[lo:hi]
+        effective[lo:hi] += np.multiply(k[lo:hi], bh2, out=scratch[: hi - lo])
     middle = np.arange(group // 2, steps, group)
     if middle.size == 0:
         middle = np.array([steps // 2])
@@ -517,6 +589,8 @@ def _refined(matrices: _Matrices, state: _State, times: np.ndarray, h: float, gr
     vs = np.empty((steps, nf))
     accs = np.empty((steps, nf))
     x, v, a = (s.copy() for s in state)
+    before = a  # the acceleration a step earlier (none before the block: no extrapolation)
+    residual, delta = np.empty(nf), np.empty(nf)
     with np.errstate(over="ignore", invalid="ignore"):
         for j in range(steps):
             x_pred = x + h * v + c1 * a
@@ -524,10 +598,18 @@ def _refined(matrices: _Matrices, state: _State, times: np.ndarray, h: float, gr
             r = f[j] - c[j] @ v_pred - k[j] @ x_pred
             p = inverses[owner[j]]
             e = effective[j]
+            guess = 2 * a - before
+            before = a
+            a = guess
+            tolerance = None
             for _ in range(MAX_REFINE):
-                delta = p @ (r - e @ a)
-                a = a + delta
-                if not np.abs(delta).max() > 1e-13 * np.abs(a).max():
+                np.matmul(e, a, out=residual)
+                np.subtract(r, residual, out=residual)
+                np.matmul(p, residual, out=delta)
+                a += delta
+                if tolerance is None:
+                    tolerance = 1e-13 * np.abs(a).max()
+                if not np.abs(delta).max() > tolerance:
                     break
             else:
                 a = np.linalg.solve(e, r)
