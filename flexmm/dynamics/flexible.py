@@ -319,6 +319,7 @@ def flexible_link_terms(
     eta: np.ndarray,
     n: int,
     geometric_stiffening: bool = True,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(M, C, K, F) of one flexible link in the full coordinates (size n), for the stack of
     instants in ``kin`` (leading axis): arrays (N, n, n) and (N, n). Without
@@ -327,17 +328,13 @@ def flexible_link_terms(
 
     ``eta`` holds the indices of the link's reduced coordinates η in the full vector; the
     first nv entries of the full vector are Pinocchio's velocity coordinates (J's columns).
+    ``out``: (M, C, K, F) arrays of those shapes the terms are added to (and returned)
+    instead of new ones.
     """
     count, _, nv = kin.jacobian.shape
-
-    def widen(block: np.ndarray) -> np.ndarray:
-        out = np.zeros((count, 6, n))
-        out[:, :, :nv] = block
-        return out
-
-    jac, v_dq, a_dq, a_dv = (
-        widen(b) for b in (kin.jacobian, kin.twist_dq, kin.accel_dq, kin.accel_dv)
-    )
+    # J and the twist's and acceleration's derivatives act on the first nv coordinates
+    # only (Pinocchio's velocity coordinates): the products below are formed on those
+    jac, v_dq, a_dq, a_dv = kin.jacobian, kin.twist_dq, kin.accel_dq, kin.accel_dv
     jac_t = jac.transpose(0, 2, 1)
     twist, accel, g = kin.twist, kin.acceleration, kin.gravity
     omega, omega_dot = twist[:, 3:], accel[:, 3:]
@@ -364,21 +361,26 @@ def flexible_link_terms(
     else:
         geometric = np.zeros((count, ne, ne))
 
-    mass = np.zeros((count, n, n))
-    damping = np.zeros((count, n, n))
-    stiffness = np.zeros((count, n, n))
-    force = np.zeros((count, n))
+    if out is None:
+        mass = np.zeros((count, n, n))
+        damping = np.zeros((count, n, n))
+        stiffness = np.zeros((count, n, n))
+        force = np.zeros((count, n))
+    else:
+        mass, damping, stiffness, force = out
     block = (slice(None), eta[:, None], eta)
+    rows = (slice(None), slice(0, nv), eta)  # the rigid rows' η columns
+    columns = (slice(None), eta, slice(0, nv))  # the elastic rows' first nv columns
     # rigid rows: Jᵀ w, w = Γ η̈ + (h_η + V×*Γ) η̇ + (ḣ_η + V×* h_η + gravity) η
-    mass[:, :, eta] += jac_t @ gamma
-    damping[:, :, eta] += jac_t @ (h_eta + cross @ gamma)
-    stiffness[:, :, eta] += jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
+    mass[rows] += jac_t @ gamma
+    damping[rows] += jac_t @ (h_eta + cross @ gamma)
+    stiffness[rows] += jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
     # elastic rows: d/dt ∂L/∂η̇ − ∂L/∂η
-    mass[:, eta, :] += gamma.T @ jac
+    mass[columns] += gamma.T @ jac
     mass[block] += link.mass
-    damping[:, eta, :] += gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
+    damping[columns] += gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
     damping[block] += gyro - gyro.transpose(0, 2, 1) + link.damping
-    stiffness[:, eta, :] += (
+    stiffness[columns] += (
         gamma.T @ a_dq - h_eta.transpose(0, 2, 1) @ v_dq - gamma[:3].T @ g_skew @ jac[:, 3:]
     )
     stiffness[block] += link.stiffness + geometric - centrifugal + gyro_dot

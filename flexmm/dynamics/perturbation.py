@@ -226,13 +226,14 @@ class PerturbationModel:
         mass, damping, stiffness, force, kinematics = self._rigid_many(states)
         rigid_force = force.copy()
         for item, kin in zip(self.flexible, kinematics, strict=True):
-            m, c, k, f = flexible_link_terms(
-                item.link, kin, item.eta, self.n_full, self.geometric_stiffening
+            flexible_link_terms(
+                item.link,
+                kin,
+                item.eta,
+                self.n_full,
+                self.geometric_stiffening,
+                out=(mass, damping, stiffness, force),
             )
-            mass += m
-            damping += c
-            stiffness += k
-            force += f
         return mass, damping, stiffness, force, rigid_force
 
     def _select(
