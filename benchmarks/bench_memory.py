@@ -1,8 +1,12 @@
 """Peak memory and wall time of one long S5 run (the streaming engine keeps only a window of
-term samples and a block of steps; the outputs are what grows with simulated time).
-Run under /usr/bin/time -v for the peak resident set:
+term samples and a block of steps; the outputs are what grows with simulated time, and the
+result takes them over without a copy). Run under /usr/bin/time -v for the peak resident set:
 
     /usr/bin/time -v python benchmarks/bench_memory.py --settle 597.5   # 10 simulated minutes
+    /usr/bin/time -v python benchmarks/bench_memory.py --settle 27.5    # 30 s, for linearity
+
+It also prints the peak after the imports and after building the system, and the size of
+the result's arrays, the three parts of the peak that are not the engine's working set.
 
 Not a timed test: it prints.
 """
@@ -25,6 +29,14 @@ from flexmm.model.spec import load_spec
 from flexmm.studies.cases import case_system
 
 
+def _peak_mb() -> float:
+    """Peak resident set so far, MB (2**20 bytes; ru_maxrss is in kB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+IMPORTED = _peak_mb()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--settle", type=float, default=597.5, help="settling time, s")
@@ -35,14 +47,20 @@ def main() -> None:
     start = time.perf_counter()
     system = case_system(args.case, spec)
     built = time.perf_counter()
+    built_peak = _peak_mb()
     result = simulate(system)
     done = time.perf_counter()
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = _peak_mb()
+    outputs = sum(array.nbytes for array in result.arrays().values()) / 2**20
     print(
         f"{args.case}, {system.t_end:g} s simulated, {len(result.t) - 1} steps: build "
         f"{built - start:.2f} s, simulate {done - built:.2f} s "
         f"(real-time factor {system.t_end / (done - built):.1f}), peak RSS {peak:.0f} MB, "
         f"max tip error {1e3 * result.tip_error.max():.2f} mm"
+    )
+    print(
+        f"  peak RSS after the imports {IMPORTED:.0f} MB, after the build {built_peak:.0f} MB; "
+        f"the result's arrays {outputs:.0f} MB"
     )
 
 

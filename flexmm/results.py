@@ -28,7 +28,8 @@ import os
 import re
 import warnings
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -84,6 +85,10 @@ RESERVED_METADATA_KEYS = frozenset(
 _EXTRA_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _SAVEZ_PARAMETERS = frozenset({"file", "args", "kwds", "allow_pickle"})
 _HASH_CHUNK = 1 << 20
+# rows checked at a time by the validation, so that it needs no temporaries of the whole history
+_CHECK_ROWS = 1 << 16
+# set by `SimulationResult._adopt`: the arrays are taken over, not copied
+_ADOPTING: ContextVar[bool] = ContextVar("flexmm_results_adopting", default=False)
 
 
 class ResultsError(FlexmmError, ValueError):
@@ -167,6 +172,22 @@ class SimulationResult:
         object.__setattr__(self, "joint_names", joint_names)
         object.__setattr__(self, "extra", _validated_extra(self.extra))
         object.__setattr__(self, "metadata", _frozen_metadata(self.metadata))
+
+    @classmethod
+    def _adopt(cls, **fields: Any) -> SimulationResult:
+        """A result that takes over the arrays it is given instead of copying them (for the
+        engine's freshly allocated outputs: a long run's history is not held twice).
+
+        Validated as by the constructor; each array, and every array it is a view of, is
+        marked read-only and the result holds views of them. The caller must hold no other
+        writeable view of these arrays (the result's immutability rests on it), hence
+        private: the public constructor copies.
+        """
+        token = _ADOPTING.set(True)
+        try:
+            return cls(**fields)
+        finally:
+            _ADOPTING.reset(token)
 
     # -- sizes and summaries -------------------------------------------------------------------
 
@@ -486,8 +507,18 @@ def _validated_joint_names(names: object) -> tuple[str, ...]:
     return names
 
 
+def _owned_array(value: object) -> np.ndarray:
+    if _ADOPTING.get():  # `SimulationResult._adopt`: taken over
+        return np.asarray(value)
+    return np.array(value)  # a copy: the caller's buffer must not alias the frozen result
+
+
+def _row_chunks(n: int) -> Iterator[slice]:
+    return (slice(i, i + _CHECK_ROWS) for i in range(0, max(n, 1), _CHECK_ROWS))
+
+
 def _float_array(name: str, value: object) -> np.ndarray:
-    array = np.array(value)  # a copy: the caller's buffer must not alias the frozen result
+    array = _owned_array(value)
     if array.dtype.kind in "biu":
         return array.astype(np.float64)
     if array.dtype.kind != "f":
@@ -500,6 +531,9 @@ def _float_array(name: str, value: object) -> np.ndarray:
 
 def _check_finite(label: str, array: np.ndarray) -> None:
     if array.dtype.kind not in "fc":
+        return
+    # row by row first: no boolean temporary of the whole array when all is well
+    if array.ndim and all(np.isfinite(array[rows]).all() for rows in _row_chunks(len(array))):
         return
     bad = ~np.isfinite(array)
     if np.any(bad):
@@ -522,15 +556,25 @@ def _check_increasing(t: np.ndarray) -> None:
 
 def _check_tip_error(position: np.ndarray, position_cmd: np.ndarray, error: np.ndarray) -> None:
     # Catches the classic slips: an error stored in mm, or measured in the vehicle frame.
-    expected = np.linalg.norm(position.astype(np.float64) - position_cmd.astype(np.float64), axis=1)
     eps = max(np.finfo(a.dtype).eps for a in (position, position_cmd, error))
     scale = 1.0 + float(max(np.max(np.abs(position)), np.max(np.abs(position_cmd))))
-    deviation = np.abs(error.astype(np.float64) - expected)
-    if np.any(deviation > 1e3 * eps * scale):
-        i = int(np.argmax(deviation))
+    worst: tuple[float, int, Any] | None = None  # (deviation, sample, expected)
+    for rows in _row_chunks(len(error)):  # no temporaries of the whole history
+        expected = np.linalg.norm(
+            np.asarray(position[rows], dtype=np.float64)
+            - np.asarray(position_cmd[rows], dtype=np.float64),
+            axis=1,
+        )
+        deviation = np.abs(np.asarray(error[rows], dtype=np.float64) - expected)
+        if np.any(deviation > 1e3 * eps * scale):
+            i = int(np.argmax(deviation))
+            if worst is None or deviation[i] > worst[0]:
+                worst = (float(deviation[i]), rows.start + i, expected[i])
+    if worst is not None:
+        _, k, value = worst
         raise ResultsError(
             "SimulationResult.tip_error: expected |tip_position - tip_position_cmd| "
-            f"(world frame, metres); at sample {i} got {error[i]!r}, expected {expected[i]!r}. "
+            f"(world frame, metres); at sample {k} got {error[k]!r}, expected {value!r}. "
             "Other measures (e.g. in the vehicle frame) belong in extra"
         )
 
@@ -539,6 +583,11 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     # Return a view of a read-only base: unlike the base itself, a view can never be made
     # writeable again, so the frozen result stays immutable.
     array.setflags(write=False)
+    if _ADOPTING.get():  # taken over: what it is a view of is frozen too
+        base = array.base
+        while isinstance(base, np.ndarray):
+            base.setflags(write=False)
+            base = base.base
     return array.view()
 
 
@@ -554,7 +603,7 @@ def _validated_extra(extra: object) -> Mapping[str, np.ndarray]:
             )
         if name in ARRAY_FIELDS or name in _SAVEZ_PARAMETERS:
             raise ResultsError(f"SimulationResult.extra: name {name!r} is reserved")
-        array = np.array(value)
+        array = _owned_array(value)
         if array.dtype.kind not in "biufc":
             raise ResultsError(
                 f"SimulationResult.extra[{name!r}]: expected a numeric array, "

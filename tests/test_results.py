@@ -478,6 +478,42 @@ def test_arrays_are_read_only_copies():
             array.setflags(write=True)  # frozen for good, not just by default
 
 
+def test_adopt_takes_the_arrays_over_without_copies():
+    fields = make_fields()
+    history = np.zeros((40, 6))  # e.g. coordinates and sensor states in one run array
+    result = SimulationResult._adopt(**fields, extra={"coordinates": history[:, :4]})
+    assert np.shares_memory(result.q, fields["q"])
+    assert np.shares_memory(result.extra["coordinates"], history)
+    # taken over: what the engine held is frozen too, and the result's views for good
+    assert not fields["q"].flags.writeable and not history.flags.writeable
+    for array in result.arrays().values():
+        with pytest.raises(ValueError):
+            array.setflags(write=True)
+    # validated as by the constructor
+    with pytest.raises(ResultsError, match=r"SimulationResult\.tip_error"):
+        SimulationResult._adopt(**{**make_fields(), "tip_error": np.zeros(40)})
+    # the public constructor copies again
+    fresh = make_fields()
+    assert not np.shares_memory(SimulationResult(**fresh).q, fresh["q"])
+    assert fresh["q"].flags.writeable
+
+
+def test_validation_of_long_histories_reaches_every_row():
+    n = 70_000  # beyond one chunk of the row-by-row checks
+    fields = make_fields(n=n)
+    SimulationResult(**fields)
+    error = fields["tip_error"].copy()
+    error[66_000] += 1.0
+    with pytest.raises(ResultsError, match="at sample 66000 got"):
+        SimulationResult(**{**fields, "tip_error": error})
+    coordinates = np.zeros((n, 2))
+    coordinates[69_999, 1] = np.nan
+    with pytest.raises(
+        ResultsError, match=r"1 non-finite value\(s\); first is nan at index \(69999, 1\)"
+    ):
+        SimulationResult(**fields, extra={"coordinates": coordinates})
+
+
 def test_result_is_frozen():
     result = make_result(extra={"a": np.zeros(2)}, metadata={"spec": {"k": [1, 2]}})
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -45,6 +45,9 @@ from flexmm.results import SimulationResult
 
 __all__ = ["Progress", "result_from_configurations", "run_metadata", "simulate"]
 
+# rows of the whole-run outputs computed at a time at the end of a run
+_OUTPUT_ROWS = 1 << 16
+
 
 @runtime_checkable
 class _PDGains(Protocol):
@@ -244,8 +247,9 @@ def result_from_configurations(
 class _Outputs:
     """The kinematic outputs of a run, filled block by block (`add`): the actual tip (forward
     kinematics of the actual configuration), the commanded one (rigid forward kinematics of
-    the (reference) command, elastic joints at rest, vehicle at its reference pose) and the
-    vehicle's pose."""
+    the (reference) command, elastic joints at rest, vehicle at its reference pose), the
+    vehicle's pose and the tip error in the vehicle frame; each straight into its array of
+    the whole run, so that `result` needs no temporaries of the whole history."""
 
     def __init__(self, system: RobotSystem, times: np.ndarray):
         self.system = system
@@ -257,13 +261,18 @@ class _Outputs:
         self.models, self.locked = models, locked
         self.times = times
         n = len(times)
-        self.q_cmd = system.trajectory.many(times)[0]
+        # a copy: the command may be the trajectory's own (cached or broadcast) array, and
+        # the result takes this one over (`result`)
+        self.q_cmd = np.array(system.trajectory.many(times)[0])
         self.q_target = self.q_cmd if system.reference is None else system.reference.many(times)[0]
         self.q_ref = models.configuration(locked, self.q_target[0])  # vehicle at reference
         self.tip_actual = np.zeros((n, 3))
         self.tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
         self.arm = np.zeros((n, models.n_joints))
-        self.base = None if locked else np.zeros((n, 7))
+        self.vehicle_pose = np.zeros((n, 6))
+        self.tip_error_vehicle = np.zeros(n)  # |actual − commanded tip carried by the vehicle|
+        # the vehicle's rotation and position at t = 0 (None: locked, or not yet added)
+        self.origin: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, start: int, configurations: np.ndarray) -> None:
         """The outputs at steps start .. start + len(configurations) − 1."""
@@ -281,37 +290,60 @@ class _Outputs:
         self.arm[start:stop] = self.models.joint_values(
             self.locked, configurations, near=self.q_cmd[start:stop]
         )
-        if self.base is not None:
-            self.base[start:stop] = configurations[:, :7]
+        tip_actual, tip_local_cmd = self.tip_actual[start:stop], self.tip_local_cmd[start:stop]
+        if self.locked:
+            tip_vehicle = tip_local_cmd
+        else:
+            base = np.array(configurations[:, :7])  # position, quaternion (x, y, z, w)
+            rotations = _rotations(base[:, 3:7])
+            positions = base[:, :3]
+            self.vehicle_pose[start:stop, :3] = positions
+            self.vehicle_pose[start:stop, 3:] = _rotation_vectors(base[:, 3:7])
+            tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
+            if start == 0:
+                self.origin = (rotations[0], positions[0])
+        self.tip_error_vehicle[start:stop] = np.linalg.norm(tip_actual - tip_vehicle, axis=1)
 
     def result(
         self,
         joint_torque: np.ndarray,
         metadata: dict[str, Any],
         extra: dict[str, np.ndarray] | None = None,
+        *,
+        adopt: bool = False,
     ) -> SimulationResult:
+        """The run's result; with ``adopt`` it takes over this object's arrays,
+        ``joint_torque`` and ``extra`` instead of copying them (`SimulationResult._adopt`:
+        the caller holds no other reference to them); this object is spent either way."""
         tip_actual, tip_local_cmd = self.tip_actual, self.tip_local_cmd
         n = len(self.times)
-        if self.base is None:
-            vehicle_pose = np.zeros((n, 6))
-            tip_vehicle = tip_cmd = tip_local_cmd
+        if self.origin is None:  # locked: the vehicle stays at its reference pose
+            tip_cmd = tip_local_cmd
         else:
-            rotations = _rotations(self.base[:, 3:7])
-            positions = self.base[:, :3]
-            vehicle_pose = np.hstack([positions, _rotation_vectors(self.base[:, 3:7])])
-            tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
-            tip_cmd = tip_local_cmd @ rotations[0].T + positions[0]
-        all_extra = {"tip_error_vehicle_frame": np.linalg.norm(tip_actual - tip_vehicle, axis=1)}
+            rotation, position = self.origin
+            tip_cmd = tip_local_cmd @ rotation.T
+            tip_cmd += position
+        del tip_local_cmd
+        self.tip_local_cmd = np.zeros((0, 3))  # released
+        tip_error = np.empty(n)
+        for lo in range(0, n, _OUTPUT_ROWS):  # no temporaries of the whole history
+            rows = slice(lo, lo + _OUTPUT_ROWS)
+            tip_error[rows] = np.linalg.norm(tip_actual[rows] - tip_cmd[rows], axis=1)
+        all_extra = {"tip_error_vehicle_frame": self.tip_error_vehicle}
         all_extra.update(extra or {})
-        return SimulationResult(
-            t=self.times,
-            q_cmd=self.q_cmd,
-            q=self.arm,
-            tip_position=tip_actual,
-            tip_position_cmd=tip_cmd,
-            tip_error=np.linalg.norm(tip_actual - tip_cmd, axis=1),
-            joint_torque=joint_torque,
-            vehicle_pose=vehicle_pose,
+        fields = {
+            "q_cmd": self.q_cmd,
+            "t": self.times,
+            "q": self.arm,
+            "tip_position": tip_actual,
+            "tip_position_cmd": tip_cmd,
+            "tip_error": tip_error,
+            "joint_torque": joint_torque,
+            "vehicle_pose": self.vehicle_pose,
+        }
+        make = SimulationResult._adopt if adopt else SimulationResult
+        return make(
+            **fields,
             joint_names=self.system.models.joint_names,
             extra=all_extra,
             metadata=metadata,
@@ -435,9 +467,11 @@ def simulate(
         record = getattr(term, "report", None)
         if callable(record):  # what the term records of the run, e.g. the corner contact
             arrays, info = record(times, sink.x)
-            extra.update(arrays)
+            extra.update({key: np.array(value) for key, value in arrays.items()})  # its own
             meta.update(_jsonable(info))
-    return sink.outputs.result(sink.torques, meta, extra=extra)
+    # the result takes over the run's arrays (no second copy of a long history); nothing
+    # else holds them once this returns
+    return sink.outputs.result(sink.torques, meta, extra=extra, adopt=True)
 
 
 class _RunSink:

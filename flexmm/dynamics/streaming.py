@@ -189,6 +189,7 @@ class TermStream:
             for start in range(lo, hi, max_steps):
                 end = min(start + max_steps, hi)
                 yield start, self._noisy(start, interpolate(self.times[start:end]))
+            del interpolate  # before the next window's samples and spline: never two at once
 
     def _noisy(self, start: int, terms: TermHistory) -> TermHistory:
         if self.noise is None:
@@ -403,6 +404,8 @@ def march(
                     )
                 x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
                 state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
+                del matrices, times
+            del m, c, k, f  # (copies of the free rows: the block's terms are dropped below)
             if runaway is not None:
                 runaway(start, terms.t, x)
             _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
@@ -418,6 +421,8 @@ def march(
             if forces is not None:
                 reaction[:, rows] -= forces[:, rows]
         sink(Block(start, terms, x, v, a, reaction, forces, iterations))
+        # this block's terms go before the next block is formed, not while it is
+        del terms
         if progress is not None and total_steps:
             progress(min(1.0, (start + count - 1) / total_steps))
 
@@ -455,7 +460,7 @@ def _coefficients(h: float) -> tuple[float, float, float, float]:
 
 
 def _direct(
-    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 128
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 64
 ) -> _State:
     """Batched E_k⁻¹ and the transition z_{k+1} = T_k z_k + b_k on z = (x, v, a):
     a_{k+1} = E⁻¹F − E⁻¹K x − E⁻¹(hK + C) v − E⁻¹((½ − β)h²K + (1 − γ)hC) a, then
