@@ -191,6 +191,7 @@ class TermStream:
             for start in range(lo, hi, max_steps):
                 end = min(start + max_steps, hi)
                 yield start, self._noisy(start, interpolate(self.times[start:end]))
+            del interpolate  # before the next window's samples and spline: never two at once
 
     def _noisy(self, start: int, terms: TermHistory) -> TermHistory:
         if self.noise is None:
@@ -450,6 +451,8 @@ def march(
                     )
                 x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
                 state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
+                del matrices, times
+            del m, c, k, f  # (copies of the free rows: the block's terms are dropped below)
             if runaway is not None:
                 runaway(start, terms.t, x)
             _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
@@ -465,6 +468,8 @@ def march(
             if forces is not None:
                 reaction[:, rows] -= forces[:, rows]
         sink(Block(start, terms, x, v, a, reaction, forces, iterations))
+        # this block's terms go before the next block is formed, not while it is
+        del terms
         if progress is not None and total_steps:
             progress(min(1.0, (start + count - 1) / total_steps))
 
@@ -502,7 +507,7 @@ def _coefficients(h: float) -> tuple[float, float, float, float]:
 
 
 def _direct(
-    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 128
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 64
 ) -> _State:
     """Batched S_k = E_k⁻¹, G_k = S_k [K_k C_k] and g_k = S_k F_k, and the step as one product
     a step on the predictor p = (x̃, ṽ) of the next step: a_k = g_k − G_k p_{k−1},
