@@ -19,8 +19,8 @@ next to the value it sets:
   configurations in the joint ranges shrunk by 15 % at each end (continuous and wider than
   ±π joints: the range ±π, so ±0.7 π). A is the one with the largest smallest singular
   value of the tip Jacobian (rows [J_v / R; J_ω] for six or more joints, J_v / R for fewer;
-  R the arm's reach, so both are per radian) among those with the tip above the arm's base. B is A plus
-  one of 200 seeded steps of up to ±0.8 rad (or 40 % of a prismatic joint's range) per
+  R the arm's reach, so both are per radian) among those with the tip above the arm's
+  base. B is A plus one of 200 seeded steps of up to ±0.8 rad (or 40 % of a prismatic joint's range) per
   joint that moves the tip by at least R/4, keeps the tip above the base, and whose
   straight path A → B has the largest worst smallest singular value (9 points).
 * **Motion**: the paper's quintic A → B in 2.5 s, longer if a joint would exceed half its
