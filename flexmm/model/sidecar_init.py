@@ -17,12 +17,12 @@ next to the value it sets:
   limbs) under ``model.held_joints`` at its neutral value (0, clipped into its limits).
 * **Poses A and B**, away from the joint limits and singularities: 400 seeded random
   configurations in the joint ranges shrunk by 15 % at each end (continuous and wider than
-  ±π joints: the range ±π, so ±0.7 π). A is the one with the largest smallest singular
-  value of the tip Jacobian (rows [J_v / R; J_ω] for six or more joints, J_v / R for fewer;
-  R the arm's reach, so both are per radian) among those with the tip above the arm's
-  base. B is A plus one of 200 seeded steps of up to ±0.8 rad (or 40 % of a prismatic joint's range) per
-  joint that moves the tip by at least R/4, keeps the tip above the base, and whose
-  straight path A → B has the largest worst smallest singular value (9 points).
+  ±π joints: the range ±π, so ±0.7 π). A is the one with the largest smallest singular value
+  of the tip Jacobian (rows [J_v / R; J_ω] for six or more joints, J_v / R for fewer; R the
+  arm's reach, so both are per radian) among those with the tip above the arm's base. B is A
+  plus one of 200 seeded steps of up to ±0.8 rad (or 40 % of a prismatic joint's range) per
+  joint that moves the tip by at least R/4, keeps the tip above the base, and whose straight
+  path A → B has the largest worst smallest singular value (9 points).
 * **Motion**: the paper's quintic A → B in 2.5 s, longer if a joint would exceed half its
   URDF velocity limit (peak rate of a quintic: 1.875 Δθ / T), then 0.5 s of settling.
 * **Vehicle**: the paper's (Table 1: 250 kg, a 1 x 2 x 0.5 m box) with its suspension
