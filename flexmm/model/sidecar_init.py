@@ -28,7 +28,7 @@ next to the value it sets:
 * **Vehicle**: the paper's (Table 1: 250 kg, a 1 x 2 x 0.5 m box) with its suspension
   targets (10 / 10 / 1.5 Hz, ζ = 0.65), the arm's root on the centre of its top deck; or
   ``fixed_base``: the URDF's root welded to the ground; or ``vehicle_link``: the robot's own
-  mobile base with its own mass properties, on corner springs at its wheel and caster
+  mobile base with its own mass properties, on corner springs at its wheel, caster or foot
   contacts (`contact_corners`), else at the bottom corners of its box or cylinder geometry.
 * **Flexible links** (``flexible``: link names or "all"): aluminium tubes (E = 69 GPa,
   ρ = 2700 kg/m³, the paper's material) from the link's joint to its distal interface (the
@@ -703,7 +703,7 @@ def init_sidecar(
             "frequency_z = 1.5             # Hz, the paper's",
             "damping_ratio = 0.65          # the paper's, every rigid-body mode",
             'design_pose = "A"',
-            f"# the wheel and caster contacts in the '{tree.root}' frame, m",
+            f"# the wheel, caster or foot contacts in the '{tree.root}' frame, m",
             *_wrapped_list("corners", [_fmt(c) for c in corners]),
         ]
     else:
