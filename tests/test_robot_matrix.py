@@ -29,6 +29,7 @@ def test_every_arm_runs_first_time(matrix, robot, setup):
     folder, rows = matrix
     row = rows[(robot, setup)]
     assert row.exit_code == 0, row.message
+    assert not row.warnings  # a first sidecar runs without a warning
     assert row.max_tip_error_mm is not None and math.isfinite(row.max_tip_error_mm)
     assert 0.0 < row.max_tip_error_mm < 100.0  # mm: a PD at 10 Hz, not a runaway
     if row.flexible:
@@ -42,6 +43,7 @@ def test_a_robot_on_its_own_mobile_base_runs(matrix):
     _, rows = matrix
     row = rows[(MOBILE_BASE[0], "own base")]
     assert row.exit_code == 0, row.message
+    assert not row.warnings
     assert row.flexible  # its arm's links, flexible
     assert row.max_tip_error_mm is not None and math.isfinite(row.max_tip_error_mm)
 

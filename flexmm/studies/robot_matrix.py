@@ -70,6 +70,7 @@ class MatrixRow:
         flexible: the links init made flexible.
         message: the run's error message, or "".
         notes: what init said of its choices (links left rigid and why).
+        warnings: the warnings init and the run gave (a first sidecar should give none).
     """
 
     robot: str
@@ -82,11 +83,12 @@ class MatrixRow:
     flexible: tuple[str, ...]
     message: str = ""
     notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
-def _run(argv: list[str]) -> tuple[int, str, float, tuple[str, ...]]:
+def _run(argv: list[str]) -> tuple[int, str, float, tuple[str, ...], tuple[str, ...]]:
     """``flexmm ARGV`` in a new process, as a user runs it: (exit code, its last error
-    line, wall time in s, the "note:" lines it printed)."""
+    line, wall time in s, the "note:" lines it printed, its warnings)."""
     start = time.perf_counter()
     done = subprocess.run(
         [sys.executable, "-m", "flexmm.cli", *argv], capture_output=True, text=True, check=False
@@ -99,7 +101,8 @@ def _run(argv: list[str]) -> tuple[int, str, float, tuple[str, ...]]:
         for line in done.stdout.splitlines()
         if line.strip().startswith("note: ")
     )
-    return done.returncode, (failures or [""])[-1], seconds, notes
+    warned = tuple(line for line in lines if line.startswith("flexmm: warning"))
+    return done.returncode, (failures or [""])[-1], seconds, notes, warned
 
 
 def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = None) -> MatrixRow:
@@ -118,7 +121,7 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
         init.append("--fixed-base")
     if vehicle_link is not None:
         init += ["--vehicle-link", vehicle_link]
-    code, message, _, notes = _run(init)
+    code, message, _, notes, init_warnings = _run(init)
     if code != 0:
         return MatrixRow(robot, setup, case, code, None, None, 0.0, (), f"init: {message}")
     with _IN_PROCESS:
@@ -128,7 +131,7 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
     argv = ["run", case, "--spec", str(sidecar), "--out", str(out), "--quiet"]
     if setup != "fixed":
         argv.append("--html")
-    code, message, seconds, _ = _run(argv)
+    code, message, seconds, _, run_warnings = _run(argv)
     tip = None
     if code == 0:
         with _IN_PROCESS:
@@ -138,7 +141,19 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
         # in this process: one at a time (warnings filters and BLAS are process-wide)
         with _IN_PROCESS, contextlib.suppress(FlexmmError):
             lowest = lowest_frequency(spec)
-    return MatrixRow(robot, setup, case, code, tip, lowest, seconds, flexible, message, notes)
+    return MatrixRow(
+        robot,
+        setup,
+        case,
+        code,
+        tip,
+        lowest,
+        seconds,
+        flexible,
+        message,
+        notes,
+        init_warnings + run_warnings,
+    )
 
 
 def robot_matrix(
