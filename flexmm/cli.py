@@ -9,7 +9,7 @@
     flexmm calibrate                        recompute the two calibrations
     flexmm cases                            list the cases
     flexmm init ROBOT --out FILE [--fixed-base] [--flexible all|LINK,...] [--tip-link LINK]
-                [--vehicle-link LINK]      a first sidecar for any URDF robot
+                [--vehicle-link LINK] [--force]   a first sidecar for any URDF robot
 
 Exit codes: 0 success, 2 bad input, 3 numerical failure, 1 internal error (a bug), 130
 interrupted. Errors go to stderr without a traceback unless ``--debug`` (accepted anywhere on
@@ -451,6 +451,8 @@ def _cmd_init(args) -> int:
         raise ValueError(f"--out {args.out}: expected a sidecar file name ending in .toml")
     if not out.parent.resolve().is_dir():
         raise ValueError(f"--out {args.out}: the folder {out.parent} does not exist")
+    if out.exists() and not args.force:  # a sidecar edited by hand is not overwritten
+        raise ValueError(f"--out {args.out}: the file exists (--force replaces it)")
     flexible: tuple[str, ...] | str = ()
     if args.flexible:
         names = tuple(n.strip() for n in args.flexible.split(",") if n.strip())
@@ -654,6 +656,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     init.add_argument(
         "--tip-link", default=None, help="the tip link (default: the end of the longest chain)"
+    )
+    init.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing --out file (default: refuse, keeping it)",
     )
     init.add_argument(
         "--vehicle-link",

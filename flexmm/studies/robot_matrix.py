@@ -116,7 +116,7 @@ def matrix_row(robot: str, setup: str, folder: Path, vehicle_link: str | None = 
     name = f"{robot}-{setup.replace(' ', '_')}"
     sidecar = folder / f"{name}.toml"
     case = "S4" if setup == "fixed" else "S5"
-    init = ["init", robot, "--flexible", "all", "--out", str(sidecar)]
+    init = ["init", robot, "--flexible", "all", "--out", str(sidecar), "--force"]
     if setup == "fixed":
         init.append("--fixed-base")
     if vehicle_link is not None:

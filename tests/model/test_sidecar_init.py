@@ -138,3 +138,8 @@ def test_the_cli_writes_a_sidecar_that_runs(tmp_path, capsys):
     assert spec.suspension.locked or spec.model.vehicle_link == "world"
     assert main(["run", "S1", "--spec", str(out), "--out", str(tmp_path / "run")]) == 0
     assert main(["init", "ur10", "--out", str(tmp_path / "x.txt")]) == 2
+    before = out.read_text()
+    assert main(["init", "ur5", "--out", str(out)]) == 2  # kept, not overwritten
+    assert out.read_text() == before
+    assert main(["init", "ur5", "--out", str(out), "--force"]) == 0
+    assert out.read_text() != before
