@@ -18,12 +18,14 @@ the command line); flexmm's warnings go to stderr as ``flexmm: warning: ...``.
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import dataclasses
 import json
 import math
 import os
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import Any
@@ -712,9 +714,29 @@ def _arguments(argv: list[str] | None) -> list[str]:
     return ["--debug", *(a for a in argv if a != "--debug")]
 
 
+def _interrupt_again(hook):
+    """``sys.unraisablehook`` for the run: a Ctrl-C that lands in a finaliser or a weakref
+    callback (run by the garbage collector at any moment) cannot propagate there; Python
+    would print "Exception ignored ... KeyboardInterrupt" and go on. It is delivered again
+    instead, from a thread, once the callback has returned (delivered from here, it would be
+    raised inside this hook), so that the interrupt reaches `main` where it is answered."""
+
+    def handle(unraisable) -> None:
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+            later = threading.Timer(0.01, _thread.interrupt_main)  # after this hook returns
+            later.daemon = True
+            later.start()
+            return
+        hook(unraisable)
+
+    return handle
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring). Ctrl-C at
     any moment, the heavy imports included, ends with "flexmm: interrupted" and 130."""
+    previous = sys.unraisablehook
+    sys.unraisablehook = _interrupt_again(previous)
     try:
         return _main(argv)
     except KeyboardInterrupt:
@@ -722,6 +744,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print("flexmm: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        sys.unraisablehook = previous
 
 
 def _main(argv: list[str] | None) -> int:

@@ -156,3 +156,32 @@ def test_no_staging_folder_is_left_when_a_command_fails(tmp_path):
     code = main(["run", "S9", "--quiet", "--out", str(out)])
     assert code == 2
     assert Path(out).is_dir() and not list(Path(out).iterdir())
+
+
+_FINALISER_PROGRAM = (
+    "import sys, time, flexmm.cli as cli\n"
+    "class Finaliser:\n"
+    "    def __del__(self):\n"
+    "        raise KeyboardInterrupt  # a Ctrl-C landing in a finaliser or weakref callback\n"
+    "def run(argv):\n"
+    "    Finaliser()\n"
+    "    for _ in range(500):\n"
+    "        time.sleep(0.01)\n"
+    "    print('not interrupted', file=sys.stderr)\n"
+    "    return 0\n"
+    "cli._main = run\n"
+    "sys.argv[0] = 'flexmm'\n"
+    "cli.run()\n"
+)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGINT")
+def test_a_ctrl_c_swallowed_by_a_finaliser_still_ends_the_run_with_130():
+    """Python cannot raise out of a finaliser: it prints "Exception ignored ... Traceback"
+    and goes on. The interrupt is delivered again once the finaliser returns."""
+    done = subprocess.run(
+        [sys.executable, "-c", _FINALISER_PROGRAM], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr and "not interrupted" not in done.stderr
+    assert done.stderr.strip().endswith("flexmm: interrupted")
