@@ -22,7 +22,7 @@ from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.system import Plant
 from flexmm.errors import SpecError
-from flexmm.model.robot import RobotModels
+from flexmm.model.robot import RobotModels, write_joints
 from flexmm.model.spec import ControlSpec
 
 __all__ = ["PDController", "design_pd", "spec_pd"]
@@ -47,9 +47,7 @@ class PDController(Controller):
     rigid_model: pin.Model = field(repr=False, compare=False)
     arm_q: np.ndarray = field(repr=False, compare=False)
     arm_v: np.ndarray = field(repr=False, compare=False)
-    continuous: np.ndarray = field(
-        default_factory=lambda: np.zeros(0, bool), repr=False, compare=False
-    )
+    continuous: np.ndarray = field(repr=False, compare=False)
     _data: pin.Data = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -60,12 +58,7 @@ class PDController(Controller):
             return np.zeros(len(self.kp))
         model, data = self.rigid_model, self._data
         q = pin.neutral(model)
-        c = self.continuous
-        if c.any():
-            q[self.arm_q[~c]] = command.q[~c]
-            q[self.arm_q[c]], q[self.arm_q[c] + 1] = np.cos(command.q[c]), np.sin(command.q[c])
-        else:
-            q[self.arm_q] = command.q
+        write_joints(q, self.arm_q, self.continuous, command.q)
         if self.feedforward_kind == "gravity":
             tau = pin.computeGeneralizedGravity(model, data, q)
         else:

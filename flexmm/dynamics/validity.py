@@ -158,10 +158,10 @@ def _histories(
         vehicle = np.full(steps, "vehicle", dtype=object)
         out["vehicle_rotation_rad"] = (np.linalg.norm(xi[:, 3:], axis=1), vehicle)
         out["vehicle_translation_m"] = (np.linalg.norm(xi[:, :3], axis=1), vehicle)
-    revolute = ~system.models.prismatic if len(system.models.prismatic) else None
+    revolute = ~system.models.prismatic
     joints = np.asarray(layout.joints)
     names = np.array(system.models.joint_names, dtype=object)
-    if revolute is not None and len(joints):
+    if len(joints):
         joints, names = joints[revolute], names[revolute]
     if len(joints):
         deviation = np.abs(x[:, joints])

@@ -26,10 +26,29 @@ from flexmm.errors import ModelError
 from flexmm.model.spec import RobotSpec
 from flexmm.model.urdf_check import check_urdf
 
-__all__ = ["RobotModels", "build_models"]
+__all__ = ["RobotModels", "build_models", "is_prismatic", "write_joints"]
 
 #: Pinocchio's prismatic joint models (axis along x, y, z, or any).
 _PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+def is_prismatic(joint: pin.JointModel) -> bool:
+    """Whether a Pinocchio joint model is prismatic (its value in m)."""
+    return joint.shortname() in _PRISMATIC
+
+
+def write_joints(q: np.ndarray, idx: np.ndarray, continuous: np.ndarray, joints: ArrayLike) -> None:
+    """Write joint values ``joints`` (..., n; rad or m) into configurations ``q`` (..., nq)
+    at the q indices ``idx``, in place: θ for a 1-coordinate joint, (cos θ, sin θ) for a
+    continuous one (``continuous``: per joint)."""
+    joints = np.asarray(joints, dtype=float)
+    if not continuous.any():
+        q[..., idx] = joints
+        return
+    c = continuous
+    q[..., idx[~c]] = joints[..., ~c]
+    q[..., idx[c]] = np.cos(joints[..., c])
+    q[..., idx[c] + 1] = np.sin(joints[..., c])
 
 
 @dataclass(frozen=True)
@@ -60,8 +79,8 @@ class RobotModels:
     arm_v_floating: np.ndarray
     arm_q_fixed: np.ndarray
     arm_v_fixed: np.ndarray
-    continuous: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
-    prismatic: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    continuous: np.ndarray
+    prismatic: np.ndarray
 
     @property
     def n_joints(self) -> int:
@@ -70,16 +89,8 @@ class RobotModels:
     def set_joints(self, locked: bool, q: np.ndarray, joints: ArrayLike) -> None:
         """Write the arm's joint values ``joints`` (..., n_joints; rad or m) into the
         configurations ``q`` (..., nq), in place: θ for a 1-coordinate joint, (cos θ,
-        sin θ) for a continuous one."""
-        joints = np.asarray(joints, dtype=float)
-        idx = self.arm_q(locked)
-        c = self.continuous
-        if not c.any():
-            q[..., idx] = joints
-            return
-        q[..., idx[~c]] = joints[..., ~c]
-        q[..., idx[c]] = np.cos(joints[..., c])
-        q[..., idx[c] + 1] = np.sin(joints[..., c])
+        sin θ) for a continuous one (`write_joints`)."""
+        write_joints(q, self.arm_q(locked), self.continuous, joints)
 
     def joint_values(
         self, locked: bool, q: np.ndarray, near: ArrayLike | None = None
@@ -211,8 +222,7 @@ def build_models(spec: RobotSpec, urdf_text: str | None = None) -> RobotModels:
     _check_actuated(fixed, names, urdf, n_base=0)
     q_fl, v_fl, continuous = _indices(floating, names, urdf)
     q_fx, v_fx, _ = _indices(fixed, names, urdf)
-    kinds = [fixed.joints[fixed.getJointId(name)].shortname() for name in names]
-    prismatic = np.array([k in _PRISMATIC for k in kinds], dtype=bool)
+    prismatic = np.array([is_prismatic(fixed.joints[fixed.getJointId(n)]) for n in names], bool)
     tip = spec.model.tip_link
     if not floating.existFrame(tip, pin.BODY):
         raise ModelError(f"{urdf}: tip link '{tip}' has no frame in the Pinocchio model")

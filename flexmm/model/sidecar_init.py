@@ -69,6 +69,7 @@ from flexmm.errors import ModelError
 from flexmm.model.flexible_urdf import flexible_interface
 from flexmm.model.held_joints import HELD_JOINT_TYPES, held_urdf, neutral_value
 from flexmm.model.mounting import arm_urdf_path
+from flexmm.model.robot import is_prismatic, write_joints
 from flexmm.model.urdf_reader import read_urdf
 
 __all__ = ["END_EFFECTOR_WORDS", "TIP_WORDS", "SidecarDraft", "contact_corners", "init_sidecar"]
@@ -330,7 +331,9 @@ def _spans_plane(points: Sequence[Sequence[float]]) -> bool:
 @dataclass(frozen=True)
 class _Arm:
     model: pin.Model
+    data: pin.Data
     tip: int
+    q_index: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     prismatic: np.ndarray
@@ -343,20 +346,20 @@ def _pinocchio_arm(urdf: Path, text: str, arm: Sequence[str], tip: str) -> _Arm:
     model = pin.buildModelFromXML(text)
     if model.nv != len(arm):
         raise ModelError(f"{urdf}: expected {len(arm)} joints after holding, got {model.nv}")
-    lower, upper, prismatic, continuous = [], [], [], []
+    lower, upper, prismatic, continuous, q_index = [], [], [], [], []
     for name in arm:
         joint = model.joints[model.getJointId(name)]
-        kind = joint.shortname()
-        is_prismatic = kind.startswith("JointModelP") and "Planar" not in kind
+        prismatic_joint = is_prismatic(joint)
         is_continuous = joint.nq == 2
         lo = float(model.lowerPositionLimit[joint.idx_q])
         hi = float(model.upperPositionLimit[joint.idx_q])
         if is_continuous or not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > 2 * np.pi:
-            if not is_prismatic:
+            if not prismatic_joint:
                 lo, hi = -np.pi, np.pi
         lower.append(lo)
         upper.append(hi)
-        prismatic.append(is_prismatic)
+        prismatic.append(prismatic_joint)
+        q_index.append(joint.idx_q)
         continuous.append(is_continuous)
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
@@ -366,7 +369,9 @@ def _pinocchio_arm(urdf: Path, text: str, arm: Sequence[str], tip: str) -> _Arm:
     reach = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(points)))
     return _Arm(
         model,
+        data,
         frame,
+        np.array(q_index, dtype=int),
         np.array(lower),
         np.array(upper),
         np.array(prismatic),
@@ -378,36 +383,25 @@ def _pinocchio_arm(urdf: Path, text: str, arm: Sequence[str], tip: str) -> _Arm:
 
 def _configuration(arm: _Arm, joints: np.ndarray) -> np.ndarray:
     q = pin.neutral(arm.model)
-    for i in range(1, arm.model.njoints):
-        joint = arm.model.joints[i]
-        value = joints[i - 1]
-        if joint.nq == 2:
-            q[joint.idx_q : joint.idx_q + 2] = np.cos(value), np.sin(value)
-        else:
-            q[joint.idx_q] = value
+    write_joints(q, arm.q_index, arm.continuous, joints)
     return np.asarray(q)
 
 
 def _score(arm: _Arm, joints: np.ndarray) -> tuple[float, float, np.ndarray]:
     """(smallest singular value of the scaled tip Jacobian, tip height above the base, tip
     position)."""
-    model = arm.model
-    data = model.createData()
+    model, data = arm.model, arm.data
     q = _configuration(arm, joints)
     jacobian = np.reshape(  # a 6 x 1 Jacobian comes back as a vector
         pin.computeFrameJacobian(model, data, q, arm.tip, pin.LOCAL_WORLD_ALIGNED), (6, -1)
     )
     pin.updateFramePlacements(model, data)
-    rows = np.vstack([jacobian[:3] / arm.reach, jacobian[3:]]) if model.nv >= 6 else jacobian[:3]
-    if model.nv < 6:
-        rows = rows / arm.reach
-    sigma = np.linalg.svd(rows, compute_uv=False)
+    rows = jacobian[:3] / arm.reach
+    if model.nv >= 6:
+        rows = np.vstack([rows, jacobian[3:]])
+    sigma = np.linalg.svd(rows, compute_uv=False)  # min(rows, nv) values, descending
     position = data.oMf[arm.tip].translation.copy()
-    return (
-        float(sigma[min(len(sigma), model.nv) - 1]),
-        float(position[2] - arm.base_height),
-        position,
-    )
+    return float(sigma[-1]), float(position[2] - arm.base_height), position
 
 
 def _poses(arm: _Arm) -> tuple[np.ndarray, np.ndarray]:
