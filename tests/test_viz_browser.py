@@ -185,24 +185,29 @@ def _probed_page(page: Path, out: Path, seek_times: list[float]) -> Path:
     return out
 
 
-@pytest.fixture(scope="module")
-def ur5_page(tmp_path_factory):
-    """The UR5 playback and what its page shows (the probe's report)."""
-    folder = tmp_path_factory.mktemp("ur5-playback")
-    spec = flexmm.load_spec(flexmm.paper_spec_path().parent / "ur5_on_vehicle.toml")
-    system = flexmm.build_system(spec, flexmm.SystemOptions(locked=False, flexible=True))
-    playback = flexmm.viz.Playback(system, flexmm.simulate(system, name="UR5"))
-    page = playback.save_html(folder / "ur5.html")
+def _probe(system, folder: Path, name: str):
+    """``system``'s playback, and what its page shows at the frames a third and two thirds
+    through (mid-motion: pose A to pose B), read by the probe in headless Chromium."""
+    playback = flexmm.viz.Playback(system, flexmm.simulate(system, name=name))
+    page = playback.save_html(folder / f"{name}.html")
     times = playback.frame_times() - playback.frame_times()[0]
-    frames = [len(times) // 3, (2 * len(times)) // 3]  # mid-motion: pose A to pose B
-    probed = _probed_page(page, folder / "ur5-probed.html", [float(times[k]) for k in frames])
-    dom = folder / "ur5-dom.html"
+    frames = [len(times) // 3, (2 * len(times)) // 3]
+    probed = _probed_page(page, folder / f"{name}-probed.html", [float(times[k]) for k in frames])
+    dom = folder / f"{name}-dom.html"
     arguments = [f"--virtual-time-budget={PROBE_BUDGET}", "--dump-dom", probed.as_uri()]
     marker = '<pre id="flexmm-probe">{'
     _chromium(arguments, folder / "chromium-profile", dom, stdout=True, marker=marker.encode())
     found = re.search(r'<pre id="flexmm-probe">(\{.*?)</pre>', dom.read_text(), re.DOTALL)
     assert found is not None
     return playback, frames, json.loads(html.unescape(found.group(1)))
+
+
+@pytest.fixture(scope="module")
+def ur5_page(tmp_path_factory):
+    """The UR5 playback and what its page shows (the probe's report)."""
+    spec = flexmm.load_spec(flexmm.paper_spec_path().parent / "ur5_on_vehicle.toml")
+    system = flexmm.build_system(spec, flexmm.SystemOptions(locked=False, flexible=True))
+    return _probe(system, tmp_path_factory.mktemp("ur5-playback"), "UR5")
 
 
 def _python_placements(playback, frame: int) -> dict[str, np.ndarray]:
@@ -307,18 +312,7 @@ def panda_page(tmp_path_factory):
     (folder / "panda.toml").write_text(draft.text)
     spec = flexmm.load_spec(folder / "panda.toml")
     system = flexmm.build_system(spec, flexmm.SystemOptions(locked=False, flexible=True))
-    playback = flexmm.viz.Playback(system, flexmm.simulate(system, name="panda"))
-    page = playback.save_html(folder / "panda.html")
-    times = playback.frame_times() - playback.frame_times()[0]
-    frames = [len(times) // 3, (2 * len(times)) // 3]
-    probed = _probed_page(page, folder / "panda-probed.html", [float(times[k]) for k in frames])
-    dom = folder / "panda-dom.html"
-    arguments = [f"--virtual-time-budget={PROBE_BUDGET}", "--dump-dom", probed.as_uri()]
-    marker = '<pre id="flexmm-probe">{'
-    _chromium(arguments, folder / "chromium-profile", dom, stdout=True, marker=marker.encode())
-    found = re.search(r'<pre id="flexmm-probe">(\{.*?)</pre>', dom.read_text(), re.DOTALL)
-    assert found is not None
-    return playback, frames, json.loads(html.unescape(found.group(1)))
+    return _probe(system, folder, "panda")
 
 
 def test_an_init_robot_with_held_fingers_plays_as_python_places_it(panda_page):
