@@ -33,7 +33,7 @@ from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import LinearTerms, TermHistory
 from flexmm.errors import DivergenceError
 
-__all__ = ["Trajectory", "integrate_history", "integrate_newmark"]
+__all__ = ["Trajectory", "integrate_history", "integrate_newmark", "prescribed_reaction"]
 
 
 @dataclass(frozen=True)
@@ -189,21 +189,35 @@ def integrate_history(
         _check_divergence(x, v, times, bound, names)
     elif progress is not None:
         progress(1.0)
-    reaction = np.zeros_like(x)
-    if fixed.any():  # the forces holding the prescribed coordinates (their equations' rows)
-        rows = np.flatnonzero(fixed)
-        reaction[:, rows] = (
-            np.einsum("nij,nj->ni", history.M[:, rows], acc)
-            + np.einsum("nij,nj->ni", history.C[:, rows], v)
-            + np.einsum("nij,nj->ni", history.K[:, rows], x)
-            - history.F[:, rows]
-        )
-        if forces is not None:
-            reaction[:, rows] -= forces[:, rows]
+    reaction = prescribed_reaction(history, x, v, acc, fixed, forces)
     if nonlinear and forces is None:  # every coordinate prescribed: the forces at rest
         forces = np.zeros_like(x)
         iterations = np.zeros(len(times), dtype=int)
     return Trajectory(times, x, v, acc, reaction, forces, iterations)
+
+
+def prescribed_reaction(
+    terms: TermHistory,
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    fixed: np.ndarray,
+    forces: np.ndarray | None,
+) -> np.ndarray:
+    """(N, n) forces holding the prescribed coordinates (``fixed``, a mask) on their path:
+    their equations' rows M a + C v + K x − F − f_nl; zero in the free coordinates."""
+    reaction = np.zeros_like(x)
+    if fixed.any():
+        rows = np.flatnonzero(fixed)
+        reaction[:, rows] = (
+            np.einsum("nij,nj->ni", terms.M[:, rows], a)
+            + np.einsum("nij,nj->ni", terms.C[:, rows], v)
+            + np.einsum("nij,nj->ni", terms.K[:, rows], x)
+            - terms.F[:, rows]
+        )
+        if forces is not None:
+            reaction[:, rows] -= forces[:, rows]
+    return reaction
 
 
 def _sum_forces(

@@ -53,6 +53,7 @@ from flexmm.dynamics.integrator import (
     _inverse,
     _sum_forces,
     newton_step,
+    prescribed_reaction,
 )
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
@@ -456,17 +457,7 @@ def march(
             if runaway is not None:
                 runaway(start, terms.t, x)
             _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
-        reaction = np.zeros((count, n))
-        if fixed.any():
-            rows = np.flatnonzero(fixed)
-            reaction[:, rows] = (
-                np.einsum("nij,nj->ni", terms.M[:, rows], a)
-                + np.einsum("nij,nj->ni", terms.C[:, rows], v)
-                + np.einsum("nij,nj->ni", terms.K[:, rows], x)
-                - terms.F[:, rows]
-            )
-            if forces is not None:
-                reaction[:, rows] -= forces[:, rows]
+        reaction = prescribed_reaction(terms, x, v, a, fixed, forces)
         sink(Block(start, terms, x, v, a, reaction, forces, iterations))
         # this block's terms go before the next block is formed, not while it is
         del terms
