@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
-from lxml import etree
 
 from flexmm.errors import ModelError
-from flexmm.model.urdf_reader import read_urdf
+from flexmm.model.urdf_reader import read_urdf, urdf_text
 
 __all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_interface", "flexible_urdf"]
 
@@ -132,11 +131,4 @@ def flexible_urdf(
                 origin=shift,
             )
         )
-    edited = yourdfpy.URDF(
-        robot=robot,
-        build_scene_graph=False,
-        load_meshes=False,
-        filename_handler=yourdfpy.filename_handler_null,
-    )
-    text = etree.tostring(edited.write_xml(), pretty_print=True, encoding="unicode")
-    return text, tuple(interfaces)
+    return urdf_text(robot), tuple(interfaces)

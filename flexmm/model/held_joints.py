@@ -19,6 +19,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import yourdfpy
 
 from flexmm.errors import ModelError
@@ -30,13 +31,20 @@ __all__ = ["HELD_JOINT_TYPES", "held_urdf", "neutral_value"]
 HELD_JOINT_TYPES = ("revolute", "continuous", "prismatic")
 
 
-def neutral_value(joint: yourdfpy.Joint) -> float:
-    """The joint's neutral value: 0, clipped into its limits (rad or m)."""
+def _limits(joint: yourdfpy.Joint) -> tuple[float, float] | None:
+    """(lower, upper) of a limited joint (a missing bound is 0, as URDF has it); None for a
+    continuous or unlimited one."""
     if joint.type == "continuous" or joint.limit is None:
-        return 0.0
+        return None
     lower = joint.limit.lower if joint.limit.lower is not None else 0.0
     upper = joint.limit.upper if joint.limit.upper is not None else 0.0
-    return float(np.clip(0.0, lower, upper))
+    return float(lower), float(upper)
+
+
+def neutral_value(joint: yourdfpy.Joint) -> float:
+    """The joint's neutral value: 0, clipped into its limits (rad or m)."""
+    limits = _limits(joint)
+    return 0.0 if limits is None else float(np.clip(0.0, *limits))
 
 
 def _motion(joint: yourdfpy.Joint, value: float) -> np.ndarray:
@@ -46,9 +54,8 @@ def _motion(joint: yourdfpy.Joint, value: float) -> np.ndarray:
     out = np.eye(4)
     if joint.type == "prismatic":
         out[:3, 3] = axis * value
-        return out
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    out[:3, :3] = np.eye(3) + np.sin(value) * k + (1.0 - np.cos(value)) * (k @ k)
+    else:
+        out[:3, :3] = pin.exp3(axis * value)
     return out
 
 
@@ -73,9 +80,9 @@ def held_urdf(urdf: Path, text: str | None, values: Mapping[str, float]) -> str:
                 f"{urdf}: joint '{joint.name}' is {joint.type}; only "
                 f"{', '.join(HELD_JOINT_TYPES)} joints can be held"
             )
-        if joint.type != "continuous" and joint.limit is not None:
-            lower = joint.limit.lower if joint.limit.lower is not None else 0.0
-            upper = joint.limit.upper if joint.limit.upper is not None else 0.0
+        limits = _limits(joint)
+        if limits is not None:
+            lower, upper = limits
             if not lower - 1e-12 <= value <= upper + 1e-12:
                 unit = "m" if joint.type == "prismatic" else "rad"
                 raise ModelError(
