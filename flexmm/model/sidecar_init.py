@@ -411,8 +411,9 @@ def _poses(arm: _Arm) -> tuple[np.ndarray, np.ndarray]:
     high = arm.upper - LIMIT_MARGIN * span
     samples = rng.uniform(low, high, size=(POSE_SAMPLES, len(low)))
     scored = [(_score(arm, q), q) for q in samples]
-    above = [item for item in scored if item[0][1] > 0.0] or scored
-    (_, _, tip_a), pose_a = max(above, key=lambda item: item[0][0])
+    above = [item for item in scored if item[0][1] > 0.0]
+    keep_above = bool(above)  # no sample has the tip above the base: the rule is dropped
+    (_, _, tip_a), pose_a = max(above or scored, key=lambda item: item[0][0])
     limit = np.where(arm.prismatic, 0.4 * span, MAX_STEP_RAD)
     best, pose_b = -1.0, None
     for step in rng.uniform(-1.0, 1.0, size=(STEP_SAMPLES, len(low))) * limit:
@@ -420,7 +421,7 @@ def _poses(arm: _Arm) -> tuple[np.ndarray, np.ndarray]:
         worst = np.inf
         for s in np.linspace(0.0, 1.0, 9):
             sigma, height, tip = _score(arm, pose_a + s * (target - pose_a))
-            if height <= 0.0 and above is not scored:
+            if height <= 0.0 and keep_above:
                 worst = -np.inf
                 break
             worst = min(worst, sigma)
@@ -567,7 +568,7 @@ def init_sidecar(
             raise ModelError(
                 f"{urdf}: --tip-link '{tip_link}' is not a link ({', '.join(sorted(tree.links))})"
             )
-        chain = [j for j in tree.path(start, tip_link) if j.type != "fixed"]
+        chain = tree.path(start, tip_link)
         tip = tip_link
     else:
         chain = _longest_chain(tree, start, notes)
@@ -587,7 +588,7 @@ def init_sidecar(
     prismatic = bool(pin_arm.prismatic.any())
 
     arm_links = {j.child for j in chain}
-    if flexible == "all" or flexible == ("all",) or flexible == ["all"]:
+    if flexible == "all" or tuple(flexible) == ("all",):
         candidates = [j.child for j in chain]
         explicit = False
     else:
