@@ -473,11 +473,7 @@ def _cmd_init(args) -> int:
     print(f"  flexible links: {', '.join(draft.flexible) or 'none'}")
     for note in draft.notes:
         print(f"  note: {note}")
-    print(
-        f"  run it: flexmm run S5 --spec {out}"
-        if not args.fixed_base
-        else f"  run it: flexmm run S4 --spec {out}"
-    )
+    print(f"  run it: flexmm run {'S4' if args.fixed_base else 'S5'} --spec {out}")
     return 0
 
 
