@@ -23,7 +23,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from flexmm import fem, plots, studies, viz  # noqa: F401  (loaded on first use)
+    from flexmm import design, fem, plots, studies, viz  # noqa: F401  (loaded on first use)
     from flexmm.control.end_point import EndPointFeedbackPD
     from flexmm.control.pd import PDController, spec_pd
     from flexmm.control.sensor import SensorModel
@@ -115,7 +115,7 @@ __all__ = [
 
 # Subpackages loaded on first use (`flexmm.studies.run_case(...)` after `import flexmm`):
 # plots and viz bring matplotlib and meshcat, which a simulation does not need.
-_LAZY = ("fem", "plots", "studies", "viz")
+_LAZY = ("design", "fem", "plots", "studies", "viz")
 
 
 def __getattr__(name: str) -> Any:

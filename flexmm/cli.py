@@ -10,6 +10,8 @@
     flexmm cases                            list the cases
     flexmm init ROBOT --out FILE [--fixed-base] [--flexible all|LINK,...] [--tip-link LINK]
                 [--vehicle-link LINK] [--force]   a first sidecar for any URDF robot
+    flexmm design --case S4 --max-tip-error M --out D [--spec FILE] [--variables ...]
+                [--starts N]      the lightest tubes within the bound (D/design.toml, .json)
 
 Exit codes: 0 success, 2 bad input, 3 numerical failure, 1 internal error (a bug), 130
 interrupted. Errors go to stderr without a traceback unless ``--debug`` (accepted anywhere on
@@ -89,6 +91,80 @@ def _out(path: str) -> Path:
         return writable_folder(path)
     except OSError as exc:
         raise FlexmmError(f"--out {path}: {exc}") from None
+
+
+def _positive_metres(text: str) -> float:
+    """argparse type of ``--max-tip-error``: a positive finite length in metres."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a length in metres, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive length in metres, got {text!r}")
+    return value
+
+
+def _positive_count(text: str) -> int:
+    """argparse type of ``--starts``: an integer from 1 to 64."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 1 <= value <= 64:
+        raise argparse.ArgumentTypeError(f"expected 1 to 64 starts, got {value}")
+    return value
+
+
+def _cmd_design(args) -> int:
+    from flexmm.design import design_arm, design_summary, write_design
+    from flexmm.studies.cases import CASES
+
+    out = _out(args.out)
+    spec = _load(args.spec, None)
+    if args.case not in CASES:
+        raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
+    if not CASES[args.case].locked or not CASES[args.case].flexible:
+        raise FlexmmError(
+            f"--case {args.case}: flexmm design needs a flexible case with a locked vehicle "
+            "(S3 or S4): on the suspension the vehicle's nominal path moves with the design, "
+            "a dependence its sensitivities do not carry yet"
+        )
+    if args.controller not in (None, "pd"):
+        raise FlexmmError(
+            f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
+            "('pd'); the controllers beyond the paper act on the vehicle, which S3 and S4 lock"
+        )
+    variables = [v for item in args.variables for v in item.split(",") if v] or ["tubes"]
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = design_arm(
+        spec,
+        case=args.case,
+        max_tip_error=args.max_tip_error,
+        variables=variables,
+        starts=args.starts,
+        progress=progress,
+    )
+    write_design(result, out)
+    summary = design_summary(result)
+    print(f"{args.case} design, tip error <= {args.max_tip_error * 1e3:g} mm:")
+    for v in summary["variables"]:
+        print(f"  {v['name']:<24} {v['value']:.6g} {v['unit']}  (baseline {v['baseline']:.6g})")
+    rule = summary["design_rule_mass_kg"]
+    print(
+        f"  structural mass {summary['structural_mass_kg']:.3f} kg; baseline (the spec's "
+        f"tubes) {summary['baseline_structural_mass_kg']:.3f} kg"
+        + ("" if rule is None else f"; the 30 Hz design rule's lightest tubes {rule:.3f} kg")
+    )
+    print(
+        f"  max tip error, re-simulated: {summary['max_tip_error_m'] * 1e3:.4g} mm (baseline "
+        f"{summary['baseline_max_tip_error_m'] * 1e3:.4g} mm); gradient check: max relative "
+        f"error {summary['gradient_check'].get('max_rel_error', float('nan')):.2e}"
+    )
+    print(
+        f"written to {out}: design.toml (flexmm run {args.case} --spec {out / 'design.toml'} "
+        "--calibration as_specified), design.json, tip_error.png"
+    )
+    return 0
 
 
 def _positive_seconds(text: str) -> float:
@@ -667,6 +743,41 @@ def _parser() -> argparse.ArgumentParser:
         "(default: the paper's vehicle)",
     )
     init.set_defaults(func=_cmd_init)
+
+    design = sub.add_parser(
+        "design", help="the lightest tubes that keep a case's tip error within a bound"
+    )
+    design.add_argument("--case", default="S4", help="S3 or S4 (default: %(default)s)")
+    design.add_argument(
+        "--max-tip-error",
+        type=_positive_metres,
+        required=True,
+        help="the bound on the case's maximum tip error, m (default: none, required)",
+    )
+    design.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's)")
+    design.add_argument(
+        "--controller", default=None, help="'pd', the sidecar's PD (default: %(default)s: 'pd')"
+    )
+    design.add_argument(
+        "--variables",
+        nargs="+",
+        default=[],
+        help="design variables: tubes, LINK.outer_diameter, LINK.wall, LINK.density, "
+        "LINK.youngs_modulus, LINK.joint_stiffness, density, youngs_modulus, "
+        "control.bandwidth (default: tubes, every flexible link's diameter and wall)",
+    )
+    design.add_argument(
+        "--starts",
+        type=_positive_count,
+        default=1,
+        help="optimiser starts, the spec's values then seeded random ones, on a process "
+        "pool (default: %(default)s)",
+    )
+    design.add_argument("--out", required=True, help="output folder (default: none, required)")
+    design.add_argument(
+        "--quiet", action="store_true", help="no progress output (default: progress on stderr)"
+    )
+    design.set_defaults(func=_cmd_design)
 
     calibrate = sub.add_parser(
         "calibrate", help="recompute the two calibrations and write them as calibration files"

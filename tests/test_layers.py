@@ -31,6 +31,7 @@ LAYERS: dict[str, int] = {
     "control": 5,
     "planner": 6,
     "studies": 7,
+    "design": 7,
     "viz": 7,
     "plots": 7,
     "cli": 8,

@@ -20,12 +20,13 @@ import pinocchio as pin
 
 from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.dynamics.coordinates import CoordinateLayout
+from flexmm.dynamics.sensitivity import ControllerTangent, PlantTangent
 from flexmm.dynamics.system import Plant
 from flexmm.errors import SpecError
 from flexmm.model.robot import RobotModels, write_joints
 from flexmm.model.spec import ControlSpec
 
-__all__ = ["PDController", "design_pd", "spec_pd"]
+__all__ = ["PDController", "design_pd", "pd_tangent", "spec_pd"]
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,51 @@ def design_pd(spec: ControlSpec, models: RobotModels, design_joints: np.ndarray)
         arm_v=models.arm_v_fixed,
         continuous=models.continuous,
     )
+
+
+def pd_tangent(
+    controller: PDController,
+    plant: Plant,
+    tangent: PlantTangent,
+    d_bandwidth: float = 0.0,
+) -> ControllerTangent:
+    """The derivative of the sidecar's PD (`spec_pd`) on ``plant`` along a design direction:
+    its links' inertias (``tangent``, the rigid models with π + s π̇) and d f_b (Hz per unit).
+
+    Kp = J ω², Kd = 2ζ J ω (ω = 2π f_b) with J linear in the inertias, so
+    dKp = dJ ω² + 2 J ω dω, dKd = 2ζ (dJ ω + J dω); the feed-forward (gravity or inverse
+    dynamics of the command) is linear in them too: d τ_ff = (τ_ff(π + s π̇) − τ_ff(π)) / s.
+    """
+    spec = plant.spec.control
+    layout = plant.perturbation.layout
+    omega = 2 * np.pi * spec.bandwidth
+    d_omega = 2 * np.pi * d_bandwidth
+    d_j = np.zeros(len(controller.kp))
+    moved: PDController | None = None
+    if tangent.rigid_models is not None:
+        # the rigid models as simulated (gravity included), with π + s π̇
+        moved = design_pd(spec, tangent.rigid_models, plant.pose(spec.design_pose))
+        j = controller.kp / omega**2
+        d_j = (moved.kp / omega**2 - j) / tangent.scale
+    j = controller.kp / omega**2
+    d_kp = d_j * omega**2 + 2 * j * omega * d_omega
+    d_kd = 2 * spec.damping_ratio * (d_j * omega + j * d_omega)
+    n = len(controller.kp)
+    gain_q = np.zeros((n, layout.size))
+    gain_v = np.zeros((n, layout.size))
+    gain_q[np.arange(n), layout.joints] = d_kp
+    gain_v[np.arange(n), layout.joints] = d_kd
+    trajectory = plant.trajectory
+
+    def feedforward(times: np.ndarray) -> np.ndarray:
+        if moved is None or controller.feedforward_kind == "none":
+            return np.zeros((len(times), n))
+        commands = trajectory.many(times)
+        return (
+            moved.feedforward_many(times, *commands) - controller.feedforward_many(times, *commands)
+        ) / tangent.scale
+
+    return ControllerTangent(gain_q, gain_v, feedforward)
 
 
 def spec_pd(plant: Plant) -> PDController:

@@ -30,6 +30,7 @@ link clamped at its joint).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -51,13 +52,31 @@ from flexmm.fem import (
     tune_mass_properties,
 )
 from flexmm.fem import MassProperties as FEMassProperties
+from flexmm.fem.beam import BeamProperties
 from flexmm.fem.craig_bampton import CraigBamptonBody
-from flexmm.fem.tuning import MassTuningReport
+from flexmm.fem.tangent import (
+    COMPLEX_STEP,
+    craig_bampton_tangent,
+    imag_part,
+    modal_damping_tangent,
+    tube_properties,
+)
+from flexmm.fem.tuning import MassTuningReport, NonstructuralParts
 from flexmm.model.flexible_urdf import FlexibleInterface
 from flexmm.model.spec import FlexibleLinkSpec
 from flexmm.spatial import force_cross_many, skew_many
 
-__all__ = ["FlexibleLink", "LinkKinematics", "build_flexible_link", "flexible_link_terms"]
+__all__ = [
+    "FlexibleLink",
+    "LinkKinematics",
+    "LinkSeed",
+    "LinkTangent",
+    "build_flexible_link",
+    "flexible_link_terms",
+    "link_body",
+    "link_mass_properties",
+    "link_tangent",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,7 +86,8 @@ class FlexibleLink:
     Attributes:
         spec: the sidecar entry it was built from.
         interface: its geometry in the link frame.
-        body: the tuned FE body; tuning: what the tuning added.
+        body: the tuned FE body; tuning: what the tuning added (None for a link whose
+            mass follows its tube, ``urdf_tube``).
         reduced: the Craig-Bampton body.
         psi: Ψ, (n_fe, n_e): full nodal displacements per kept reduced coordinate.
         boundary_dofs: names of the distal boundary DOFs kept (in Ψ's first columns).
@@ -79,12 +99,16 @@ class FlexibleLink:
             vector on the link clamped at its joint.
         geometric_unit: K_G,b reduced (n_beams, n_e, n_e) for unit tension in beam b.
         end_dofs: FE DOF indices of the distal interface node.
+        frequencies_hz: the reduced link's frequencies, clamped at its joint.
+        clamped: the FE node clamped to the link frame ("start", or "joint" behind a
+            joint spring or offset).
+        nonstructural: with ``urdf_tube``, the nonstructural part its tube carries.
     """
 
     spec: FlexibleLinkSpec
     interface: FlexibleInterface
     body: FEBody
-    tuning: MassTuningReport
+    tuning: MassTuningReport | None
     reduced: CraigBamptonBody
     psi: np.ndarray
     boundary_dofs: tuple[str, ...]
@@ -101,6 +125,8 @@ class FlexibleLink:
     geometric_unit: np.ndarray
     end_dofs: np.ndarray
     frequencies_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    clamped: str = "start"
+    nonstructural: NonstructuralParts | None = None
 
     @property
     def n_coordinates(self) -> int:
@@ -189,80 +215,220 @@ def _with_interfaces(
     ), clamped
 
 
-def build_flexible_link(
+def link_body(
     spec: FlexibleLinkSpec, interface: FlexibleInterface, inertia: pin.Inertia
-) -> FlexibleLink:
-    """Build, tune (to ``inertia``, the URDF link's, in the link frame) and reduce one link."""
+) -> tuple[FEBody, MassTuningReport | None, NonstructuralParts | None]:
+    """The FE tube of the link, with what carries the rest of its mass (link frame).
+
+    Without ``spec.urdf_tube`` the tube is tuned to ``inertia`` (the URDF link's): the
+    link's mass properties are the URDF's whatever the tube. With it, the tube of
+    ``urdf_tube`` is tuned to ``inertia`` and what the tuning added (the link's nonstructural
+    part, `NonstructuralParts`) is carried by the spec's own tube: the link's mass
+    properties then follow its tube (`link_mass_properties`). Returns (body before the
+    joint and interface nodes are added, the tuning report, the parts: one of the last two
+    is None)."""
     target = FEMassProperties(
         float(inertia.mass), np.array(inertia.lever), np.array(inertia.inertia)
     )
+    if spec.urdf_tube is None:
+        tuned = tune_mass_properties(_tube(spec, interface), target, name=spec.link)
+        return tuned.body, tuned.report, None
+    outer, inner, density = spec.urdf_tube
+    reference = _tube(
+        dataclasses.replace(spec, outer_diameter=outer, inner_diameter=inner, density=density),
+        interface,
+    )
+    tuned = tune_mass_properties(reference, target, name=f"{spec.link} (with its urdf_tube)")
+    parts = NonstructuralParts.of(tuned, reference)
+    return parts.attach(_tube(spec, interface)), None, parts
+
+
+def link_mass_properties(
+    spec: FlexibleLinkSpec, interface: FlexibleInterface, inertia: pin.Inertia
+) -> FEMassProperties:
+    """The link's mass properties as its FE body has them (link frame): ``inertia`` itself
+    without ``spec.urdf_tube``, else its nonstructural part plus the spec's tube."""
+    return link_body(spec, interface, inertia)[0].mass_properties()
+
+
+def build_flexible_link(
+    spec: FlexibleLinkSpec, interface: FlexibleInterface, inertia: pin.Inertia
+) -> FlexibleLink:
+    """Build, tune (to ``inertia``, the URDF link's, in the link frame; `link_body`) and
+    reduce one link."""
     # tuned before the joint node is added: that node is massless
-    tuned = tune_mass_properties(_tube(spec, interface), target, name=spec.link)
-    body, clamped = _with_interfaces(spec, interface, tuned.body)
+    tuned_body, report, parts = link_body(spec, interface, inertia)
+    body, clamped = _with_interfaces(spec, interface, tuned_body)
     kept = tuple(spec.boundary_dofs)
     reduced = craig_bampton(body, {clamped: DOF_NAMES, "end": kept}, spec.normal_modes)
     columns = [c.index for c in reduced.layout if c.node != clamped]
     psi = np.asarray(reduced.transformation)[:, columns]
-    mass_full = body.mass_matrix().toarray()
-    stiffness_full = body.stiffness_matrix().toarray()
-    rigid = body.rigid_body_modes(np.zeros(3))
-    gens = _rotation_generators(body.n_nodes)
-    m_psi = mass_full @ psi
-    mass = psi.T @ m_psi
-    stiffness = psi.T @ stiffness_full @ psi
-    gamma = rigid.T @ m_psi
-    e_psi = [g @ psi for g in gens]
-    h_rot = np.array([rigid.T @ mass_full @ ep for ep in e_psi])
-    gyro = np.array([psi.T @ mass_full @ ep for ep in e_psi])
-    centrifugal = np.array([[ei.T @ mass_full @ ek for ek in e_psi] for ei in e_psi])
+    invariants = _invariants(
+        body, body.mass_matrix().toarray(), body.stiffness_matrix().toarray(), psi, clamped
+    )
     # Structural damping: ζ in every mode of the link clamped at its joint.
-    eigval, modes = scipy.linalg.eigh(stiffness, mass)
+    eigval, modes = scipy.linalg.eigh(invariants["stiffness"], invariants["mass"])
     if eigval.min() <= 0:
         raise ModelError(
             f"flexible link '{spec.link}': the reduced link is not held by its "
             "joint (a zero-stiffness mode)"
         )
     omega = np.sqrt(eigval)
+    mass = invariants["mass"]
     damping = mass @ modes @ np.diag(2 * spec.damping_ratio * omega) @ modes.T @ mass
-    # Axial forces of the beams under a nodal load, link clamped at its joint.
-    fixed = body.dof_indices(clamped)
-    free = np.setdiff1d(np.arange(body.n_dof), fixed)
-    compliance = np.zeros((body.n_dof, body.n_dof))
-    compliance[np.ix_(free, free)] = np.linalg.inv(stiffness_full[np.ix_(free, free)])
-    axial_of_u = np.column_stack([body.beam_axial_forces(col) for col in np.eye(body.n_dof)])
-    axial_map = axial_of_u @ compliance
-    n_beams = axial_map.shape[0]
-    geometric_unit = np.array(
-        [
-            psi.T @ body.geometric_stiffness_matrix(np.eye(n_beams)[b]).toarray() @ psi
-            for b in range(n_beams)
-        ]
-    )
     beams = [e for e in body.elements if isinstance(e, Beam)]
-    if len(beams) != n_beams:
+    if len(beams) != invariants["axial_map"].shape[0]:
         raise ModelError(f"flexible link '{spec.link}': beam bookkeeping mismatch")
     return FlexibleLink(
         spec=spec,
         interface=interface,
         body=body,
-        tuning=tuned.report,
+        tuning=report,
         reduced=reduced,
         psi=psi,
         boundary_dofs=kept,
-        mass=mass,
-        stiffness=0.5 * (stiffness + stiffness.T),
         damping=0.5 * (damping + damping.T),
-        gamma=gamma,
-        h_rot=h_rot,
-        gyro=gyro,
-        centrifugal=centrifugal,
-        rigid_modes=rigid,
-        mass_full=mass_full,
-        axial_map=axial_map,
-        geometric_unit=geometric_unit,
+        rigid_modes=body.rigid_body_modes(np.zeros(3)),
         end_dofs=body.dof_indices("end"),
         frequencies_hz=omega / (2 * np.pi),
+        clamped=clamped,
+        nonstructural=parts,
+        **invariants,
     )
+
+
+def _invariants(
+    body: FEBody,
+    mass_full: np.ndarray,
+    stiffness_full: np.ndarray,
+    psi: np.ndarray,
+    clamped: str,
+    properties: BeamProperties | None = None,
+) -> dict[str, np.ndarray]:
+    """The link's invariants (module docstring) from its full matrices and Ψ: products, an
+    LU inverse and the beams' axial and geometric matrices, so complex arguments carry
+    complex-step derivatives (`link_tangent`); ``properties``: the beams' (default their
+    own)."""
+    rigid = body.rigid_body_modes(np.zeros(3))
+    gens = _rotation_generators(body.n_nodes)
+    m_psi = mass_full @ psi
+    stiffness = psi.T @ stiffness_full @ psi
+    e_psi = [g @ psi for g in gens]
+    # Axial forces of the beams under a nodal load, link clamped at its joint.
+    fixed = body.dof_indices(clamped)
+    free = np.setdiff1d(np.arange(body.n_dof), fixed)
+    compliance = np.zeros((body.n_dof, body.n_dof), dtype=stiffness_full.dtype)
+    compliance[np.ix_(free, free)] = np.linalg.inv(stiffness_full[np.ix_(free, free)])
+    axial_of_u = np.column_stack(
+        [body.beam_axial_forces(col, properties) for col in np.eye(body.n_dof)]
+    )
+    axial_map = axial_of_u @ compliance
+    n_beams = axial_map.shape[0]
+    geometric_unit = np.array(
+        [
+            psi.T @ body.geometric_stiffness_matrix(np.eye(n_beams)[b], properties).toarray() @ psi
+            for b in range(n_beams)
+        ]
+    )
+    return {
+        "mass": psi.T @ m_psi,
+        "stiffness": 0.5 * (stiffness + stiffness.T),
+        "gamma": rigid.T @ m_psi,
+        "h_rot": np.array([rigid.T @ mass_full @ ep for ep in e_psi]),
+        "gyro": np.array([psi.T @ mass_full @ ep for ep in e_psi]),
+        "centrifugal": np.array([[ei.T @ mass_full @ ek for ek in e_psi] for ei in e_psi]),
+        "mass_full": mass_full,
+        "axial_map": axial_map,
+        "geometric_unit": geometric_unit,
+    }
+
+
+@dataclass(frozen=True)
+class LinkSeed:
+    """A direction in a flexible link's design parameters (per unit of the parameter).
+
+    Attributes:
+        outer_diameter, inner_diameter: m; youngs_modulus: Pa; density: kg/m³ (its tube);
+        joint_stiffness: the 6 joint stiffnesses (N/m, N·m/rad; a link with a compliant
+            joint only).
+    """
+
+    outer_diameter: float = 0.0
+    inner_diameter: float = 0.0
+    youngs_modulus: float = 0.0
+    density: float = 0.0
+    joint_stiffness: tuple[float, ...] = (0.0,) * 6
+
+
+@dataclass(frozen=True, eq=False)
+class LinkTangent:
+    """A flexible link's derivative along a `LinkSeed`.
+
+    Attributes:
+        link: the link with complex invariants x + i h dx/dp (h = `COMPLEX_STEP`), for
+            `flexible_link_terms` to carry the derivative of its terms in their imaginary
+            part.
+        rigid_mass: d(Sᵀ M̄ S)/dp, the derivative of the link's 6x6 rigid-body mass matrix
+            about its frame's origin (kg, kg·m, kg·m²): its inertia in the rigid models.
+    """
+
+    link: FlexibleLink
+    rigid_mass: np.ndarray
+
+
+def link_tangent(link: FlexibleLink, seed: LinkSeed) -> LinkTangent:
+    """The derivative of ``link`` along ``seed``: exact (`flexmm.fem.tangent`). Its
+    nonstructural part stays (a link built with ``urdf_tube``); a link tuned to its URDF
+    inertia has no such part to keep, and is refused."""
+    spec, body = link.spec, link.body
+    if link.nonstructural is None and (seed.outer_diameter or seed.inner_diameter or seed.density):
+        raise ModelError(
+            f"flexible link '{spec.link}': its tube's size and density can be varied only "
+            "when the link's mass follows its tube (give the link a urdf_tube)"
+        )
+    h = COMPLEX_STEP
+    properties = tube_properties(
+        body,
+        spec.outer_diameter + 1j * h * seed.outer_diameter,
+        spec.inner_diameter + 1j * h * seed.inner_diameter,
+        spec.youngs_modulus + 1j * h * seed.youngs_modulus,
+        spec.poisson_ratio,
+        spec.density + 1j * h * seed.density,
+    )
+    beam_stiffness, beam_mass = body.beam_matrices(properties)
+    d_stiffness = imag_part(beam_stiffness).toarray()
+    d_mass = imag_part(beam_mass).toarray()
+    if any(seed.joint_stiffness):
+        if spec.joint_stiffness is None:
+            raise ModelError(
+                f"flexible link '{spec.link}': a joint stiffness derivative needs a "
+                "compliant joint (joint_stiffness)"
+            )
+        joint = next(e for e in body.elements if isinstance(e, Spring) and "joint" in e.nodes)
+        spring = Spring(
+            joint.nodes, np.asarray(seed.joint_stiffness, float), location=joint.location
+        )
+        d_stiffness += (
+            body.with_items(elements=[spring], lumped_masses=()).stiffness_matrix().toarray()
+        )
+    d_t = craig_bampton_tangent(link.reduced, d_stiffness, d_mass)
+    columns = [c.index for c in link.reduced.layout if c.node != link.clamped]
+    psi = link.psi + 1j * h * d_t[:, columns]
+    mass_full = link.mass_full + 1j * h * d_mass
+    stiffness_full = body.stiffness_matrix().toarray() + 1j * h * d_stiffness
+    invariants = _invariants(body, mass_full, stiffness_full, psi, link.clamped, properties)
+    d_damping = modal_damping_tangent(
+        link.mass,
+        link.stiffness,
+        imag_part(invariants["mass"]),
+        imag_part(invariants["stiffness"]),
+        spec.damping_ratio,
+    )
+    rigid = link.rigid_modes
+    complex_link = dataclasses.replace(
+        link, psi=psi, damping=link.damping + 1j * h * d_damping, **invariants
+    )
+    return LinkTangent(complex_link, rigid.T @ d_mass @ rigid)
 
 
 @dataclass(frozen=True)
@@ -302,6 +468,8 @@ def nominal_nodal_load(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     accel = kin.acceleration @ s.T + centripetal
     gravity = kin.gravity @ s[:, :3].T
     load = (gravity - accel) @ link.mass_full  # M̄ is symmetric
+    # complex when the link or the wrench carries a complex-step derivative
+    load = load.astype(np.result_type(load, kin.interface_wrench), copy=False)
     load[:, link.end_dofs] += kin.interface_wrench
     return cast(np.ndarray, load)
 
@@ -348,7 +516,7 @@ def flexible_link_terms(
     h_eta_dot[:, 3:] += np.einsum("tk,jke->tje", accel, link.h_rot, optimize=True)
     cross = force_cross_many(twist)
     g_skew = skew_many(g)
-    gravity_wrench = np.zeros((count, 6, link.n_coordinates))
+    gravity_wrench = np.zeros((count, 6, link.n_coordinates), dtype=gamma.dtype)
     gravity_wrench[:, 3:] = g_skew @ gamma[:3]
     gyro = (omega @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)
     gyro_dot = (omega_dot @ link.gyro.reshape(3, -1)).reshape(count, ne, ne)
@@ -362,10 +530,12 @@ def flexible_link_terms(
         geometric = np.zeros((count, ne, ne))
 
     if out is None:
-        mass = np.zeros((count, n, n))
-        damping = np.zeros((count, n, n))
-        stiffness = np.zeros((count, n, n))
-        force = np.zeros((count, n))
+        # complex for a link of complex invariants (`link_tangent`)
+        kind = np.result_type(gamma, link.mass_full, kin.interface_wrench)
+        mass = np.zeros((count, n, n), dtype=kind)
+        damping = np.zeros((count, n, n), dtype=kind)
+        stiffness = np.zeros((count, n, n), dtype=kind)
+        force = np.zeros((count, n), dtype=kind)
     else:
         mass, damping, stiffness, force = out
     block = (slice(None), eta[:, None], eta)

@@ -6,16 +6,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from flexmm.dynamics.coordinates import VEHICLE_NAMES, CoordinateLayout
-from flexmm.dynamics.flexible import FlexibleLink, build_flexible_link
+from flexmm.dynamics.flexible import FlexibleLink, build_flexible_link, link_mass_properties
 from flexmm.errors import SpecError
 from flexmm.fem import DOF_NAMES
-from flexmm.model.flexible_urdf import elastic_joint_name, flexible_urdf
+from flexmm.fem import MassProperties as FEMassProperties
+from flexmm.model.flexible_urdf import FlexibleInterface, elastic_joint_name, flexible_urdf
 from flexmm.model.robot import RobotModels, build_models
 from flexmm.model.spec import RobotSpec
 
-__all__ = ["FlexibleAttachment", "FlexibleSetup", "flexible_setup"]
+__all__ = ["FlexibleAttachment", "FlexibleSetup", "flexible_setup", "tube_inertia_changes"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,40 @@ class FlexibleSetup:
     n_full: int
 
 
+def _flexible_models(spec: RobotSpec) -> tuple[tuple[FlexibleInterface, ...], RobotModels]:
+    """The spec's flexible links' interfaces and the Pinocchio models with their elastic
+    joints (the links' inertias still the URDF's)."""
+    text, interfaces = flexible_urdf(
+        spec.model.urdf,
+        tuple(f.link for f in spec.flexible),
+        spec.model.tip_link,
+        spec.model.urdf_text,
+    )
+    return tuple(interfaces), build_models(spec, text)
+
+
+def _inertia(properties: FEMassProperties) -> pin.Inertia:
+    return pin.Inertia(properties.mass, properties.center_of_mass, properties.inertia)
+
+
+def tube_inertia_changes(spec: RobotSpec) -> dict[str, tuple[pin.Inertia, pin.Inertia]]:
+    """``{link: (URDF inertia, inertia with its tube)}`` (link frame) of the flexible links
+    whose mass follows their tube (``urdf_tube``), for `RobotModels.with_link_inertias`:
+    every model of a run, rigid ones too, has the links' mass as their tube makes it."""
+    following = {f.link: f for f in spec.flexible if f.urdf_tube is not None}
+    if not following:
+        return {}
+    interfaces, models = _flexible_models(spec)
+    model = models.fixed
+    changes = {}
+    for interface in interfaces:
+        if interface.link in following:
+            old = model.inertias[model.getJointId(interface.parent_joint)]
+            new = link_mass_properties(following[interface.link], interface, old)
+            changes[interface.link] = (old.copy(), _inertia(new))
+    return changes
+
+
 def flexible_setup(spec: RobotSpec, locked: bool) -> FlexibleSetup:
     """The spec's robot with its ``[flexible.*]`` links as reduced FE bodies."""
     if not spec.flexible:
@@ -67,10 +103,7 @@ def flexible_setup(spec: RobotSpec, locked: bool) -> FlexibleSetup:
         )
     order = [name for name in spec.model.arm_joints]
     link_specs = {f.link: f for f in spec.flexible}
-    text, interfaces = flexible_urdf(
-        spec.model.urdf, tuple(link_specs), spec.model.tip_link, spec.model.urdf_text
-    )
-    models: RobotModels = build_models(spec, text)
+    interfaces, models = _flexible_models(spec)
     model = models.model(locked)
     nv = model.nv
     names = [""] * nv
@@ -88,6 +121,14 @@ def flexible_setup(spec: RobotSpec, locked: bool) -> FlexibleSetup:
         elastic_id = model.getJointId(elastic_joint_name(interface.link))
         link = build_flexible_link(link_spec, interface, model.inertias[joint_id])
         built.append((link, joint_id, elastic_id))
+    changes = {
+        link.name: (model.inertias[joint_id].copy(), _inertia(link.body.mass_properties()))
+        for link, joint_id, _ in built
+        if link.nonstructural is not None
+    }
+    if changes:  # links whose mass follows their tube (urdf_tube)
+        models = models.with_link_inertias(changes)
+        model = models.model(locked)
     modal_start = nv
     for link, joint_id, elastic_id in built:
         base = model.joints[elastic_id].idx_v

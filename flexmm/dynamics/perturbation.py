@@ -167,9 +167,13 @@ class PerturbationModel:
         return self.expand(x)[: self.model.nv]
 
     def _rigid_many(
-        self, states: tuple[np.ndarray, np.ndarray, np.ndarray]
+        self,
+        states: tuple[np.ndarray, np.ndarray, np.ndarray],
+        other_model: pin.Model | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[LinkKinematics]]:
-        """Full-coordinate rigid terms (N stacked) and the flexible links' kinematics."""
+        """Full-coordinate rigid terms (N stacked) and the flexible links' kinematics;
+        ``other_model``: another Pinocchio model of the same joints, e.g. with other inertias (the
+        terms are linear in them: `flexmm.dynamics.sensitivity`)."""
         q, v, a = states
         count, nv, n = len(q), self.model.nv, self.n_full
         mass = np.zeros((count, n, n))
@@ -181,6 +185,8 @@ class PerturbationModel:
             for _ in self.flexible
         ]
         model, data, kin = self.model, self.data, self._kin_data
+        if other_model is not None:
+            model, data, kin = other_model, other_model.createData(), other_model.createData()
         for k in range(count):
             dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
             mass[k, :nv, :nv] = dtau_da

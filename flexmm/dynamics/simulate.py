@@ -43,7 +43,14 @@ from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
 
-__all__ = ["Progress", "result_from_configurations", "run_metadata", "simulate"]
+__all__ = [
+    "Progress",
+    "result_from_configurations",
+    "run_metadata",
+    "simulate",
+    "static_equilibrium",
+    "term_history",
+]
 
 # rows of the whole-run outputs computed at a time at the end of a run
 _OUTPUT_ROWS = 1 << 16
@@ -354,7 +361,7 @@ def initial_perturbation(system: RobotSystem) -> np.ndarray:
     """Static equilibrium of the perturbation equations at t = 0: K(0) x₀ = F(0) (with the
     system's nonlinear terms f: K(0) x₀ − F(0) − f(x₀, 0) = 0)."""
     times = np.array([0.0])
-    return _static_equilibrium(
+    return static_equilibrium(
         system.perturbation.history(times), system, nonlinear_forces(system, times)
     )
 
@@ -421,7 +428,7 @@ def simulate(
     if noise is not None:
         first = _with_noise(first, noise[:1])
     nonlinear = nonlinear_forces(system, times)
-    x0 = _static_equilibrium(first, system, nonlinear)
+    x0 = static_equilibrium(first, system, nonlinear)
     prescribed = layout.joints if system.controller is None else None
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
@@ -581,15 +588,22 @@ def _check_sensor_step(system: RobotSystem, step: float) -> None:
         )
 
 
-def _term_history(system: RobotSystem, times: np.ndarray, step: float) -> TermHistory:
-    """M, C, K, F at every step: formed directly when ``simulation.term_step`` is not
-    larger than the step, otherwise formed every ``term_step`` and interpolated (cubic,
-    piecewise between the start and end of the motion, where the command's higher
-    derivatives jump)."""
+def term_history(
+    system: RobotSystem,
+    times: np.ndarray,
+    step: float,
+    history: Callable[[np.ndarray], TermHistory] | None = None,
+) -> TermHistory:
+    """M, C, K, F at every step, whole-run arrays: formed directly when
+    ``simulation.term_step`` is not larger than the step, otherwise formed at the term
+    samples and interpolated (not-a-knot cubic, piecewise between the start and end of the
+    motion, where the command's higher derivatives jump), as the streaming engine does
+    window by window. ``history``: what forms them at given times (default the system's
+    `PerturbationModel.history`; e.g. their derivatives, `flexmm.dynamics.sensitivity`)."""
     term_step = system.spec.simulation.term_step
-    pert = system.perturbation
+    history = system.perturbation.history if history is None else history
     if term_step <= step:
-        return pert.history(times)
+        return history(times)
     duration = system.trajectory.duration
     edges = [0.0, *([duration] if 0 < duration < times[-1] else []), times[-1]]
     samples = np.unique(
@@ -600,10 +614,10 @@ def _term_history(system: RobotSystem, times: np.ndarray, step: float) -> TermHi
             ]
         )
     )
-    return pert.history(samples).resampled(times, breaks=tuple(edges[1:-1]))
+    return history(samples).resampled(times, breaks=tuple(edges[1:-1]))
 
 
-def _static_equilibrium(
+def static_equilibrium(
     history: TermHistory,
     system: RobotSystem,
     nonlinear: Sequence[NonlinearForce] = (),

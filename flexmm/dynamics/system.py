@@ -25,7 +25,7 @@ import numpy as np
 
 from flexmm.dynamics.controller import Controller
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
-from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
+from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup, tube_inertia_changes
 from flexmm.dynamics.interface_participation import check_dropped_interface_dofs
 from flexmm.dynamics.nominal import NominalMotion, QuasiStaticVehiclePath
 from flexmm.dynamics.perturbation import PerturbationModel
@@ -272,6 +272,9 @@ def build_plant(
     spec = options.apply(spec)
     locked = spec.suspension.locked
     hardware = build_models(hardware_spec)
+    changes = tube_inertia_changes(spec)
+    if changes:  # links whose mass follows their tube (urdf_tube), in the rigid models too
+        hardware = hardware.with_link_inertias(changes)
     rigid_models = hardware if options.gravity else hardware.with_gravity(spec.model.gravity)
     flexible = flexible_setup(spec, locked) if options.flexible else None
     models = rigid_models if flexible is None else flexible.models

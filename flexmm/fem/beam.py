@@ -41,6 +41,7 @@ __all__ = [
     "beam_properties",
     "consistent_line_load",
     "local_to_body",
+    "properties_from_values",
     "timoshenko_mass",
     "timoshenko_stiffness",
 ]
@@ -259,36 +260,59 @@ def beam_properties(beams: Sequence[Beam]) -> BeamProperties:
     """Gather the per-length properties of ``beams`` into arrays (see `BeamProperties`)."""
     sections = [beam.section for beam in beams]
     materials = [beam.material for beam in beams]
-    young = np.array([m.youngs_modulus for m in materials])
-    shear_modulus = np.array([m.shear_modulus for m in materials])
-    density = np.array([m.density for m in materials])
-    area = np.array([s.area for s in sections])
-    iy = np.array([s.second_moment_y for s in sections])
-    iz = np.array([s.second_moment_z for s in sections])
-    torsion = np.array([s.torsion_constant for s in sections])
-    polar = np.array([s.polar_second_moment for s in sections])
-    kappa_y = np.array([_shear_coefficient(b, b.section.shear_coefficient_y) for b in beams])
-    kappa_z = np.array([_shear_coefficient(b, b.section.shear_coefficient_z) for b in beams])
+    return properties_from_values(
+        young=np.array([m.youngs_modulus for m in materials]),
+        shear_modulus=np.array([m.shear_modulus for m in materials]),
+        density=np.array([m.density for m in materials]),
+        area=np.array([s.area for s in sections]),
+        second_moment_y=np.array([s.second_moment_y for s in sections]),
+        second_moment_z=np.array([s.second_moment_z for s in sections]),
+        torsion_constant=np.array([s.torsion_constant for s in sections]),
+        polar_moment=np.array([s.polar_second_moment for s in sections]),
+        kappa_y=np.array([_shear_coefficient(b, b.section.shear_coefficient_y) for b in beams]),
+        kappa_z=np.array([_shear_coefficient(b, b.section.shear_coefficient_z) for b in beams]),
+        beams=beams,
+    )
+
+
+def properties_from_values(
+    *,
+    young: np.ndarray,
+    shear_modulus: np.ndarray,
+    density: np.ndarray,
+    area: np.ndarray,
+    second_moment_y: np.ndarray,
+    second_moment_z: np.ndarray,
+    torsion_constant: np.ndarray,
+    polar_moment: np.ndarray,
+    kappa_y: np.ndarray,
+    kappa_z: np.ndarray,
+    beams: Sequence[Beam],
+) -> BeamProperties:
+    """`BeamProperties` from material and section values, one per beam (SI), with the
+    beams' own nonstructural mass and rotary-inertia flags. Plain arithmetic: complex
+    values give the complex-step derivatives of the properties (`flexmm.fem.tangent`);
+    κ = 0 flags a shear-rigid plane."""
     mu = np.array([b.nonstructural_mass_per_length for b in beams], dtype=float)
     j_ns = np.array([b.nonstructural_polar_inertia_per_length for b in beams], dtype=float)
     # NSM smeared like the material: density effectively raised by μ/A over the section.
     smeared_density = density + mu / area
     rotary_density = smeared_density * np.array([b.rotary_inertia for b in beams], dtype=float)
     with np.errstate(divide="ignore"):
-        shear_y = np.where(kappa_y > 0.0, kappa_y * shear_modulus * area, np.inf)
-        shear_z = np.where(kappa_z > 0.0, kappa_z * shear_modulus * area, np.inf)
+        shear_y = np.where(np.real(kappa_y) > 0.0, kappa_y * shear_modulus * area, np.inf)
+        shear_z = np.where(np.real(kappa_z) > 0.0, kappa_z * shear_modulus * area, np.inf)
     return BeamProperties(
         axial_rigidity=young * area,
-        torsional_rigidity=shear_modulus * torsion,
-        bending_rigidity_y=young * iy,
-        bending_rigidity_z=young * iz,
+        torsional_rigidity=shear_modulus * torsion_constant,
+        bending_rigidity_y=young * second_moment_y,
+        bending_rigidity_z=young * second_moment_z,
         shear_rigidity_y=shear_y,
         shear_rigidity_z=shear_z,
         mass_per_length=smeared_density * area,
-        rotary_inertia_y=rotary_density * iy,
-        rotary_inertia_z=rotary_density * iz,
-        polar_inertia=smeared_density * polar + j_ns,
-        polar_radius_squared=polar / area,
+        rotary_inertia_y=rotary_density * second_moment_y,
+        rotary_inertia_z=rotary_density * second_moment_z,
+        polar_inertia=smeared_density * polar_moment + j_ns,
+        polar_radius_squared=polar_moment / area,
     )
 
 
@@ -309,7 +333,17 @@ def timoshenko_stiffness(
     """
     length = np.atleast_1d(np.asarray(length, dtype=float))
     n = length.shape[0]
-    out = np.zeros((n, 12, 12))
+    out = np.zeros(
+        (n, 12, 12),
+        dtype=_dtype(
+            axial_rigidity,
+            torsional_rigidity,
+            bending_rigidity_y,
+            bending_rigidity_z,
+            shear_parameter_y,
+            shear_parameter_z,
+        ),
+    )
     bar = np.array([[1.0, -1.0], [-1.0, 1.0]])
     _place(out, _AXIAL, (np.asarray(axial_rigidity) / length)[:, None, None] * bar)
     _place(out, _TORSION, (np.asarray(torsional_rigidity) / length)[:, None, None] * bar)
@@ -339,8 +373,9 @@ def timoshenko_mass(
     """
     length = np.atleast_1d(np.asarray(length, dtype=float))
     n = length.shape[0]
-    mass_per_length = np.asarray(mass_per_length, dtype=float)
-    out = np.zeros((n, 12, 12))
+    mass_per_length = np.asarray(mass_per_length)
+    kinds = (mass_per_length, rotary_inertia_y, rotary_inertia_z, polar_inertia)
+    out = np.zeros((n, 12, 12), dtype=_dtype(*kinds, shear_parameter_y, shear_parameter_z))
     bar = np.array([[2.0, 1.0], [1.0, 2.0]]) / 6.0
     _place(out, _AXIAL, (mass_per_length * length)[:, None, None] * bar)
     _place(out, _TORSION, (np.asarray(polar_inertia) * length)[:, None, None] * bar)
@@ -370,7 +405,7 @@ def beam_geometric_stiffness(
     length = np.atleast_1d(np.asarray(length, dtype=float))
     force = np.broadcast_to(np.asarray(axial_force, dtype=float), length.shape)
     n = length.shape[0]
-    out = np.zeros((n, 12, 12))
+    out = np.zeros((n, 12, 12), dtype=_dtype(polar_radius_squared))
     bar = np.array([[1.0, -1.0], [-1.0, 1.0]])
     _place(out, _TORSION, (force * np.asarray(polar_radius_squared) / length)[:, None, None] * bar)
     block = _geometric_bending(length, force)
@@ -450,7 +485,7 @@ def local_to_body(matrix: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     T = diag(λ, λ, λ, λ) is applied block by block (3x3 products) instead of as a 12x12
     product: 8 times fewer operations, which matters for meshes of 10⁴ elements.
     """
-    matrix = np.asarray(matrix, dtype=float)
+    matrix = np.asarray(matrix)  # real, or complex for a complex-step derivative
     rotation = np.asarray(rotation, dtype=float)
     batch = matrix.shape[:-2]
     flat = matrix.reshape(-1, 12, 12)
@@ -482,9 +517,9 @@ def beam_axial_forces(
 
 def _bending_stiffness(length: np.ndarray, rigidity: ArrayLike, phi: ArrayLike) -> np.ndarray:
     L = length
-    phi = np.broadcast_to(np.asarray(phi, dtype=float), L.shape)
-    c = np.asarray(rigidity, dtype=float) / ((1.0 + phi) * L**3)
-    k = np.empty((L.shape[0], 4, 4))
+    phi = np.broadcast_to(np.asarray(phi), L.shape)
+    c = np.asarray(rigidity) / ((1.0 + phi) * L**3)
+    k = np.empty((L.shape[0], 4, 4), dtype=_dtype(phi))
     k[:, 0] = np.stack([12.0 + 0 * L, 6 * L, -12.0 + 0 * L, 6 * L], axis=1)
     k[:, 1] = np.stack([6 * L, (4 + phi) * L**2, -6 * L, (2 - phi) * L**2], axis=1)
     k[:, 2] = -k[:, 0]
@@ -496,7 +531,7 @@ def _bending_mass(
     length: np.ndarray, mass_per_length: np.ndarray, rotary: ArrayLike, phi: ArrayLike
 ) -> np.ndarray:
     L = length
-    p = np.broadcast_to(np.asarray(phi, dtype=float), L.shape)
+    p = np.broadcast_to(np.asarray(phi), L.shape)
     a = 13 / 35 + 7 * p / 10 + p**2 / 3
     b = (11 / 210 + 11 * p / 120 + p**2 / 24) * L
     c = 9 / 70 + 3 * p / 10 + p**2 / 6
@@ -511,7 +546,7 @@ def _bending_mass(
     rotational = _symmetric4(g, h, -g, h, i, -h, j, g, -h, i)
     scale = (1.0 + p) ** 2
     return (mass_per_length * L / scale)[:, None, None] * translational + (
-        np.asarray(rotary, dtype=float) / (scale * L)
+        np.asarray(rotary) / (scale * L)
     )[:, None, None] * rotational
 
 
@@ -538,6 +573,11 @@ def _flip_xz(block: np.ndarray) -> np.ndarray:
 
 def _place(out: np.ndarray, dofs: np.ndarray, block: np.ndarray) -> None:
     out[:, dofs[:, None], dofs[None, :]] += block
+
+
+def _dtype(*values: ArrayLike) -> np.dtype:
+    """float, or complex when a value is (a complex-step derivative, `flexmm.fem.tangent`)."""
+    return np.result_type(float, *(np.asarray(v).dtype for v in values))
 
 
 def _shear_coefficient(beam: Beam, kappa: float | None) -> float:

@@ -239,13 +239,17 @@ class FEBody:
         """Assembled damping matrix of the dashpots (N·s/m, ...), sparse CSR."""
         return self._assembled[2]
 
-    def geometric_stiffness_matrix(self, axial_forces: float | ArrayLike) -> sp.csr_matrix:
+    def geometric_stiffness_matrix(
+        self, axial_forces: float | ArrayLike, properties: BeamProperties | None = None
+    ) -> sp.csr_matrix:
         """Assembled geometric stiffness for beam axial forces N (N, tension > 0).
 
         ``axial_forces`` is one value for every beam or one per beam, in the order of
-        ``beam_geometry.element_indices``.
+        ``beam_geometry.element_indices``; ``properties``: the beams' (default: their own),
+        e.g. complex ones for a derivative (`flexmm.fem.tangent`).
         """
         geometry = self.beam_geometry
+        properties = geometry.properties if properties is None else properties
         forces = np.asarray(axial_forces, dtype=float)
         if forces.ndim == 0:
             forces = np.full(geometry.lengths.shape, float(forces))
@@ -255,12 +259,22 @@ class FEBody:
                 f"{geometry.lengths.size} (one per beam), got shape {forces.shape}"
             )
         blocks = beam_local_to_body(
-            geometry.properties.geometric_stiffness(geometry.lengths, forces), geometry.rotations
+            properties.geometric_stiffness(geometry.lengths, forces), geometry.rotations
         )
         return _assemble(self.n_dof, [(blocks, geometry.dofs)])
 
-    def beam_axial_forces(self, displacement: ArrayLike) -> np.ndarray:
-        """Axial force of each beam (N, tension > 0) for a full displacement vector (m, rad)."""
+    def beam_matrices(self, properties: BeamProperties) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """(stiffness, mass) of the beams alone with per-length ``properties`` (one per
+        beam, in ``beam_geometry`` order; complex ones give complex-step derivatives,
+        `flexmm.fem.tangent`), assembled like `stiffness_matrix` and `mass_matrix`."""
+        blocks = self._beam_blocks(properties)
+        return _assemble(self.n_dof, [blocks[0]]), _assemble(self.n_dof, [blocks[1]])
+
+    def beam_axial_forces(
+        self, displacement: ArrayLike, properties: BeamProperties | None = None
+    ) -> np.ndarray:
+        """Axial force of each beam (N, tension > 0) for a full displacement vector (m, rad);
+        ``properties`` as in `geometric_stiffness_matrix`."""
         u = np.asarray(displacement, dtype=float)
         if u.shape != (self.n_dof,):
             raise ModelError(
@@ -268,9 +282,8 @@ class FEBody:
                 f"got shape {u.shape}"
             )
         geometry = self.beam_geometry
-        return beam_axial_forces(
-            geometry.properties, geometry.rotations, geometry.lengths, u[geometry.dofs]
-        )
+        properties = geometry.properties if properties is None else properties
+        return beam_axial_forces(properties, geometry.rotations, geometry.lengths, u[geometry.dofs])
 
     # --- rigid body -----------------------------------------------------------------------
 
@@ -297,24 +310,21 @@ class FEBody:
 
     # --- internals ------------------------------------------------------------------------
 
+    def _beam_blocks(
+        self, properties: BeamProperties
+    ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        geometry = self.beam_geometry
+        lengths, rotations, dofs = geometry.lengths, geometry.rotations, geometry.dofs
+        return (
+            (beam_local_to_body(properties.stiffness(lengths), rotations), dofs),
+            (beam_local_to_body(properties.mass(lengths), rotations), dofs),
+        )
+
     @cached_property
     def _assembled(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
-        geometry = self.beam_geometry
-        beam_dofs = geometry.dofs
-        stiffness_blocks = [
-            (
-                beam_local_to_body(
-                    geometry.properties.stiffness(geometry.lengths), geometry.rotations
-                ),
-                beam_dofs,
-            )
-        ]
-        mass_blocks = [
-            (
-                beam_local_to_body(geometry.properties.mass(geometry.lengths), geometry.rotations),
-                beam_dofs,
-            )
-        ]
+        beam_stiffness, beam_mass = self._beam_blocks(self.beam_geometry.properties)
+        stiffness_blocks = [beam_stiffness]
+        mass_blocks = [beam_mass]
         damping_blocks = []
         for element in self.elements:
             if isinstance(element, Spring):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from flexmm.errors import ModelError
 from flexmm.fem.validation import require_finite, require_positive
@@ -25,6 +26,7 @@ __all__ = [
     "rectangle",
     "solid_circle",
     "thin_walled_tube",
+    "tube_section_numbers",
 ]
 
 
@@ -108,9 +110,7 @@ def circular_tube(
     κ from Cowper's hollow-circle formula (`cowper_hollow_circle`).
     """
     outer, inner = _tube_diameters(outer_diameter, inner_diameter)
-    area = math.pi * (outer**2 - inner**2) / 4.0
-    second_moment = math.pi * (outer**4 - inner**4) / 64.0
-    kappa = cowper_hollow_circle(poisson_ratio, inner / outer)
+    area, second_moment, kappa = tube_section_numbers(outer, inner, _poisson(poisson_ratio))
     return Section(
         area,
         second_moment,
@@ -121,6 +121,15 @@ def circular_tube(
         2.0 * second_moment,
         name=f"circular tube OD {outer:g} m ID {inner:g} m",
     )
+
+
+def tube_section_numbers(outer: Any, inner: Any, poisson_ratio: float) -> tuple[Any, Any, Any]:
+    """(A, I, κ) of a thick-walled round tube, by the formulas of `circular_tube`, for
+    checked numbers (m; I = I_y = I_z, J = I_p = 2 I). Plain arithmetic, so complex
+    diameters give its complex-step derivatives (`flexmm.fem.tangent`)."""
+    area = math.pi * (outer**2 - inner**2) / 4.0
+    second_moment = math.pi * (outer**4 - inner**4) / 64.0
+    return area, second_moment, _cowper_hollow(poisson_ratio, (inner / outer) ** 2)
 
 
 def thin_walled_tube(
@@ -196,7 +205,10 @@ def cowper_hollow_circle(poisson_ratio: float, diameter_ratio: float) -> float:
     κ = 6 (1 + ν)(1 + m²)² / ((7 + 6ν)(1 + m²)² + (20 + 12ν) m²); m → 1 gives the thin tube.
     """
     nu = _poisson(poisson_ratio)
-    m2 = require_finite(diameter_ratio, "diameter ratio") ** 2
+    return float(_cowper_hollow(nu, require_finite(diameter_ratio, "diameter ratio") ** 2))
+
+
+def _cowper_hollow(nu: float, m2: Any) -> Any:
     return (
         6.0
         * (1.0 + nu)

@@ -74,7 +74,7 @@ from flexmm.fem.lumped import LumpedMass, lumped_mass_matrix
 from flexmm.fem.mass_properties import MassProperties
 from flexmm.fem.rigid_body import unskew
 
-__all__ = ["MassTuningReport", "TunedBody", "tune_mass_properties"]
+__all__ = ["MassTuningReport", "NonstructuralParts", "TunedBody", "tune_mass_properties"]
 
 # Eigenvalues of G − j P above −_PSD_TOL ‖I‖_F count as ≥ 0 (round-off of the assembly);
 # an inertia residual above _REACHED ‖I‖_F is a target out of reach, and warned about.
@@ -166,6 +166,42 @@ class TunedBody:
 
     body: FEBody
     report: MassTuningReport
+
+
+@dataclass(frozen=True, eq=False)
+class NonstructuralParts:
+    """What a tuning added to a body: μ and j on every beam, and its lumped items.
+
+    Carried over to another body on the same nodes (the same link with another tube), it
+    keeps the link's nonstructural part (motors, cables, bolts: the link's mass minus its
+    tube) while the tube changes; μ stays smeared like the material, so its rotary and
+    polar inertia follow the new section (μ I/A).
+
+    Attributes:
+        mass_per_length: μ, kg/m; polar_inertia_per_length: j, kg·m²/m.
+        lumped_masses: the items the tuning lumped at nodes.
+    """
+
+    mass_per_length: float
+    polar_inertia_per_length: float
+    lumped_masses: tuple[LumpedMass, ...]
+
+    @classmethod
+    def of(cls, tuned: TunedBody, bare: FEBody) -> NonstructuralParts:
+        """The parts `tune_mass_properties` added to ``bare`` to make ``tuned``."""
+        report = tuned.report
+        return cls(
+            report.nonstructural_mass_per_length,
+            report.nonstructural_polar_inertia_per_length,
+            tuned.body.lumped_masses[len(bare.lumped_masses) :],
+        )
+
+    def attach(self, body: FEBody) -> FEBody:
+        """``body`` carrying these parts (its nodes must have the labels of the tuned one)."""
+        return body.with_items(
+            elements=_add_to_beams(body, self.mass_per_length, self.polar_inertia_per_length),
+            lumped_masses=(*body.lumped_masses, *self.lumped_masses),
+        )
 
 
 @dataclass(frozen=True, eq=False)

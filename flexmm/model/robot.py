@@ -13,7 +13,7 @@ Two models are built from the same URDF:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
@@ -128,6 +128,31 @@ class RobotModels:
         for model in (self.floating, self.fixed):
             copy = model.copy()
             copy.gravity.linear = np.array(gravity, dtype=float)
+            copies.append(copy)
+        return dataclasses.replace(self, floating=copies[0], fixed=copies[1])
+
+    def with_link_inertias(
+        self, changes: Mapping[str, tuple[pin.Inertia, pin.Inertia]]
+    ) -> RobotModels:
+        """The same robot with links' inertias changed: ``{link: (old, new)}`` in the link's
+        frame. Pinocchio merges a link into its joint's body with whatever is fixed to it,
+        and spatial inertias add, so each joint's body gets new − old, carried to the joint
+        frame (copies of the two models)."""
+        copies = []
+        for model in (self.floating, self.fixed):
+            copy = model.copy()
+            for link, (old, new) in changes.items():
+                if not copy.existFrame(link, pin.BODY):
+                    raise ModelError(f"link '{link}' has no body frame in the Pinocchio model")
+                frame = copy.frames[copy.getFrameId(link, pin.BODY)]
+                joint = frame.parentJoint
+                placement = frame.placement
+                params = (
+                    copy.inertias[joint].toDynamicParameters()
+                    + placement.act(new).toDynamicParameters()
+                    - placement.act(old).toDynamicParameters()
+                )
+                copy.inertias[joint] = pin.Inertia.FromDynamicParameters(params)
             copies.append(copy)
         return dataclasses.replace(self, floating=copies[0], fixed=copies[1])
 

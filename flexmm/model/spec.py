@@ -213,6 +213,12 @@ class FlexibleLinkSpec:
             rx ry rz in the link axes.
         joint_stiffness: 6 stiffnesses (N/m ×3, N·m/rad ×3, link axes) of the joint's shaft
             and bearings between the joint and the tube, or None for a rigid joint.
+        urdf_tube: (outer diameter m, inner diameter m, density kg/m³) of the tube the URDF
+            link's inertial includes. The rest of the link (its inertial minus that tube,
+            tuned onto it: motors, cables, bolts) is its nonstructural part, which stays
+            when the tube changes, so the link's mass properties follow its tube, in every
+            model (rigid ones too; `flexmm.dynamics.flexible.link_mass_properties`). None:
+            the URDF inertial is the link's whatever its tube (the tube is tuned to it).
     """
 
     link: str
@@ -228,6 +234,7 @@ class FlexibleLinkSpec:
     joint_stiffness: tuple[float, ...] | None = None
     tube_start: tuple[float, float, float] | None = None
     tube_end: tuple[float, float, float] | None = None
+    urdf_tube: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -561,6 +568,17 @@ def _flexible(t: _Table, link: str) -> FlexibleLinkSpec:
             out = replace(out, **change)
         else:
             t.used.add(key)
+    if t.has("urdf_tube"):
+        tube = t.table("urdf_tube")
+        outer = tube.number("outer_diameter", low=0.0, high=100.0, low_open=True)
+        inner = tube.number("inner_diameter", low=0.0, high=100.0)
+        if inner >= outer:
+            raise tube.fail("inner_diameter", f"less than outer_diameter ({outer:g} m)", inner)
+        density = tube.number("density", low=0.0, high=1e6, low_open=True)
+        tube.finish()
+        out = replace(out, urdf_tube=(outer, inner, density))
+    else:
+        t.used.add("urdf_tube")
     if t.has("joint_stiffness"):
         values = t.numbers("joint_stiffness", length=6)
         if min(values) <= 0:

@@ -16,7 +16,7 @@ from flexmm.dynamics.coordinates import VEHICLE_NAMES, CoordinateLayout
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.nonlinear import NonlinearForce, SuspensionForce, nonlinear_forces
 from flexmm.dynamics.perturbation import TermHistory
-from flexmm.dynamics.simulate import _static_equilibrium, simulate
+from flexmm.dynamics.simulate import static_equilibrium, simulate
 from flexmm.errors import DivergenceError
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners
@@ -243,17 +243,17 @@ def _three_wheel_system():
     return history, system, term, (a, b, p, xp, yp)
 
 
-def test_static_equilibrium_on_three_wheels_against_the_closed_form():
+def teststatic_equilibrium_on_three_wheels_against_the_closed_form():
     """Statically determinate on three wheels: N(−a, b) = P(1 − xp/a)/2,
     N(a, −b) = P(1 − yp/b)/2, N(a, b) = P(xp/a + yp/b)/2, N(−a, −b) = 0. The geometry is
     exact in the law, linearised in K: they differ by O(θ) ≈ 1e-5 here."""
     history, system, term, (a, b, p, xp, yp) = _three_wheel_system()
-    x0 = _static_equilibrium(history, system, [term])
+    x0 = static_equilibrium(history, system, [term])
     normal = term.normal_forces(x0[None])[0]
     expected = p * np.array([(xp / a + yp / b) / 2, (1 - xp / a) / 2, 0.0, (1 - yp / b) / 2])
     assert normal[2] == 0.0
     np.testing.assert_allclose(normal, expected, rtol=1e-4)
-    linear = _static_equilibrium(history, system)  # the linear springs: tension at corner 2
+    linear = static_equilibrium(history, system)  # the linear springs: tension at corner 2
     lin_normal = NonlinearCorners(term.corners.suspension, CornerLaw.linear())
     assert (
         lin_normal.normal_forces_many(
@@ -264,7 +264,7 @@ def test_static_equilibrium_on_three_wheels_against_the_closed_form():
 
 
 @pytest.mark.parametrize("exact_geometry", (False, True))
-def test_static_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error(exact_geometry):
+def teststatic_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error(exact_geometry):
     """The load beyond the support (xp > a): no rest on the wheels. Newton's method does
     find "rests" of the equations (on the two front wheels, pitched 0.03 rad and held by
     the linearised springs' second-order error; with the exact geometry, turned far over on
@@ -281,7 +281,7 @@ def test_static_equilibrium_of_a_vehicle_that_tips_over_is_a_divergence_error(ex
     load = np.array([0.0, 0.0, -p, -p * yp, p * xp, 0.0])
     tipping = dataclasses.replace(history, F=load[None])
     with pytest.raises(DivergenceError) as info:
-        _static_equilibrium(tipping, system, [term])
+        static_equilibrium(tipping, system, [term])
     assert info.value.what == "static equilibrium (Newton)"
     assert "tips over" in str(info.value)
 

@@ -1,0 +1,187 @@
+"""One design point: a case's run and its exact sensitivities, the tubes' mass, and the smooth
+aggregates the optimiser constrains.
+
+The maximum of the tip error over the run is not differentiable where its peak moves from
+one step to another; the constraint is its Kreisselmeier-Steinhauser aggregate
+
+    KS_ρ(y) = max y + (1/ρ) ln Σ_k exp(ρ (y_k − max y)),    max y ≤ KS_ρ(y) ≤ max y + ln N / ρ,
+
+of y = e/M (M the bound): KS ≤ 1 guarantees max e ≤ M, and at an active constraint the true
+maximum lies within ln N / ρ of the bound (`KS_RHO` = 400: 1.8 % for the 1,500 steps of S4;
+stated in every result). The peak torques likewise: y = ±τ_j / τ_max,j for every joint and
+step (smooth, no |·|). Its gradient is Σ_k w_k dy_k/dp, w the softmax weights.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexmm.control.pd import pd_tangent
+from flexmm.control.system import build_system
+from flexmm.design.variables import DesignVariable
+from flexmm.dynamics.actuators import effort_limits
+from flexmm.dynamics.sensitivity import (
+    SensitivityRun,
+    lowest_frequency_tangent,
+    plant_tangent,
+)
+from flexmm.dynamics.system import RobotSystem, SystemOptions
+from flexmm.dynamics.trajectory import PointToPoint
+from flexmm.model.spec import RobotSpec
+
+__all__ = [
+    "KS_RHO",
+    "Evaluation",
+    "evaluate",
+    "ks_aggregate",
+    "lowest_frequency",
+    "tube_mass",
+]
+
+#: ρ of the KS aggregates (module docstring).
+KS_RHO = 400.0
+
+
+def ks_aggregate(values: np.ndarray, rho: float = KS_RHO) -> tuple[float, np.ndarray]:
+    """KS_ρ of ``values`` (any shape) and its weights ∂KS/∂values (same shape, sum 1)."""
+    flat = np.asarray(values, dtype=float).ravel()
+    top = float(flat.max())
+    weights = np.exp(rho * (flat - top))
+    total = float(weights.sum())
+    return top + math.log(total) / rho, (weights / total).reshape(np.shape(values))
+
+
+def tube_mass(spec: RobotSpec, lengths: dict[str, float], variables: Sequence[DesignVariable]):
+    """Σ ρ A L of the flexible links' tubes (kg; A = π (D² − d²)/4, L their FE length) and
+    its derivative along each variable (kg per unit)."""
+    total = 0.0
+    gradient = np.zeros(len(variables))
+    for f in spec.flexible:
+        area = math.pi * (f.outer_diameter**2 - f.inner_diameter**2) / 4
+        length = lengths[f.link]
+        total += f.density * area * length
+        for i, variable in enumerate(variables):
+            seed = variable.seeds().links.get(f.link)
+            if seed is None:
+                continue
+            d_area = (
+                math.pi
+                / 2
+                * (f.outer_diameter * seed.outer_diameter - f.inner_diameter * seed.inner_diameter)
+            )
+            gradient[i] += length * (f.density * d_area + seed.density * area)
+    return total, gradient
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """A case's outputs at one design and their derivatives (P variables).
+
+    Attributes:
+        values: the variables' values (SI).
+        structural_mass: the tubes' mass, kg; d_structural_mass: (P,).
+        times: (N,) s; tip_error: (N,) m; d_tip_error: (N, P).
+        joint_torque: (N, J) N·m; d_joint_torque: (N, J, P); effort_limits: (J,).
+        tube_lengths: {link: m}.
+    """
+
+    values: np.ndarray
+    structural_mass: float
+    d_structural_mass: np.ndarray
+    times: np.ndarray
+    tip_error: np.ndarray
+    d_tip_error: np.ndarray
+    joint_torque: np.ndarray
+    d_joint_torque: np.ndarray
+    effort_limits: np.ndarray
+    tube_lengths: dict[str, float]
+
+    @property
+    def max_tip_error(self) -> float:
+        return float(self.tip_error.max())
+
+    def tip_constraint(self, bound: float) -> tuple[float, np.ndarray]:
+        """KS(e / bound) − 1 (≤ 0: within the bound) and its gradient (P,)."""
+        value, weights = ks_aggregate(self.tip_error / bound)
+        return value - 1.0, weights @ self.d_tip_error / bound
+
+    def torque_constraint(self) -> tuple[float, np.ndarray]:
+        """KS(±τ / τ_max) − 1 over joints with a finite limit (≤ 0: within the limits)."""
+        finite = np.isfinite(self.effort_limits)
+        if not finite.any():
+            return -1.0, np.zeros(len(self.values))
+        limits = self.effort_limits[finite]
+        tau = self.joint_torque[:, finite] / limits
+        d_tau = self.d_joint_torque[:, finite] / limits[None, :, None]
+        value, weights = ks_aggregate(np.stack([tau, -tau]))
+        gradient = np.einsum("kj,kjp->p", weights[0], d_tau) - np.einsum(
+            "kj,kjp->p", weights[1], d_tau
+        )
+        return value - 1.0, gradient
+
+
+def _lengths(system: RobotSystem) -> dict[str, float]:
+    setup = system.plant.flexible
+    assert setup is not None
+    return {
+        item.link.name: float(item.link.body.beam_geometry.lengths.sum())
+        for item in setup.attachments
+    }
+
+
+def evaluate(
+    spec: RobotSpec,
+    options: SystemOptions,
+    variables: Sequence[DesignVariable],
+    *,
+    derivatives: bool = True,
+) -> Evaluation:
+    """The run of ``spec`` under ``options`` (the sidecar's PD) with the exact derivatives of
+    its tip error and joint torques along every variable (`flexmm.dynamics.sensitivity`;
+    without ``derivatives`` they are left zero: the run alone)."""
+    system = build_system(spec, options)
+    run = SensitivityRun(system)
+    count, joints = run.joint_torque.shape
+    d_tip = np.zeros((count, len(variables)))
+    d_torque = np.zeros((count, joints, len(variables)))
+    for i, variable in enumerate(variables if derivatives else ()):
+        seeds = variable.seeds()
+        tangent = plant_tangent(system.plant, seeds.links)
+        assert system.controller is not None
+        controller = pd_tangent(system.controller, system.plant, tangent, seeds.bandwidth)  # type: ignore[arg-type]
+        sensitivity = run.derivative(tangent, controller)
+        d_tip[:, i] = sensitivity.tip_error
+        d_torque[:, :, i] = sensitivity.joint_torque
+    lengths = _lengths(system)
+    mass, d_mass = tube_mass(spec, lengths, variables)
+    limits, _ = effort_limits(system.spec, system.models)
+    return Evaluation(
+        values=np.array([v.value(spec) for v in variables]),
+        structural_mass=mass,
+        d_structural_mass=d_mass,
+        times=run.times,
+        tip_error=run.tip_error,
+        d_tip_error=d_tip,
+        joint_torque=run.joint_torque,
+        d_joint_torque=d_torque,
+        effort_limits=np.asarray(limits, dtype=float),
+        tube_lengths=lengths,
+    )
+
+
+def lowest_frequency(
+    spec: RobotSpec, variables: Sequence[DesignVariable], pose: str = "B"
+) -> tuple[float, np.ndarray, float]:
+    """The arm's lowest natural frequency (Hz; joints clamped, vehicle locked, holding
+    ``pose``: `flexmm.studies.cases.lowest_frequency`), its derivative along every variable
+    and its relative gap to the next mode."""
+    held = tuple(spec.pose(pose))
+    system = build_system(
+        spec, SystemOptions(locked=True, flexible=True), trajectory=PointToPoint(held, held, 1.0)
+    )
+    tangents = [plant_tangent(system.plant, v.seeds().links) for v in variables]
+    return lowest_frequency_tangent(system, tangents)
