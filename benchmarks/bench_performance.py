@@ -34,7 +34,7 @@ import numpy as np
 from flexmm.control.system import build_system
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.reference import simulate_reference
-from flexmm.dynamics.simulate import _term_history, simulate
+from flexmm.dynamics.simulate import term_history, simulate
 from flexmm.dynamics.streaming import TermStream, march
 from flexmm.dynamics.system import SystemOptions
 from flexmm.model.paper_arm import paper_spec_path
@@ -111,7 +111,7 @@ def main() -> None:
     )
 
     def whole():
-        history = _term_history(s5, times, step)
+        history = term_history(s5, times, step)
         integrate_history(history, x0, x0)
 
     t_whole = _median(whole, args.repeats)

@@ -89,6 +89,6 @@ def test_stationary_vehicle_nominal_is_the_cruder_linearisation(paper_spec, susp
     assert err_crude > 0.05
 
 
-def test_reference_starts_in_static_equilibrium(s1_pair):
+def test_reference_starts_instatic_equilibrium(s1_pair):
     _, ref = s1_pair
     assert ref.tip_error[0] < 1e-9 + 0.01 * ref.max_tip_error

@@ -46,7 +46,7 @@ def test_sampled_and_callable_commands_reproduce_the_point_to_point_run(paper_sp
         np.testing.assert_allclose(other.peak_joint_torque, runs[0].peak_joint_torque, rtol=1e-3)
 
 
-def test_initial_state_is_static_equilibrium(s1_system, paper_spec):
+def test_initial_state_isstatic_equilibrium(s1_system, paper_spec):
     """S1 starts at rest: with gravity feed-forward on a locked vehicle the rigid arm needs
     no deviation (x₀ = 0); without it, joints sag by g(q)/Kp."""
     np.testing.assert_allclose(initial_perturbation(s1_system), 0.0, atol=1e-12)

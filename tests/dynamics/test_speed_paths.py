@@ -25,11 +25,31 @@ def _relative(a, b):
     return np.abs(a - b).max() / np.abs(b).max()
 
 
+def _invariant(system, coordinates):
+    """The coordinates with each link's modal amplitudes replaced by their norm: a round
+    tube's two bending planes have one frequency, so the solver (LAPACK/ARPACK, by version)
+    may return any orthonormal basis of the pair, which rotates the amplitudes and not the
+    motion (the tip error and the torques are compared as they are)."""
+    names = system.perturbation.layout.names
+    modal = [i for i, n in enumerate(names) if ".mode" in n]
+    links = sorted({names[i].split(".mode")[0] for i in modal})
+    kept = [i for i in range(len(names)) if i not in modal]
+    norms = [
+        np.linalg.norm(
+            coordinates[:, [i for i in modal if names[i].startswith(f"{link}.mode")]], axis=1
+        )
+        for link in links
+    ]
+    return np.column_stack([coordinates[:, kept], *norms])
+
+
 @pytest.mark.parametrize(("case", "calibration", "tolerance"), CASES)
 def test_fast_path_reproduces_the_stored_per_step_results(case, calibration, tolerance):
-    result = simulate(case_system(case, calibration=calibration), step=1e-3)
+    system = case_system(case, calibration=calibration)
+    result = simulate(system, step=1e-3)
     key = f"{case}_{calibration}"
-    assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < tolerance
+    coordinates = _invariant(system, result.extra["coordinates"])
+    assert _relative(coordinates, _invariant(system, REFERENCE[f"{key}_coordinates"])) < tolerance
     assert _relative(result.tip_error, REFERENCE[f"{key}_tip_error"]) < tolerance
     assert _relative(result.joint_torque, REFERENCE[f"{key}_joint_torque"]) < tolerance
 
@@ -43,4 +63,5 @@ def test_matrices_at_every_step_reproduce_the_stored_results_to_round_off():
         dataclasses.replace(system, plant=dataclasses.replace(system.plant, spec=exact)), step=1e-3
     )
     key = "S4_design_rule"
-    assert _relative(result.extra["coordinates"], REFERENCE[f"{key}_coordinates"]) < 1e-11
+    coordinates = _invariant(system, result.extra["coordinates"])
+    assert _relative(coordinates, _invariant(system, REFERENCE[f"{key}_coordinates"])) < 1e-11

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexmm.dynamics.integrator import integrate_history
-from flexmm.dynamics.simulate import _static_equilibrium, _term_history, simulate
+from flexmm.dynamics.simulate import static_equilibrium, term_history, simulate
 from flexmm.dynamics.streaming import TermStream, march
 from flexmm.studies.cases import case_system
 
@@ -28,7 +28,7 @@ def _run(system, *, budget=24e6, solver="auto"):
         system.trajectory.duration,
         budget=budget,
     )
-    x0 = _static_equilibrium(pert.history(times[:1]), system)
+    x0 = static_equilibrium(pert.history(times[:1]), system)
     x = np.zeros((len(times), len(x0)))
     starts = []
 
@@ -43,8 +43,8 @@ def _run(system, *, budget=24e6, solver="auto"):
 def test_streamed_blocks_reproduce_the_whole_history_march(s5):
     step = s5.spec.simulation.step
     times = np.arange(round(s5.t_end / step) + 1) * step
-    history = _term_history(s5, times, step)
-    x0 = _static_equilibrium(history, s5)
+    history = term_history(s5, times, step)
+    x0 = static_equilibrium(history, s5)
     whole = integrate_history(history, x0, np.zeros_like(x0))
     # a small budget: windows of ~40 samples (spline windows, not the whole piece) and
     # blocks of 16 steps
