@@ -34,7 +34,7 @@ import numpy as np
 from flexmm.control.system import build_system
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.reference import simulate_reference
-from flexmm.dynamics.simulate import term_history, simulate
+from flexmm.dynamics.simulate import simulate, term_history
 from flexmm.dynamics.streaming import TermStream, march
 from flexmm.dynamics.system import SystemOptions
 from flexmm.model.paper_arm import paper_spec_path

@@ -135,6 +135,12 @@ def _cmd_design(args) -> int:
             "('pd'); the controllers beyond the paper act on the vehicle, which S3 and S4 lock"
         )
     variables = [v for item in args.variables for v in item.split(",") if v] or ["tubes"]
+    from flexmm.design import design_variables
+
+    try:  # checked before any work
+        design_variables(spec, variables)
+    except ValueError as exc:
+        raise FlexmmError(f"--variables: {exc}") from None
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = design_arm(
         spec,
@@ -142,6 +148,7 @@ def _cmd_design(args) -> int:
         max_tip_error=args.max_tip_error,
         variables=variables,
         starts=args.starts,
+        rule=not args.no_design_rule,
         progress=progress,
     )
     write_design(result, out)
@@ -772,6 +779,12 @@ def _parser() -> argparse.ArgumentParser:
         default=1,
         help="optimiser starts, the spec's values then seeded random ones, on a process "
         "pool (default: %(default)s)",
+    )
+    design.add_argument(
+        "--no-design-rule",
+        action="store_true",
+        help="skip the 30 Hz rule's lightest tubes, design.json's design_rule_mass_kg "
+        "(default: computed, one more optimisation)",
     )
     design.add_argument("--out", required=True, help="output folder (default: none, required)")
     design.add_argument(

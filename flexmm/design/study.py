@@ -47,7 +47,7 @@ from flexmm.design.variables import (
     prepared_spec,
 )
 from flexmm.dynamics.simulate import simulate
-from flexmm.errors import SpecError
+from flexmm.errors import FlexmmError, SpecError
 from flexmm.io import staged_folder, write_file_atomically
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.sidecar_edit import edit_sidecar
@@ -70,7 +70,8 @@ class DesignResult:
         problem: what was designed; best: the lightest feasible start; starts: every start.
         evaluation: the case's run and sensitivities at the design.
         simulated: the design re-simulated by `flexmm.simulate`; baseline: the spec's tubes.
-        baseline_mass: kg; rule: the design rule's lightest tubes (None: not asked).
+        baseline_mass: kg; rule: the design rule's lightest tubes (None: not asked or out
+            of reach of the variables); rule_note: which ("reached", or why not).
         gradient_check: `gradient_check` at the design.
         seconds: wall time.
     """
@@ -83,6 +84,7 @@ class DesignResult:
     baseline: SimulationResult
     baseline_mass: float
     rule: StartResult | None
+    rule_note: str
     gradient_check: dict[str, Any]
     seconds: float
 
@@ -106,7 +108,7 @@ def gradient_check(problem: DesignProblem, values: Sequence[float]) -> dict[str,
     O(h⁴)) with h = `CHECK_STEP` × each value. Returns {"max_rel_error": max over the
     functions of ‖exact − differences‖∞ / ‖differences‖∞, "functions": {name: that}, ...}."""
     x = np.asarray(values, dtype=float)
-    mass, d_mass, g, d_g = evaluate_point(problem, x)
+    _, d_mass, g, d_g = evaluate_point(problem, x)
     exact = np.vstack([d_mass, d_g])
     names = ["structural_mass"] + (
         ["tip_error", "peak_torque"] if problem.max_tip_error is not None else ["lowest_frequency"]
@@ -159,9 +161,8 @@ def design_arm(
     prepared = prepared_spec(spec, chosen)
     problem = DesignProblem(prepared, case, chosen, max_tip_error=max_tip_error)
     say = progress or (lambda line: None)
-    say(
-        f"designing {', '.join(v.name for v in chosen)} for {case}, tip error <= {max_tip_error * 1e3:g} mm"
-    )
+    names = ", ".join(v.name for v in chosen)
+    say(f"designing {names} for {case}, tip error <= {max_tip_error * 1e3:g} mm")
     best, all_starts = optimise(problem, starts=starts, executor=executor, progress=progress)
     evaluation = evaluate(spec_at(problem, best.values), problem.options, problem.variables)
     say("re-simulating the design and the baseline")
@@ -171,14 +172,20 @@ def design_arm(
     baseline_spec = spec_at(problem, problem.start())
     baseline = simulate(build_system(baseline_spec, problem.options), name=f"{case} baseline")
     baseline_mass = float(evaluate_point(problem, problem.start())[0])
-    rule_result = None
+    rule_result, rule_note = None, "not asked"
     if rule:
         frequency = RULE_FACTOR * prepared.control.bandwidth
         tube_variables = tuple(v for v in chosen if v.kind in ("outer_diameter", "wall"))
+        rule_note = "no tube among the design variables"
         if tube_variables:
             say(f"the design rule: lightest tubes with a lowest frequency >= {frequency:g} Hz")
             rule_problem = DesignProblem(prepared, case, tube_variables, min_frequency_hz=frequency)
-            rule_result, _ = optimise(rule_problem, starts=1, progress=progress)
+            try:
+                rule_result, _ = optimise(rule_problem, starts=1, progress=progress)
+                rule_note = "reached"
+            except FlexmmError as exc:  # the rule out of reach of these variables: reported
+                rule_note = f"not reached by these variables: {exc}"
+                say(f"the design rule: {rule_note}")
     checked: dict[str, Any] = {}
     if check:
         say("checking the gradients at the design against central differences")
@@ -192,6 +199,7 @@ def design_arm(
         baseline=baseline,
         baseline_mass=baseline_mass,
         rule=rule_result,
+        rule_note=rule_note,
         gradient_check=checked,
         seconds=time.monotonic() - began,
     )
@@ -296,9 +304,10 @@ def design_summary(result: DesignResult) -> dict[str, Any]:
                 problem.variables, result.best.values, problem.start(), strict=True
             )
         ],
-        "design_rule": None
+        "design_rule": {"note": result.rule_note}
         if result.rule is None
         else {
+            "note": result.rule_note,
             "min_frequency_hz": RULE_FACTOR * problem.spec.control.bandwidth,
             "values": dict(
                 zip(

@@ -16,7 +16,7 @@ from flexmm.dynamics.coordinates import VEHICLE_NAMES, CoordinateLayout
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.nonlinear import NonlinearForce, SuspensionForce, nonlinear_forces
 from flexmm.dynamics.perturbation import TermHistory
-from flexmm.dynamics.simulate import static_equilibrium, simulate
+from flexmm.dynamics.simulate import simulate, static_equilibrium
 from flexmm.errors import DivergenceError
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexmm.dynamics.integrator import integrate_history
-from flexmm.dynamics.simulate import static_equilibrium, term_history, simulate
+from flexmm.dynamics.simulate import simulate, static_equilibrium, term_history
 from flexmm.dynamics.streaming import TermStream, march
 from flexmm.studies.cases import case_system
 

@@ -1,0 +1,154 @@
+"""Design sensitivities are the exact derivatives of the discrete march: every kind of design
+parameter's derivative of the tip error and the joint torques equals central differences of
+the run itself (Richardson-extrapolated) to 1e-6 relative, and the lowest frequency's too."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import flexmm
+from flexmm.control.pd import pd_tangent
+from flexmm.design import design_variables, prepared_spec
+from flexmm.design.evaluate import evaluate, lowest_frequency
+from flexmm.dynamics.flexible import LinkSeed
+from flexmm.dynamics.sensitivity import SensitivityRun, dynamic_parameters, plant_tangent
+from flexmm.dynamics.system import SystemOptions
+from flexmm.errors import ModelError
+from flexmm.studies.cases import calibrated_spec
+
+S4 = SystemOptions(locked=True, flexible=True)
+
+
+def _short(spec):
+    """The paper's manoeuvre in 1 s with 0.2 s settling: the same physics, a third the steps."""
+    motion = dataclasses.replace(spec.motion, duration=1.0, settle=0.2)
+    return dataclasses.replace(spec, motion=motion)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return _short(flexmm.load_spec(flexmm.paper_spec_path()))
+
+
+@pytest.fixture(scope="module")
+def compliant(paper):
+    """The reported_errors calibration: compliant joints (for their stiffness)."""
+    return calibrated_spec(paper, "reported_errors")
+
+
+def _richardson(function, x, h):
+    """(4 D(h/2) − D(h)) / 3 of the central differences D: error O(h⁴)."""
+    d = [(function(x + s) - function(x - s)) / (2 * s) for s in (h, h / 2)]
+    return (4 * d[1] - d[0]) / 3
+
+
+def _relative(a, b):
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+def test_the_sensitivity_run_is_the_engines_run(paper):
+    system = flexmm.build_system(paper, S4)
+    run = SensitivityRun(system)
+    result = flexmm.simulate(system)
+    assert _relative(run.tip_error, result.tip_error) < 1e-12
+    assert _relative(run.joint_torque, result.joint_torque) < 1e-12
+
+
+@pytest.mark.parametrize(
+    ("name", "fixture", "relative_step"),
+    [
+        ("link2.outer_diameter", "paper", 1e-4),
+        ("link1.wall", "paper", 1e-4),
+        ("link3.wall", "paper", 1e-4),
+        ("density", "paper", 1e-4),
+        ("youngs_modulus", "paper", 1e-4),
+        ("link2.joint_stiffness", "compliant", 1e-4),
+        ("control.bandwidth", "paper", 1e-4),
+    ],
+)
+def test_each_parameters_derivative_equals_central_differences(
+    name, fixture, relative_step, request
+):
+    spec = request.getfixturevalue(fixture)
+    (variable,) = design_variables(spec, [name])
+    spec = prepared_spec(spec, [variable])
+    exact = evaluate(spec, S4, [variable])
+
+    def outputs(value):
+        changed = evaluate(variable.apply(spec, value), S4, [variable], derivatives=False)
+        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
+
+    x = variable.value(spec)
+    differences = _richardson(outputs, x, relative_step * x)
+    n = len(exact.tip_error)
+    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    assert np.abs(exact.d_tip_error).max() > 0  # a derivative that is there
+
+
+def test_the_lowest_frequencys_derivative_equals_central_differences(compliant):
+    variables = design_variables(compliant, ["link2.outer_diameter", "link1.joint_stiffness"])
+    spec = prepared_spec(compliant, variables)
+    _, exact, gap = lowest_frequency(spec, variables)
+    assert gap > 1e-3  # a simple lowest mode: it has a derivative
+    for i, variable in enumerate(variables):
+        x = variable.value(spec)
+        d = _richardson(
+            lambda v, var=variable: lowest_frequency(var.apply(spec, v), [])[0], x, 1e-4 * x
+        )
+        assert exact[i] == pytest.approx(d, rel=1e-6)
+
+
+def test_a_links_mass_follows_its_tube_and_the_rest_stays(paper):
+    spec = prepared_spec(paper, design_variables(paper, ["tubes"]))
+    same = flexmm.simulate(flexmm.build_system(spec, S4))
+    tuned = flexmm.simulate(flexmm.build_system(paper, S4))
+    assert _relative(same.tip_error, tuned.tip_error) < 1e-12  # the sidecar's own tube: as before
+    link2 = next(f for f in spec.flexible if f.link == "link2")
+    bigger = dataclasses.replace(link2, outer_diameter=0.25, inner_diameter=0.24)
+    changed = dataclasses.replace(
+        spec, flexible=tuple(bigger if f.link == "link2" else f for f in spec.flexible)
+    )
+    model = flexmm.build_system(changed, S4).plant.rigid_models.fixed
+    before = flexmm.build_system(spec, S4).plant.rigid_models.fixed
+    joint = model.getJointId("joint2")
+    area = np.pi / 4 * (0.25**2 - 0.24**2) - np.pi / 4 * (0.2**2 - 0.196**2)
+    assert model.inertias[joint].mass - before.inertias[joint].mass == pytest.approx(
+        2700.0 * area * 0.75, rel=1e-12
+    )
+
+
+def test_dynamic_parameters_of_a_rigid_mass_matrix_are_pinocchios():
+    from flexmm.fem import MassProperties
+
+    props = MassProperties(3.0, np.array([0.1, -0.2, 0.3]), np.diag([0.5, 0.7, 0.9]))
+    inertia = pin.Inertia(props.mass, props.center_of_mass, props.inertia)
+    np.testing.assert_allclose(
+        dynamic_parameters(props.rigid_mass_matrix()), inertia.toDynamicParameters(), atol=1e-14
+    )
+
+
+def test_a_vehicle_on_its_suspension_is_refused_with_the_reason(paper):
+    system = flexmm.build_system(paper, SystemOptions(locked=False, flexible=True))
+    with pytest.raises(ModelError, match="nominal path"):
+        plant_tangent(system.plant, {})
+
+
+def test_a_tube_seed_needs_a_link_whose_mass_follows_its_tube(paper):
+    system = flexmm.build_system(paper, S4)  # no urdf_tube: tuned to the URDF's inertia
+    with pytest.raises(ModelError, match="urdf_tube"):
+        plant_tangent(system.plant, {"link2": LinkSeed(outer_diameter=1.0)})
+
+
+def test_the_pd_tangent_of_the_bandwidth_is_the_gain_law(paper):
+    system = flexmm.build_system(paper, S4)
+    tangent = plant_tangent(system.plant, {})
+    d = pd_tangent(system.controller, system.plant, tangent, d_bandwidth=1.0)
+    omega = 2 * np.pi * paper.control.bandwidth
+    kp = system.controller.kp
+    rows = system.perturbation.layout.joints
+    np.testing.assert_allclose(d.gain_q[np.arange(len(kp)), rows], 2 * kp / omega * 2 * np.pi)
