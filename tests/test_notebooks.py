@@ -24,6 +24,7 @@ def test_the_documented_notebooks_exist():
         "02_robot_variants.ipynb",
         "03_design_study.ipynb",
         "04_beyond_the_paper.ipynb",
+        "05_design.ipynb",
     } <= names
 
 
@@ -56,4 +57,5 @@ def test_notebook_runs_and_its_claims_hold(path, tmp_path):
         "02_robot_variants.ipynb",
         "03_design_study.ipynb",
         "04_beyond_the_paper.ipynb",
+        "05_design.ipynb",
     }
