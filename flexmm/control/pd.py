@@ -157,8 +157,12 @@ def pd_tangent(
             return np.zeros((len(times), n))
         commands = trajectory.many(times)
         return (
-            moved.feedforward_many(times, *commands) - controller.feedforward_many(times, *commands)
-        ) / tangent.scale
+            np.asarray(
+                moved.feedforward_many(times, *commands)
+                - controller.feedforward_many(times, *commands)
+            )
+            / tangent.scale
+        )
 
     return ControllerTangent(gain_q, gain_v, feedforward)
 

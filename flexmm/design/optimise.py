@@ -36,6 +36,7 @@ from typing import IO
 
 import numpy as np
 import scipy.optimize
+from numpy.typing import ArrayLike
 
 from flexmm.design.evaluate import Evaluation, evaluate, lowest_frequency
 from flexmm.design.variables import DesignVariable
@@ -113,11 +114,11 @@ class DesignProblem:
         return np.array([v.value(self.spec) for v in self.variables])
 
 
-def spec_at(problem: DesignProblem, values: Sequence[float], *, clamp: bool = False) -> RobotSpec:
+def spec_at(problem: DesignProblem, values: ArrayLike, *, clamp: bool = False) -> RobotSpec:
     """The problem's spec with the variables at ``values`` (SI); ``clamp``: a wall beyond
     `_WALL_CLAMP` of the diameter held there (trial points only)."""
     spec = problem.case_spec
-    for variable, value in zip(problem.variables, values, strict=True):
+    for variable, value in zip(problem.variables, np.asarray(values, dtype=float), strict=True):
         spec = variable.apply(spec, float(value))
     if clamp:
         links = []
@@ -252,7 +253,7 @@ def _mass_only(problem: DesignProblem, spec: RobotSpec) -> tuple[float, np.ndarr
 
 def solve(
     problem: DesignProblem,
-    initial: Sequence[float] | None = None,
+    initial: ArrayLike | None = None,
     *,
     index: int = 0,
     max_iterations: int = 60,

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 from flexmm.dynamics.flexible import LinkSeed
 from flexmm.errors import SpecError
@@ -149,7 +150,7 @@ def _set(link: FlexibleLinkSpec, kind: str, value: float) -> FlexibleLinkSpec:
         assert link.joint_stiffness is not None
         k = link.joint_stiffness
         return dataclasses.replace(link, joint_stiffness=(k[0], k[1], k[2], value, value, value))
-    return dataclasses.replace(link, **{kind: value})
+    return dataclasses.replace(link, **cast(dict[str, Any], {kind: value}))
 
 
 def design_variables(

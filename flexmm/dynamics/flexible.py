@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -426,7 +426,7 @@ def link_tangent(link: FlexibleLink, seed: LinkSeed) -> LinkTangent:
     )
     rigid = link.rigid_modes
     complex_link = dataclasses.replace(
-        link, psi=psi, damping=link.damping + 1j * h * d_damping, **invariants
+        link, psi=psi, damping=link.damping + 1j * h * d_damping, **cast(dict[str, Any], invariants)
     )
     return LinkTangent(complex_link, rigid.T @ d_mass @ rigid)
 

@@ -41,7 +41,13 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from flexmm.dynamics.flexible import LinkSeed, LinkTangent, flexible_link_terms, link_tangent
+from flexmm.dynamics.flexible import (
+    LinkKinematics,
+    LinkSeed,
+    LinkTangent,
+    flexible_link_terms,
+    link_tangent,
+)
 from flexmm.dynamics.perturbation import TermHistory
 from flexmm.dynamics.simulate import static_equilibrium, term_history
 from flexmm.dynamics.system import Plant, RobotSystem
@@ -122,7 +128,7 @@ def plant_tangent(plant: Plant, seeds: Mapping[str, LinkSeed]) -> PlantTangent:
     if setup is None:
         return PlantTangent((), None, None, 1.0)
     tangents: list[LinkTangent | None] = []
-    changes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    changes: dict[str, tuple[pin.Inertia, np.ndarray]] = {}
     for item in setup.attachments:
         seed = seeds.get(item.link.name)
         if seed is None:
@@ -169,7 +175,7 @@ class ControllerTangent:
     feedforward: Callable[[np.ndarray], np.ndarray]
 
 
-_Rigid = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]
+_Rigid = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[LinkKinematics]]
 
 
 def _plant_terms_tangent(
@@ -416,7 +422,7 @@ class SensitivityRun:
         xs, vs, accs = self.x, self.v, self.a
 
         def operator(k: int) -> np.ndarray:  # Ṁ a + Ċ v + K̇ x at the run's step k
-            return (d.M[k] @ accs[k] + d.C[k] @ vs[k] + d.K[k] @ xs[k])[:, None]
+            return np.asarray(d.M[k] @ accs[k] + d.C[k] @ vs[k] + d.K[k] @ xs[k])[:, None]
 
         dxs, dvs, _ = self._march(
             dx0[:, None], np.zeros((len(x0), 1)), d.F[:, :, None], self.terms.M[0], operator
