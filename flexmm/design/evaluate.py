@@ -24,12 +24,13 @@ from flexmm.control.pd import pd_tangent
 from flexmm.control.system import build_system
 from flexmm.design.variables import DesignVariable
 from flexmm.dynamics.actuators import effort_limits
+from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
 from flexmm.dynamics.sensitivity import (
     SensitivityRun,
     lowest_frequency_tangent,
     plant_tangent,
 )
-from flexmm.dynamics.system import RobotSystem, SystemOptions
+from flexmm.dynamics.system import SystemOptions
 from flexmm.dynamics.trajectory import PointToPoint
 from flexmm.model.spec import RobotSpec
 
@@ -39,6 +40,7 @@ __all__ = [
     "evaluate",
     "ks_aggregate",
     "lowest_frequency",
+    "structural_mass",
     "tube_mass",
 ]
 
@@ -124,8 +126,8 @@ class Evaluation:
         return value - 1.0, gradient
 
 
-def _lengths(system: RobotSystem) -> dict[str, float]:
-    setup = system.plant.flexible
+def _lengths(setup: FlexibleSetup | None) -> dict[str, float]:
+    """Each flexible link's tube length (its beams'), m."""
     assert setup is not None
     return {
         item.link.name: float(item.link.body.beam_geometry.lengths.sum())
@@ -156,7 +158,7 @@ def evaluate(
         sensitivity = run.derivative(tangent, controller)
         d_tip[:, i] = sensitivity.tip_error
         d_torque[:, :, i] = sensitivity.joint_torque
-    lengths = _lengths(system)
+    lengths = _lengths(system.plant.flexible)
     mass, d_mass = tube_mass(spec, lengths, variables)
     limits, _ = effort_limits(system.spec, system.models)
     return Evaluation(
@@ -171,6 +173,13 @@ def evaluate(
         effort_limits=np.asarray(limits, dtype=float),
         tube_lengths=lengths,
     )
+
+
+def structural_mass(
+    spec: RobotSpec, variables: Sequence[DesignVariable]
+) -> tuple[float, np.ndarray]:
+    """The tubes' mass (kg) and its derivative along every variable, without a run."""
+    return tube_mass(spec, _lengths(flexible_setup(spec, True)), variables)
 
 
 def lowest_frequency(

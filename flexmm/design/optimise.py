@@ -30,7 +30,7 @@ import dataclasses
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import IO
 
@@ -38,7 +38,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike
 
-from flexmm.design.evaluate import Evaluation, evaluate, lowest_frequency
+from flexmm.design.evaluate import evaluate, lowest_frequency, structural_mass
 from flexmm.design.variables import DesignVariable
 from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import FlexmmError
@@ -232,23 +232,11 @@ def evaluate_point(
         mass, d_mass = ev.structural_mass, ev.d_structural_mass
     else:
         assert problem.min_frequency_hz is not None
-        ev_mass = _mass_only(problem, spec)
         frequency, d_frequency, _ = lowest_frequency(spec, problem.variables)
         g = np.concatenate([[frequency / problem.min_frequency_hz - 1.0], geometry])
         d_g = np.vstack([d_frequency / problem.min_frequency_hz, d_geometry])
-        mass, d_mass = ev_mass
+        mass, d_mass = structural_mass(spec, problem.variables)
     return mass, d_mass, g, d_g
-
-
-def _mass_only(problem: DesignProblem, spec: RobotSpec) -> tuple[float, np.ndarray]:
-    from flexmm.design.evaluate import tube_mass
-    from flexmm.dynamics.flexible_setup import flexible_setup
-
-    setup = flexible_setup(spec, True)
-    lengths = {
-        a.link.name: float(a.link.body.beam_geometry.lengths.sum()) for a in setup.attachments
-    }
-    return tube_mass(spec, lengths, problem.variables)
 
 
 def solve(
@@ -382,8 +370,3 @@ def _report(result: StartResult, total: int, progress: Callable[[str], None] | N
             f"design start {result.start + 1}/{total} done: {result.structural_mass:.3f} kg, "
             f"{state}, {result.iterations} iterations ({result.message})"
         )
-
-
-def evaluation_at(problem: DesignProblem, values: Sequence[float]) -> Evaluation:
-    """The case's run and sensitivities at ``values`` (SI)."""
-    return evaluate(spec_at(problem, values), problem.options, problem.variables)
