@@ -12,8 +12,9 @@ The building blocks, in the order a user meets them::
 
 Controllers are given to `build_system` as factories (plant → controller), e.g.
 ``controller=flexmm.VehicleFeedbackPD.factory()``. The paper's cases, its report, the
-control study and sweeps are in `flexmm.studies`; figures in `flexmm.plots`; 3D playback in
-`flexmm.viz`; finite elements and Craig-Bampton in `flexmm.fem`. These load on first use:
+control study and sweeps are in `flexmm.studies`; design with exact sensitivities in
+`flexmm.design`; figures in `flexmm.plots`; 3D playback in `flexmm.viz`; finite elements and
+Craig-Bampton in `flexmm.fem`. These load on first use:
 ``import flexmm`` loads neither matplotlib nor meshcat.
 """
 

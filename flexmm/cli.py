@@ -129,7 +129,7 @@ def _cmd_design(args) -> int:
             "(S3 or S4): on the suspension the vehicle's nominal path moves with the design, "
             "a dependence its sensitivities do not carry yet"
         )
-    if args.controller not in (None, "pd"):
+    if args.controller != "pd":
         raise FlexmmError(
             f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
             "('pd'); the controllers beyond the paper act on the vehicle, which S3 and S4 lock"
@@ -763,7 +763,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     design.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's)")
     design.add_argument(
-        "--controller", default=None, help="'pd', the sidecar's PD (default: %(default)s: 'pd')"
+        "--controller",
+        default="pd",
+        help="the controller whose run is constrained: 'pd', the sidecar's PD, the one "
+        "differentiated (default: %(default)s)",
     )
     design.add_argument(
         "--variables",
@@ -783,8 +786,9 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument(
         "--no-design-rule",
         action="store_true",
-        help="skip the 30 Hz rule's lightest tubes, design.json's design_rule_mass_kg "
-        "(default: computed, one more optimisation)",
+        help="skip the design rule's lightest tubes (lowest frequency >= 3 x the control "
+        "bandwidth), design.json's design_rule_mass_kg (default: computed, one more "
+        "optimisation)",
     )
     design.add_argument("--out", required=True, help="output folder (default: none, required)")
     design.add_argument(

@@ -360,7 +360,13 @@ def optimise(
             f"{closest.start}) misses by {-min(closest.constraints):.3g} (scaled); widen the "
             "bounds, relax the bound, or give more starts"
         )
-    return min(feasible, key=lambda r: r.structural_mass), results
+    # the lightest; of starts that reach one design (masses within 1e-8) the one that meets
+    # the constraints with the most room
+    lightest = min(r.structural_mass for r in feasible)
+    best = min(
+        feasible, key=lambda r: (round(r.structural_mass / lightest, 8), -min(r.constraints))
+    )
+    return best, results
 
 
 def _report(result: StartResult, total: int, progress: Callable[[str], None] | None) -> None:

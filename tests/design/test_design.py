@@ -113,7 +113,7 @@ def test_multi_start_on_a_dask_cluster_keeps_the_lightest_feasible_design(sideca
     assert [s.start for s in starts] == [0, 1]
     assert len(lines) == 2 and all("done" in line for line in lines)
     feasible = [s for s in starts if s.feasible]
-    assert best.structural_mass == min(s.structural_mass for s in feasible)
+    assert best.structural_mass == pytest.approx(min(s.structural_mass for s in feasible), rel=1e-8)
     alone = optimise(problem, starts=1)[0]  # the first start, in this process: the same numbers
     assert starts[0].values == alone.values
 
