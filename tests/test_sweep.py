@@ -53,7 +53,12 @@ def test_default_process_pool_gives_the_same_numbers(paper_spec, local):
 
 def test_dask_local_cluster_gives_the_same_numbers(paper_spec, local):
     distributed = pytest.importorskip("distributed", reason="extra 'distributed' not installed")
+    import dask
+
+    # the nanny starts workers with one BLAS thread, which changes the last bits of a
+    # product (flexmm.studies.sweep): the workers here keep this process's environment
     with (
+        dask.config.set({"distributed.nanny.pre-spawn-environ": {}}),
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,

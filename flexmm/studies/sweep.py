@@ -7,6 +7,12 @@ or e.g. a Dask cluster's ``distributed.Client(...).get_executor()`` — with a p
 With a ``folder`` every finished run is saved at once (results-<hash>.npz + metadata.json,
 atomically) and a later call with the same folder skips what is already there, so a sweep
 that fails or is interrupted keeps its finished runs and can be resumed.
+
+Bit for bit, a run's numbers depend on its inputs and on how many threads BLAS uses (the
+order of a product's sums): a Dask nanny starts its workers with one BLAS thread
+(``distributed.nanny.pre-spawn-environ``: ``OPENBLAS_NUM_THREADS=1``), which changes the
+last bits (1.8e-16 m of S5R's tip error) against a process that uses both cores; with that
+setting emptied the workers' numbers are this process's, bit for bit (tests/test_sweep.py).
 """
 
 from __future__ import annotations

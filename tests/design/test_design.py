@@ -100,8 +100,11 @@ def test_multi_start_on_a_dask_cluster_keeps_the_lightest_feasible_design(sideca
     spec = flexmm.load_spec(sidecar)
     variables = design_variables(spec, ["link2.outer_diameter", "link2.wall"])
     problem = DesignProblem(prepared_spec(spec, variables), "S4", variables, max_tip_error=0.0025)
+    import dask
+
     lines: list[str] = []
-    with (
+    with (  # the workers keep this process's BLAS threads (flexmm.studies.sweep: bit for bit)
+        dask.config.set({"distributed.nanny.pre-spawn-environ": {}}),
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
