@@ -116,6 +116,27 @@ def test_import_flexmm_loads_neither_matplotlib_nor_meshcat():
     assert out.stdout.strip() == "[]"
 
 
+def test_yourdfpy_is_imported_on_first_use():
+    """yourdfpy imports trimesh and networkx (~40 MB): not with the modules, only when a URDF
+    is read or written; a rigid run never loads it."""
+    code = (
+        "import sys\n"
+        "from flexmm.dynamics.simulate import simulate\n"
+        "from flexmm.model.paper_arm import paper_spec_path\n"
+        "from flexmm.model.spec import load_spec\n"
+        "from flexmm.studies.cases import case_system\n"
+        "import flexmm.model.mounting, flexmm.model.sidecar_init, flexmm.model.urdf_generator\n"
+        "loaded = lambda: [m for m in ('yourdfpy', 'trimesh') if m in sys.modules]\n"
+        "spec = load_spec(paper_spec_path())\n"
+        "print(loaded())\n"
+        "from flexmm.model.urdf_reader import read_urdf\n"
+        "read_urdf(spec.model.urdf)\n"
+        "print(loaded())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "['yourdfpy', 'trimesh']"]
+
+
 def test_the_public_api_is_small_and_every_name_resolves():
     import flexmm
 

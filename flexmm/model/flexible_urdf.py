@@ -17,12 +17,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_reader import read_urdf, urdf_text
+
+if TYPE_CHECKING:  # imported on first use (`flexmm.model.urdf_reader`)
+    import yourdfpy
 
 __all__ = ["FlexibleInterface", "elastic_joint_name", "flexible_interface", "flexible_urdf"]
 
@@ -105,6 +108,8 @@ def flexible_urdf(
 ) -> tuple[str, tuple[FlexibleInterface, ...]]:
     """The URDF text (of the file ``urdf``, or ``text``) with elastic joints for ``links``
     and each link's interface geometry."""
+    import yourdfpy  # on first use (`flexmm.model.urdf_reader`)
+
     urdf = Path(urdf)
     robot = read_urdf(urdf, text, warn=False)  # checked, with its warnings, when first read
     names = {link.name for link in robot.links}

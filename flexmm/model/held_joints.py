@@ -17,13 +17,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_reader import read_urdf, urdf_text
+
+if TYPE_CHECKING:  # the robots come from `read_urdf`, which imports yourdfpy on first use
+    import yourdfpy
 
 __all__ = ["HELD_JOINT_TYPES", "held_urdf", "neutral_value"]
 

@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
@@ -81,6 +80,8 @@ def _origin(xyz: ArrayLike, rpy: ArrayLike) -> np.ndarray:
 
 def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
     """URDF text of the arm of ``arm_urdf`` fixed on ``vehicle`` (the new root link)."""
+    import yourdfpy  # on first use (`flexmm.model.urdf_reader`)
+
     robot = read_urdf(arm_urdf)
     names = {link.name for link in robot.links}
     roots = sorted(names - {joint.child for joint in robot.joints})

@@ -60,10 +60,10 @@ import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 
 from flexmm.errors import ModelError
 from flexmm.model.flexible_urdf import flexible_interface
@@ -71,6 +71,9 @@ from flexmm.model.held_joints import HELD_JOINT_TYPES, held_urdf, neutral_value
 from flexmm.model.mounting import arm_urdf_path
 from flexmm.model.robot import is_prismatic, write_joints
 from flexmm.model.urdf_reader import read_urdf
+
+if TYPE_CHECKING:  # the robots come from `read_urdf`, which imports yourdfpy on first use
+    import yourdfpy
 
 __all__ = ["END_EFFECTOR_WORDS", "TIP_WORDS", "SidecarDraft", "contact_corners", "init_sidecar"]
 

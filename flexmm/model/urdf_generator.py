@@ -9,29 +9,43 @@ URDF link i's frame is DH frame i-1 rotated by θ_i (the frame right after joint
 joint-independent factor Trans_z(d) Trans_x(a) Rot_x(α) of DH row i becomes the origin of
 joint i+1 (or of the tip's fixed joint), so the chain of URDF transforms is exactly the
 product of the DH matrices.
+
+yourdfpy is imported where it is first used, not with this module (it imports trimesh and
+networkx at its top: `flexmm.model.urdf_reader`).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
-import yourdfpy
 from lxml import etree
 from numpy.typing import ArrayLike
 
 from flexmm.model.arm_description import ArmDescription, MassProperties
 from flexmm.model.dh import dh_fixed_part
 
+if TYPE_CHECKING:
+    import yourdfpy
+
 __all__ = ["arm_urdf_string", "write_arm_urdf"]
 
-_GREY = yourdfpy.Material(name="grey", color=yourdfpy.Color(rgba=np.array([0.6, 0.6, 0.65, 1.0])))
-_ORANGE = yourdfpy.Material(
-    name="orange", color=yourdfpy.Color(rgba=np.array([0.95, 0.55, 0.1, 1.0]))
-)
-_BLUE = yourdfpy.Material(name="blue", color=yourdfpy.Color(rgba=np.array([0.2, 0.4, 0.8, 1.0])))
+_COLOURS = {
+    "grey": (0.6, 0.6, 0.65, 1.0),
+    "orange": (0.95, 0.55, 0.1, 1.0),
+    "blue": (0.2, 0.4, 0.8, 1.0),
+}
+
+
+@functools.cache
+def _material(name: str) -> yourdfpy.Material:
+    """The named material of `_COLOURS` (one object each, shared by every robot written)."""
+    import yourdfpy  # on first use (module docstring)
+
+    return yourdfpy.Material(name=name, color=yourdfpy.Color(rgba=np.array(_COLOURS[name])))
 
 
 def _translation(xyz: ArrayLike) -> np.ndarray:
@@ -56,6 +70,8 @@ def _clean(matrix: np.ndarray) -> np.ndarray:
 
 def _inertial(props: MassProperties, frame_in_link: np.ndarray) -> yourdfpy.Inertial:
     """Inertial of a body given in a frame placed at ``frame_in_link`` of the URDF link."""
+    import yourdfpy  # on first use (module docstring)
+
     origin = frame_in_link @ _translation(props.com)
     # Rounded to 12 decimals so that 2/5·m·r² prints as 0.08, not 0.08000000000000002.
     return yourdfpy.Inertial(
@@ -73,6 +89,8 @@ def _tube_visual(
     length: float,
     radius: float,
 ) -> yourdfpy.Visual:
+    import yourdfpy  # on first use (module docstring)
+
     axis = np.asarray(axis, dtype=float)
     # A URDF cylinder lies along its own z axis: rotate z onto the tube axis.
     z = np.array([0.0, 0.0, 1.0])
@@ -89,13 +107,15 @@ def _tube_visual(
         name=f"{name}_tube",
         origin=_clean(frame_in_link @ local),
         geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=length)),
-        material=_GREY,
+        material=_material("grey"),
     )
 
 
 def _sphere_visual(
     name: str, origin: np.ndarray, radius: float, material: yourdfpy.Material
 ) -> yourdfpy.Visual:
+    import yourdfpy  # on first use (module docstring)
+
     return yourdfpy.Visual(
         name=f"{name}_shape",
         origin=_clean(origin),
@@ -105,6 +125,8 @@ def _sphere_visual(
 
 
 def _build_robot(arm: ArmDescription) -> yourdfpy.Robot:
+    import yourdfpy  # on first use (module docstring)
+
     n = len(arm.dh)
     # Placement of DH frame i inside URDF link i (link 0 = vehicle, arm base at the mount).
     dh_in_link = [_translation(arm.mount_xyz)] + [dh_fixed_part(row) for row in arm.dh]
@@ -117,7 +139,7 @@ def _build_robot(arm: ArmDescription) -> yourdfpy.Robot:
                     name=f"{arm.vehicle_name}_box",
                     origin=np.eye(4),
                     geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(arm.vehicle_size))),
-                    material=_BLUE,
+                    material=_material("blue"),
                 )
             ],
         )
@@ -166,7 +188,9 @@ def _build_robot(arm: ArmDescription) -> yourdfpy.Robot:
             yourdfpy.Link(
                 name=item.name,
                 inertial=_inertial(centred, np.eye(4)),
-                visuals=[_sphere_visual(item.name, np.eye(4), item.visual_radius, _ORANGE)],
+                visuals=[
+                    _sphere_visual(item.name, np.eye(4), item.visual_radius, _material("orange"))
+                ],
             )
         )
         joints.append(
@@ -192,12 +216,14 @@ def _build_robot(arm: ArmDescription) -> yourdfpy.Robot:
             )
         )
     return yourdfpy.Robot(
-        name=arm.name, links=links, joints=joints, materials=[_GREY, _ORANGE, _BLUE]
+        name=arm.name, links=links, joints=joints, materials=[_material(name) for name in _COLOURS]
     )
 
 
 def arm_urdf_string(arm: ArmDescription) -> str:
     """The URDF text of ``arm`` (deterministic: the same description gives the same bytes)."""
+    import yourdfpy  # on first use (module docstring)
+
     urdf = yourdfpy.URDF(robot=_build_robot(arm), build_scene_graph=False, load_meshes=False)
     # yourdfpy's write_xml_string drops its keyword arguments; pretty-print the tree here.
     text = etree.tostring(

@@ -1,18 +1,24 @@
 """Reading URDFs safely: `flexmm.model.urdf_check` first (no entity expansion, no
 malformed trees, meshes inside the allowed folders), then yourdfpy, which would otherwise
-expand XML entities itself. Every URDF flexmm parses with yourdfpy comes through here."""
+expand XML entities itself. Every URDF flexmm parses with yourdfpy comes through here.
+
+yourdfpy is imported where it is first used, not with this module: it imports trimesh (and
+with it networkx, shapely, ...) at its top, ~40 MB that a run of a model without
+URDF editing never needs."""
 
 from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
-import yourdfpy
 from lxml import etree
 
 from flexmm.errors import ModelError
 from flexmm.model.urdf_check import check_urdf
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 __all__ = ["read_urdf", "urdf_text"]
 
@@ -21,6 +27,8 @@ def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -
     """The checked URDF at ``path`` (or ``text``, a URDF whose meshes are resolved from
     ``path``'s folder, e.g. an arm mounted in memory) as a yourdfpy robot, meshes not
     loaded; ``warn``: as `check_urdf`'s."""
+    import yourdfpy  # on first use (module docstring)
+
     path = Path(path)
     check_urdf(path, text=text, warn=warn)
     source = str(path) if text is None else io.BytesIO(text.encode())
@@ -39,6 +47,8 @@ def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -
 
 def urdf_text(robot: yourdfpy.Robot) -> str:
     """URDF text of a yourdfpy robot (meshes' file names written as they are)."""
+    import yourdfpy  # on first use (module docstring)
+
     urdf = yourdfpy.URDF(
         robot=robot,
         build_scene_graph=False,
