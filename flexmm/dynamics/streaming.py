@@ -221,11 +221,17 @@ class _Interpolant:
     """The C² cubic spline (not-a-knot) through a window of samples, all varying fields
     fitted together (as `TermHistory.resampled` does for a piece); a field constant over
     the window is broadcast. ``core`` (i0, i1): the intervals it is evaluated on (default
-    all), the others only shape the fit."""
+    all), the others only shape the fit.
+
+    It keeps the samples (views of the window) and the slopes at the core's knots, and forms
+    the four coefficients of an interval only for the block of steps that needs them
+    (`_evaluate`): the slopes are a quarter of the window's coefficients, and the
+    coefficients are elementwise in the slopes and samples, so the same to the bit."""
 
     def __init__(self, samples: TermHistory, core: tuple[int, int] | None = None):
         self.count = len(samples.t)
         i0, i1 = (0, self.count - 1) if core is None else core
+        self.core = (i0, i1)
         self.constant: dict[str, np.ndarray] = {}
         self.varying: list[str] = []
         for name in _FIELDS:
@@ -235,25 +241,34 @@ class _Interpolant:
             else:
                 self.varying.append(name)
         self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
-        knots = np.asarray(samples.t, dtype=float)
-        self.knots = knots[i0 : i1 + 1]
-        self.coefficients: np.ndarray | None = None
-        if self.varying:
-            sizes = [int(np.prod(self.shapes[name])) for name in self.varying]
-            self.coefficients = np.empty((i1 - i0, 4, sum(sizes)))
+        self.all_knots = np.asarray(samples.t, dtype=float)
+        self.knots = self.all_knots[i0 : i1 + 1]
+        self.sizes = [int(np.prod(self.shapes[name])) for name in self.varying]
+        # each varying field's samples (count, size) and slopes at the core's knots
+        self.values = [
+            getattr(samples, name).reshape(self.count, size)
+            for name, size in zip(self.varying, self.sizes, strict=True)
+        ]
+        self.slopes: list[np.ndarray] | None = None
+        self.coefficients: np.ndarray | None = None  # all of them: fewer than 4 samples
+        if not self.varying:
+            return
+        if self.count < 4:
+            self.coefficients = np.empty((i1 - i0, 4, sum(self.sizes)))
             start = 0
-            for name, size in zip(self.varying, sizes, strict=True):
-                values = getattr(samples, name).reshape(self.count, size)
+            for values, size in zip(self.values, self.sizes, strict=True):
                 part = self.coefficients[:, :, start : start + size]
-                not_a_knot_coefficients(knots, values, (i0, i1), out=part)
+                not_a_knot_coefficients(self.all_knots, values, (i0, i1), out=part)
                 start += size
+        else:
+            self.slopes = [not_a_knot_slopes(self.all_knots, v, (i0, i1)) for v in self.values]
 
     def __call__(self, times: np.ndarray) -> TermHistory:
         fields = {
             name: np.broadcast_to(value, (len(times), *self.shapes[name]))
             for name, value in self.constant.items()
         }
-        if self.coefficients is not None:
+        if self.varying:
             out = self._evaluate(times)
             start = 0
             for name in self.varying:
@@ -262,18 +277,33 @@ class _Interpolant:
                 start += size
         return TermHistory(times, **fields)
 
+    def _pieces(self, a: int, b: int) -> np.ndarray:
+        """Coefficients (b − a, 4, columns) of the core's intervals a .. b − 1."""
+        if self.coefficients is not None:
+            return self.coefficients[a:b]
+        assert self.slopes is not None  # four samples or more (`__init__`)
+        i0 = self.core[0]
+        coef = np.empty((b - a, 4, sum(self.sizes)))
+        start = 0
+        for values, slopes, size in zip(self.values, self.slopes, self.sizes, strict=True):
+            part = coef[:, :, start : start + size]
+            _cubic_pieces(self.all_knots, values, slopes[a : b + 1], i0 + a, out=part)
+            start += size
+        return coef
+
     def _evaluate(self, times: np.ndarray) -> np.ndarray:
         """The spline's pieces c₀ d³ + c₁ d² + c₂ d + c₃ (d = t − t_i) at sorted ``times``,
         one small product per interval for its steps."""
-        knots, coef = self.knots, self.coefficients  # coef (intervals, 4, columns)
-        assert coef is not None  # called only with varying fields (`__call__`)
+        knots = self.knots
         index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
+        first = int(index[0])
+        coef = self._pieces(first, int(index[-1]) + 1)  # (intervals, 4, columns)
         d = times - knots[index]
         powers = np.stack([d**3, d**2, d, np.ones_like(d)], axis=1)
         out = np.empty((len(times), coef.shape[2]))
         bounds = np.flatnonzero(np.diff(index)) + 1
         for lo, hi in itertools.pairwise([0, *bounds.tolist(), len(times)]):
-            np.matmul(powers[lo:hi], coef[index[lo]], out=out[lo:hi])
+            np.matmul(powers[lo:hi], coef[index[lo] - first], out=out[lo:hi])
         return out
 
 
@@ -285,11 +315,7 @@ def not_a_knot_coefficients(
 ) -> np.ndarray:
     """Coefficients (intervals, 4, columns) of the C² cubic spline with not-a-knot ends
     through (x_i, y_i), x (m,) increasing, y (m, columns), m ≥ 4: on [x_i, x_{i+1}],
-    y = c₀ d³ + c₁ d² + c₂ d + c₃, d = x − x_i. The slopes s solve the tridiagonal system of
-    C² continuity (scipy's ``CubicSpline``, the same equations),
-    dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
-    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}; the slopes
-    are linear in y, s = W y, W (m × m) solved once and applied as one product.
+    y = c₀ d³ + c₁ d² + c₂ d + c₃, d = x − x_i (the slopes by `not_a_knot_slopes`).
 
     ``intervals`` (i0, i1): only the intervals i0 .. i1 − 1 (default all), written into
     ``out`` (i1 − i0, 4, columns) if given."""
@@ -301,25 +327,55 @@ def not_a_knot_coefficients(
         spline = CubicSpline(x, y, axis=0)
         out[...] = np.moveaxis(spline.c, 0, 1)[i0:i1]
         return out
-    dx = np.diff(x)
-    slopes = _slope_map(x)[i0 : i1 + 1]
-    inv_dx = (1 / dx[i0:i1])[:, None]
-    # a few columns at a time, so that the passes below stay in cache
+    return _cubic_pieces(x, y, not_a_knot_slopes(x, y, (i0, i1)), i0, out)
+
+
+def not_a_knot_slopes(
+    x: np.ndarray, y: np.ndarray, knots: tuple[int, int] | None = None
+) -> np.ndarray:
+    """Slopes (k1 − k0 + 1, columns) at the knots k0 .. k1 (default all) of the C² cubic
+    spline with not-a-knot ends through (x_i, y_i), x (m,) increasing, y (m, columns),
+    m ≥ 4. They solve the tridiagonal system of C² continuity (scipy's ``CubicSpline``, the
+    same equations),
+    dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
+    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}; the slopes
+    are linear in y, s = W y, W (m × m) solved once and applied as one product, a few
+    columns at a time (so that it stays in cache)."""
+    m = len(x)
+    k0, k1 = (0, m - 1) if knots is None else knots
+    slopes = _slope_map(x)[k0 : k1 + 1]
+    out = np.empty((k1 - k0 + 1, y.shape[1]))
     width = max(64, _CHUNK // m)
     for lo in range(0, y.shape[1], width):
         hi = min(lo + width, y.shape[1])
+        out[:, lo:hi] = slopes @ y[:, lo:hi]
+    return out
+
+
+def _cubic_pieces(
+    x: np.ndarray, y: np.ndarray, slope: np.ndarray, first: int, out: np.ndarray
+) -> np.ndarray:
+    """The cubic's coefficients (4 a piece: c₀ d³ + c₁ d² + c₂ d + c₃) of the ``len(out)``
+    intervals from knot ``first`` into ``out``, from the samples y and the slopes
+    ``slope`` at the knots first .. first + len(out) (Hermite form; elementwise, a few
+    columns at a time)."""
+    i0, i1 = first, first + len(out)
+    inv_dx = (1 / np.diff(x)[i0:i1])[:, None]
+    width = max(64, _CHUNK // len(x))
+    for lo in range(0, y.shape[1], width):
+        hi = min(lo + width, y.shape[1])
         part = y[:, lo:hi]
-        slope = slopes @ part
+        s = slope[:, lo:hi]
         chord = np.subtract(part[i0 + 1 : i1 + 1], part[i0:i1])
         chord *= inv_dx
-        t = slope[:-1] + slope[1:]
+        t = s[:-1] + s[1:]
         t -= 2 * chord
         t *= inv_dx
         np.multiply(t, inv_dx, out=out[:, 0, lo:hi])
-        np.subtract(chord, slope[:-1], out=out[:, 1, lo:hi])
+        np.subtract(chord, s[:-1], out=out[:, 1, lo:hi])
         out[:, 1, lo:hi] *= inv_dx
         out[:, 1, lo:hi] -= t
-        out[:, 2, lo:hi] = slope[:-1]
+        out[:, 2, lo:hi] = s[:-1]
         out[:, 3, lo:hi] = part[i0:i1]
     return out
 
