@@ -425,7 +425,7 @@ def simulate(
     prescribed = layout.joints if system.controller is None else None
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
-    sink = _RunSink(system, times, len(x0))
+    sink = _RunSink(system, times, len(x0), newton=bool(nonlinear))
     tracker = ValidityTracker(system)
     term_step = system.spec.simulation.term_step
     march(
@@ -480,14 +480,15 @@ class _RunSink:
     holding forces, or the controller's τ_ff − G_q x − G_v v) and the kinematic outputs
     (forward kinematics of q_n(t) ⊕ x(t)); the block's terms are then dropped."""
 
-    def __init__(self, system: RobotSystem, times: np.ndarray, size: int):
+    def __init__(self, system: RobotSystem, times: np.ndarray, size: int, *, newton: bool):
         self.system = system
         self.pert = system.perturbation
         count = len(times)
         self.x = np.zeros((count, size))
         self.v = np.zeros((count, size))
         self.torques = np.zeros((count, len(self.pert.layout.joints)))
-        self.iterations = np.zeros(count, dtype=int)
+        # Newton iterations a step, only with nonlinear terms (``newton``): not in the result
+        self.iterations = np.zeros(count if newton else 0, dtype=int)
         self.outputs = _Outputs(system, times)
 
     def __call__(self, block: Block) -> None:

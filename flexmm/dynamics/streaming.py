@@ -183,6 +183,9 @@ class TermStream:
                 b1 = b0 + len(buffer.t) - 1
                 kept = _rows(buffer, slice(j0 - b0, j1 - b0 + 1))
                 if j1 > b1:
+                    # the overlap copied out: the last window's samples go before the new
+                    # ones are formed
+                    kept, buffer = _rows(kept, slice(None), copy=True), None
                     kept = _stack((kept, self.history(knots[b1 + 1 : j1 + 1])))
                 buffer, b0 = kept, j0
             lo = first if i0 == 0 else int(np.searchsorted(self.times, knots[i0] - 1e-12))
@@ -207,8 +210,10 @@ def _rest(terms: TermHistory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return terms.feedforward, terms.gain_q, terms.gain_v
 
 
-def _rows(history: TermHistory, rows: slice) -> TermHistory:
-    return TermHistory(history.t[rows], *(getattr(history, f)[rows] for f in _FIELDS))
+def _rows(history: TermHistory, rows: slice, *, copy: bool = False) -> TermHistory:
+    """The samples ``rows`` of ``history``: views, or with ``copy`` their own arrays."""
+    take = np.array if copy else np.asarray
+    return TermHistory(*(take(getattr(history, f)[rows]) for f in ("t", *_FIELDS)))
 
 
 def _stack(rows: Sequence[TermHistory]) -> TermHistory:
@@ -554,7 +559,7 @@ def _coefficients(h: float) -> tuple[float, float, float, float]:
 
 
 def _direct(
-    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 64
+    matrices: _Matrices, state: _State, times: np.ndarray, h: float, sub: int = 32
 ) -> _State:
     """Batched S_k = E_k⁻¹, G_k = S_k [K_k C_k] and g_k = S_k F_k, and the step as one product
     a step on the predictor p = (x̃, ṽ) of the next step: a_k = g_k − G_k p_{k−1},
