@@ -32,6 +32,8 @@ ACTIONS = ("warn", "raise")
 
 _SAMPLE_STEP = 1e-3  # s
 _MAX_SAMPLES = 100_000
+# samples of the command formed at a time: no arrays of a long run's whole grid
+_CHUNK = 1 << 16
 UNLIMITED = 1e300  # Pinocchio's "no limit" is the largest float
 
 
@@ -102,19 +104,45 @@ def _sample(trajectory: _Trajectory, times: np.ndarray, n: int) -> tuple[np.ndar
     return q, qd
 
 
-def _violation(
-    name: str, kind: str, times: np.ndarray, values: np.ndarray, lower: float, upper: float
-) -> JointLimitViolation | None:
-    tol = 1e-9 * (1.0 + max(abs(lower), abs(upper)))
-    excess = np.maximum(values - upper, lower - values)
-    outside = excess > tol
-    if not np.any(outside):
-        return None
-    first = int(np.argmax(outside))
-    worst = int(np.argmax(excess))
-    return JointLimitViolation(
-        name, kind, float(times[first]), float(values[worst]), float(times[worst]), lower, upper
-    )
+@dataclass
+class _Check:
+    """One joint's position or rate against its limits, over the chunks of samples: the
+    first sample outside them and the one farthest outside (the first of equals)."""
+
+    name: str
+    kind: str
+    column: int
+    lower: float
+    upper: float
+    first: float | None = None  # time, s
+    excess: float = -math.inf
+    worst: float = math.nan
+    worst_time: float = math.nan
+
+    def add(self, times: np.ndarray, values: np.ndarray) -> None:
+        tol = 1e-9 * (1.0 + max(abs(self.lower), abs(self.upper)))
+        excess = np.maximum(values - self.upper, self.lower - values)
+        outside = excess > tol
+        if not np.any(outside):
+            return
+        if self.first is None:
+            self.first = float(times[int(np.argmax(outside))])
+        k = int(np.argmax(excess))
+        if excess[k] > self.excess:
+            self.excess, self.worst, self.worst_time = excess[k], values[k], times[k]
+
+    def violation(self) -> JointLimitViolation | None:
+        if self.first is None:
+            return None
+        return JointLimitViolation(
+            self.name,
+            self.kind,
+            self.first,
+            float(self.worst),
+            float(self.worst_time),
+            self.lower,
+            self.upper,
+        )
 
 
 def check_joint_limits(
@@ -163,31 +191,33 @@ def check_joint_limits(
         isinstance(step, (int, float)) and math.isfinite(step) and 0 < step <= t_end
     ):
         raise SpecError(source, "step", f"a step in (0, {t_end}] s", step)
-    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)), step)
-    q, qd = _sample(trajectory, times, n)
-    bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
-    if np.any(bad):
-        t = times[int(np.argmax(bad))]
-        raise SpecError(source, key, f"finite joint angles and rates at t = {t:.6g} s")
-
     model = models.fixed
     lower = np.asarray(model.lowerPositionLimit)[models.arm_q_fixed]
     upper = np.asarray(model.upperPositionLimit)[models.arm_q_fixed]
     rate = np.asarray(model.velocityLimit)[models.arm_v_fixed]
-    found = []
+    checks = []
     for i, name in enumerate(models.joint_names):
         lo, hi = float(lower[i]), float(upper[i])
         if models.continuous[i]:  # no position limit: Pinocchio's (cos, sin) bounds
             lo, hi = -math.inf, math.inf
         if math.isfinite(lo) and math.isfinite(hi) and max(abs(lo), abs(hi)) < UNLIMITED:
-            hit = _violation(name, "position", times, q[:, i], lo, hi)
-            if hit is not None:
-                found.append(hit)
+            checks.append(_Check(name, "position", i, lo, hi))
         limit = float(rate[i])
         if velocity and math.isfinite(limit) and 0.0 < limit < UNLIMITED:
-            hit = _violation(name, "velocity", times, qd[:, i], -limit, limit)
-            if hit is not None:
-                found.append(hit)
+            checks.append(_Check(name, "velocity", i, -limit, limit))
+
+    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)), step)
+    for start in range(0, times.size, _CHUNK):
+        chunk = times[start : start + _CHUNK]
+        q, qd = _sample(trajectory, chunk, n)
+        bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
+        if np.any(bad):
+            t = chunk[int(np.argmax(bad))]
+            raise SpecError(source, key, f"finite joint angles and rates at t = {t:.6g} s")
+        for check in checks:
+            values = q if check.kind == "position" else qd
+            check.add(chunk, values[:, check.column])
+    found = [hit for hit in (check.violation() for check in checks) if hit is not None]
     if found:
         text = "; ".join(v.describe() for v in found)
         if action == "raise":

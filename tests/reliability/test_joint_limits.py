@@ -146,3 +146,17 @@ def test_the_check_samples_the_integration_grid_when_given_its_step(paper_models
     assert found[0].time == pytest.approx(1.964, abs=1e-12)  # first grid time past 2.5 π/4
     with pytest.raises(SpecError, match="step"):
         _check(paper_models, trajectory, step=-1.0)
+
+
+def test_a_long_grid_is_checked_in_chunks_with_the_same_violations(paper_models, monkeypatch):
+    """The command is sampled a chunk of the grid at a time (no whole-run arrays on a long
+    run): the first time outside, the worst value and its time are those of one pass."""
+    import flexmm.model.joint_limits as joint_limits
+
+    trajectory = flexmm.PointToPoint((0.0, 0.0, 0.0), (4.0, -4.0, 4.0), 1.0)
+    with pytest.warns(FlexmmWarning):
+        whole = _check(paper_models, trajectory, step=2e-3)
+    monkeypatch.setattr(joint_limits, "_CHUNK", 7)
+    with pytest.warns(FlexmmWarning):
+        chunked = _check(paper_models, trajectory, step=2e-3)
+    assert chunked == whole and len(whole) == 6
