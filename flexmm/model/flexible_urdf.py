@@ -108,10 +108,10 @@ def flexible_urdf(
 ) -> tuple[str, tuple[FlexibleInterface, ...]]:
     """The URDF text (of the file ``urdf``, or ``text``) with elastic joints for ``links``
     and each link's interface geometry."""
-    import yourdfpy  # on first use (`flexmm.model.urdf_reader`)
-
     urdf = Path(urdf)
     robot = read_urdf(urdf, text, warn=False)  # checked, with its warnings, when first read
+    import yourdfpy  # imported by `read_urdf` on first use
+
     names = {link.name for link in robot.links}
     interfaces = []
     for link in links:

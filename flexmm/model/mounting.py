@@ -80,9 +80,9 @@ def _origin(xyz: ArrayLike, rpy: ArrayLike) -> np.ndarray:
 
 def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
     """URDF text of the arm of ``arm_urdf`` fixed on ``vehicle`` (the new root link)."""
-    import yourdfpy  # on first use (`flexmm.model.urdf_reader`)
-
     robot = read_urdf(arm_urdf)
+    import yourdfpy  # imported by `read_urdf` on first use
+
     names = {link.name for link in robot.links}
     roots = sorted(names - {joint.child for joint in robot.joints})
     if len(roots) != 1:

@@ -27,10 +27,10 @@ def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -
     """The checked URDF at ``path`` (or ``text``, a URDF whose meshes are resolved from
     ``path``'s folder, e.g. an arm mounted in memory) as a yourdfpy robot, meshes not
     loaded; ``warn``: as `check_urdf`'s."""
-    import yourdfpy  # on first use (module docstring)
-
     path = Path(path)
     check_urdf(path, text=text, warn=warn)
+    import yourdfpy  # on first use (module docstring), and only for a URDF that passed
+
     source = str(path) if text is None else io.BytesIO(text.encode())
     try:
         model = yourdfpy.URDF.load(

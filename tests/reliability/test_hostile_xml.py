@@ -122,6 +122,7 @@ _MEMORY_PROBE = textwrap.dedent(
     from flexmm.errors import ModelError
     from flexmm.model.flexible_urdf import flexible_urdf
     from flexmm.model.robot import build_models
+    import yourdfpy  # the readers' library (flexmm imports it on first use): before the cap
 
     spec = flexmm.load_spec(flexmm.paper_spec_path())
     # cap the address space 256 MB above what the imports took: an expansion would fail
