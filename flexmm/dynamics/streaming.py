@@ -366,7 +366,7 @@ def _cubic_pieces(
     columns at a time)."""
     i0, i1 = first, first + len(out)
     inv_dx = (1 / np.diff(x)[i0:i1])[:, None]
-    width = max(64, _CHUNK // len(x))
+    width = max(64, _CHUNK // (i1 - i0 + 1))
     for lo in range(0, y.shape[1], width):
         hi = min(lo + width, y.shape[1])
         part = y[:, lo:hi]
