@@ -166,6 +166,8 @@ class TermStream:
         m = len(knots) - 1  # intervals
         per_sample = self._sample_bytes()
         # the samples, their stack and the spline's four coefficients: ~6 instants' worth
+        # (sized when every interval's coefficients were held at once; kept, since the
+        # windows shape the fit: `_Interpolant` now holds the slopes, a quarter of them)
         window = int(max(4 * self.pad, self.budget // (6 * per_sample)))
         if window >= m + 1:  # the whole piece at once: the spline through all its samples
             core = [(0, m)]
