@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 from numpy.typing import ArrayLike
 
 from flexmm.errors import ModelError
@@ -82,6 +81,8 @@ def _origin(xyz: ArrayLike, rpy: ArrayLike) -> np.ndarray:
 def mounted_urdf(arm_urdf: Path, vehicle: VehicleBody) -> str:
     """URDF text of the arm of ``arm_urdf`` fixed on ``vehicle`` (the new root link)."""
     robot = read_urdf(arm_urdf)
+    import yourdfpy  # imported by `read_urdf` on first use
+
     names = {link.name for link in robot.links}
     roots = sorted(names - {joint.child for joint in robot.joints})
     if len(roots) != 1:
