@@ -57,7 +57,9 @@ def ks_aggregate(values: np.ndarray, rho: float = KS_RHO) -> tuple[float, np.nda
     return top + math.log(total) / rho, (weights / total).reshape(np.shape(values))
 
 
-def tube_mass(spec: RobotSpec, lengths: dict[str, float], variables: Sequence[DesignVariable]):
+def tube_mass(
+    spec: RobotSpec, lengths: dict[str, float], variables: Sequence[DesignVariable]
+) -> tuple[float, np.ndarray]:
     """Σ ρ A L of the flexible links' tubes (kg; A = π (D² − d²)/4, L their FE length) and
     its derivative along each variable (kg per unit)."""
     total = 0.0

@@ -155,7 +155,7 @@ def _geometry(problem: DesignProblem, values: np.ndarray) -> tuple[np.ndarray, n
                 d_d[i] = seed.outer_diameter
                 d_t[i] = 0.5 * (seed.outer_diameter - seed.inner_diameter)
         rows += [(SLENDERNESS_LIMIT * t - d) / d, (MAX_WALL_RATIO * d - t) / d]
-        # d/dp of (λt − D)/D = λ (t′ D − t D′)/D² − 0 ... written out
+        # (λt − D)/D = λ t/D − 1 and (D/4 − t)/D = 1/4 − t/D: d(t/D) = (t′D − t D′)/D²
         grads += [
             SLENDERNESS_LIMIT * (d_t * d - t * d_d) / d**2,
             (-d_t * d + t * d_d) / d**2,

@@ -270,6 +270,10 @@ def _start_json(start: StartResult, variables: Sequence[DesignVariable]) -> dict
         "iterations": start.iterations,
         "evaluations": start.evaluations,
         "message": start.message,
+        "history": [
+            {"iteration": i, "structural_mass_kg": m, "worst_constraint": w}
+            for i, m, w in start.history
+        ],
     }
 
 
