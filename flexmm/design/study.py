@@ -3,7 +3,8 @@
 `design_arm` optimises (`flexmm.design.optimise`), then checks the design three ways:
 
 * the design re-simulated by the engine itself (`flexmm.simulate`), its maximum tip error
-  and peak torques reported next to the bound and the limits;
+  and peak torques reported next to the bound and the limits, and again at half the step
+  (the step's share of the error: a stiffer design has faster modes);
 * the exact gradients at the design against central differences of the same functions
   (Richardson-extrapolated, steps of 1e-4 of each value: `gradient_check`);
 * the baseline (the spec's tubes as given) and the paper's design rule (the lightest tubes
@@ -69,7 +70,9 @@ class DesignResult:
     Attributes:
         problem: what was designed; best: the lightest feasible start; starts: every start.
         evaluation: the case's run and sensitivities at the design.
-        simulated: the design re-simulated by `flexmm.simulate`; baseline: the spec's tubes.
+        simulated: the design re-simulated by `flexmm.simulate`; half_step_max_tip_error:
+            its maximum tip error at half the spec's step, m (the step's share of it);
+            baseline: the spec's tubes.
         baseline_mass: kg; rule: the design rule's lightest tubes (None: not asked or out
             of reach of the variables); rule_note: which ("reached", or why not).
         gradient_check: `gradient_check` at the design.
@@ -81,6 +84,7 @@ class DesignResult:
     starts: tuple[StartResult, ...]
     evaluation: Evaluation
     simulated: SimulationResult
+    half_step_max_tip_error: float
     baseline: SimulationResult
     baseline_mass: float
     rule: StartResult | None
@@ -166,9 +170,11 @@ def design_arm(
     best, all_starts = optimise(problem, starts=starts, executor=executor, progress=progress)
     evaluation = evaluate(spec_at(problem, best.values), problem.options, problem.variables)
     say("re-simulating the design and the baseline")
-    simulated = simulate(
-        build_system(spec_at(problem, best.values), problem.options), name=f"{case} design"
-    )
+    designed = build_system(spec_at(problem, best.values), problem.options)
+    simulated = simulate(designed, name=f"{case} design")
+    # the step's share of the design's error: the same run at half the step
+    step = designed.spec.simulation.step
+    halved = simulate(designed, step=step / 2, name=f"{case} design, half step")
     baseline_spec = spec_at(problem, problem.start())
     baseline = simulate(build_system(baseline_spec, problem.options), name=f"{case} baseline")
     baseline_mass = float(evaluate_point(problem, problem.start())[0])
@@ -196,6 +202,7 @@ def design_arm(
         starts=tuple(all_starts),
         evaluation=evaluation,
         simulated=simulated,
+        half_step_max_tip_error=float(halved.max_tip_error),
         baseline=baseline,
         baseline_mass=baseline_mass,
         rule=rule_result,
@@ -292,6 +299,12 @@ def design_summary(result: DesignResult) -> dict[str, Any]:
         "design_rule_mass_kg": None if result.rule is None else result.rule.structural_mass,
         "max_tip_error_m": float(simulated.max_tip_error),
         "baseline_max_tip_error_m": float(baseline.max_tip_error),
+        "step_check": {
+            "step_s": float(problem.spec.simulation.step),
+            "max_tip_error_half_step_m": result.half_step_max_tip_error,
+            "relative_change": abs(result.half_step_max_tip_error - simulated.max_tip_error)
+            / float(simulated.max_tip_error),
+        },
         "peak_joint_torque_nm": [float(v) for v in simulated.peak_joint_torque],
         "effort_limits_nm": [float(v) if math.isfinite(v) else None for v in limits],
         "joints": list(simulated.joint_names),

@@ -66,6 +66,7 @@ def test_the_design_meets_its_bound_and_flexmm_run_confirms_it_as_written(sideca
     assert summary["max_tip_error_m"] >= bound * (1 - summary["aggregate"]["gap_bound_relative"])
     assert summary["baseline_max_tip_error_m"] > bound
     assert summary["gradient_check"]["max_rel_error"] < 1e-6
+    assert summary["step_check"]["relative_change"] < 1e-3  # the step resolves the design
     assert summary["structural_mass_kg"] > summary["baseline_structural_mass_kg"]  # stiffer
     assert summary["design_rule_mass_kg"] is None and summary["design_rule"]["note"] == "not asked"
     assert (out / "tip_error.png").stat().st_size > 1000
