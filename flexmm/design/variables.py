@@ -12,8 +12,8 @@ takes the sidecar's tube as the one the URDF link's inertial includes, so the li
 follows its tube and the rest (motors, bolts, cables) stays.
 
 Manufacturing bounds (chosen, stated here and in ``design.json``): outer diameters 20-300
-mm and walls 1-15 mm, the range of drawn and extruded round tubes in aluminium catalogues
-(EN 754-7 / EN 755-8), and a wall at most a quarter of the diameter (a tube, not a bar).
+mm and walls 1-15 mm, about the range of seamless drawn and extruded round aluminium tubes
+sold from stock, and a wall at most a quarter of the diameter (a tube, not a bar).
 """
 
 from __future__ import annotations
