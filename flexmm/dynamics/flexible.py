@@ -394,6 +394,7 @@ def link_tangent(link: FlexibleLink, seed: LinkSeed) -> LinkTangent:
         spec.youngs_modulus + 1j * h * seed.youngs_modulus,
         spec.poisson_ratio,
         spec.density + 1j * h * seed.density,
+        link.nonstructural,
     )
     beam_stiffness, beam_mass = body.beam_matrices(properties)
     d_stiffness = imag_part(beam_stiffness).toarray()

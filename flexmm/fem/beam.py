@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -288,13 +288,17 @@ def properties_from_values(
     kappa_y: np.ndarray,
     kappa_z: np.ndarray,
     beams: Sequence[Beam],
+    nonstructural_polar: Any = None,
 ) -> BeamProperties:
     """`BeamProperties` from material and section values, one per beam (SI), with the
     beams' own nonstructural mass and rotary-inertia flags. Plain arithmetic: complex
     values give the complex-step derivatives of the properties (`flexmm.fem.tangent`);
-    κ = 0 flags a shear-rigid plane."""
+    κ = 0 flags a shear-rigid plane; ``nonstructural_polar``: j of every beam instead of the
+    beams' own (e.g. one that follows the section, `flexmm.fem.tuning.NonstructuralParts`)."""
     mu = np.array([b.nonstructural_mass_per_length for b in beams], dtype=float)
     j_ns = np.array([b.nonstructural_polar_inertia_per_length for b in beams], dtype=float)
+    if nonstructural_polar is not None:
+        j_ns = nonstructural_polar
     # NSM smeared like the material: density effectively raised by μ/A over the section.
     smeared_density = density + mu / area
     rotary_density = smeared_density * np.array([b.rotary_inertia for b in beams], dtype=float)

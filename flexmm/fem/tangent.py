@@ -39,6 +39,7 @@ from flexmm.fem.beam import Beam, BeamProperties, properties_from_values
 from flexmm.fem.body import FEBody
 from flexmm.fem.craig_bampton import DEGENERATE_TOLERANCE, CraigBamptonBody
 from flexmm.fem.section import tube_section_numbers
+from flexmm.fem.tuning import NonstructuralParts
 
 __all__ = [
     "COMPLEX_STEP",
@@ -76,11 +77,13 @@ def tube_properties(
     youngs_modulus: complex | float,
     poisson_ratio: float,
     density: complex | float,
+    parts: NonstructuralParts | None = None,
 ) -> BeamProperties:
     """The per-length properties of ``body``'s beams as round tubes of these values (m, Pa,
     kg/m³), with the beams' own nonstructural mass and flags: `circular_tube` and
     `flexmm.fem.Material.from_poisson_ratio` by the same arithmetic, so complex values give
-    complex-step derivatives."""
+    complex-step derivatives. ``parts``: the nonstructural parts the bare tube carries, whose
+    j follows the section (`NonstructuralParts.polar_inertia_on`)."""
     beams = [e for e in body.elements if isinstance(e, Beam)]
     if not beams:
         raise ModelError(f"FE body {body.name!r} has no beams to carry a tube")
@@ -100,6 +103,9 @@ def tube_properties(
         kappa_y=kappa * shear,
         kappa_z=kappa * shear,
         beams=beams,
+        nonstructural_polar=None
+        if parts is None
+        else parts.polar_inertia_on(2.0 * second / area) * ones,
     )
 
 

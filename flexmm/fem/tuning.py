@@ -63,6 +63,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -174,33 +175,59 @@ class NonstructuralParts:
 
     Carried over to another body on the same nodes (the same link with another tube), it
     keeps the link's nonstructural part (motors, cables, bolts: the link's mass minus its
-    tube) while the tube changes; μ stays smeared like the material, so its rotary and
-    polar inertia follow the new section (μ I/A).
+    tube) while the tube changes. μ stays smeared like the material (its rotary inertia
+    follows the new section, μ I/A), but its polar inertia per length stays the part's own,
+    μ r₀² + j (r₀² = I_p/A of the tuned tube): on a tube of I_p/A = r² the beams get
+    j(r²) = j + μ (r₀² − r²) (`polar_inertia_on`), so a thinner tube cannot leave the part a
+    negative polar inertia.
 
     Attributes:
-        mass_per_length: μ, kg/m; polar_inertia_per_length: j, kg·m²/m.
+        mass_per_length: μ, kg/m; polar_inertia_per_length: j on the tuned tube, kg·m²/m.
+        polar_radius_squared: r₀², the tuned tube's I_p/A, m².
         lumped_masses: the items the tuning lumped at nodes.
     """
 
     mass_per_length: float
     polar_inertia_per_length: float
+    polar_radius_squared: float
     lumped_masses: tuple[LumpedMass, ...]
 
     @classmethod
     def of(cls, tuned: TunedBody, bare: FEBody) -> NonstructuralParts:
-        """The parts `tune_mass_properties` added to ``bare`` to make ``tuned``."""
+        """The parts `tune_mass_properties` added to ``bare`` (a tube: one section) to make
+        ``tuned``."""
         report = tuned.report
         return cls(
             report.nonstructural_mass_per_length,
             report.nonstructural_polar_inertia_per_length,
+            float(bare.beam_geometry.properties.polar_radius_squared[0]),
             tuned.body.lumped_masses[len(bare.lumped_masses) :],
+        )
+
+    def polar_inertia_on(self, polar_radius_squared: Any) -> Any:
+        """j on beams of I_p/A = ``polar_radius_squared`` (m²; plain arithmetic, so a complex
+        value carries a complex-step derivative, `flexmm.fem.tangent`)."""
+        return self.polar_inertia_per_length + self.mass_per_length * (
+            self.polar_radius_squared - polar_radius_squared
         )
 
     def attach(self, body: FEBody) -> FEBody:
         """``body`` carrying these parts (its nodes must have the labels of the tuned one)."""
+        polar = iter(self.polar_inertia_on(body.beam_geometry.properties.polar_radius_squared))
+        elements = tuple(
+            replace(
+                element,
+                nonstructural_mass_per_length=element.nonstructural_mass_per_length
+                + self.mass_per_length,
+                nonstructural_polar_inertia_per_length=element.nonstructural_polar_inertia_per_length
+                + float(next(polar)),
+            )
+            if isinstance(element, Beam)
+            else element
+            for element in body.elements
+        )
         return body.with_items(
-            elements=_add_to_beams(body, self.mass_per_length, self.polar_inertia_per_length),
-            lumped_masses=(*body.lumped_masses, *self.lumped_masses),
+            elements=elements, lumped_masses=(*body.lumped_masses, *self.lumped_masses)
         )
 
 
