@@ -93,15 +93,21 @@ def _out(path: str) -> Path:
         raise FlexmmError(f"--out {path}: {exc}") from None
 
 
-def _positive_metres(text: str) -> float:
-    """argparse type of ``--max-tip-error``: a positive finite length in metres."""
+def _positive_float(text: str, what: str, positive: str) -> float:
+    """``text`` as a positive finite number, else an argparse error: "expected {what}" for
+    no number, "expected {positive}" for one out of range."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a length in metres, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive length in metres, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {positive}, got {text}")
     return value
+
+
+def _positive_metres(text: str) -> float:
+    """argparse type of ``--max-tip-error``: a positive finite length in metres."""
+    return _positive_float(text, "a length in metres", "a positive length in metres")
 
 
 def _positive_count(text: str) -> int:
@@ -176,13 +182,7 @@ def _cmd_design(args) -> int:
 
 def _positive_seconds(text: str) -> float:
     """argparse type of ``--step``: a positive finite number of seconds."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive finite step in s, got {text}")
-    return value
+    return _positive_float(text, "a number of seconds", "a positive finite step in s")
 
 
 #: Largest playback magnification: 1e6 draws a 1 µm deflection as 1 m already.
