@@ -54,7 +54,6 @@ from flexmm.dynamics.system import Plant, RobotSystem
 from flexmm.errors import ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
 from flexmm.model.robot import RobotModels
-from flexmm.spatial import exponential_block_many
 
 __all__ = [
     "ControllerTangent",
@@ -227,15 +226,15 @@ def _plant_terms_tangent(
         )
         for i in range(4):
             d[i] += imag_part(terms[i])
-    if not structural:
-        for rows in pert._six_dof:  # the exponential coordinates (linear in the wrench)
-            d[2][:, rows[:, None], rows] += 0.5 * exponential_block_many(d_rigid_force[:, rows])
+    if not structural:  # the exponential coordinates: linear in the wrench
+        pert._exponential_coordinates(d[2], d_rigid_force)
     return d[0], d[1], d[2], d[3]
 
 
 def _select(system: RobotSystem, d: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
-    k = system.perturbation.kept
-    return tuple(x[:, k[:, None], k] if x.ndim == 3 else x[:, k] for x in d)
+    """The perturbation coordinates' rows and columns (`PerturbationModel._select`)."""
+    terms = system.perturbation._select(*d)
+    return terms.M, terms.C, terms.K, terms.F
 
 
 def structural_tangent(
