@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import concurrent.futures
 import hashlib
-import io
 import json
 import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -54,6 +53,9 @@ from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.sidecar_edit import edit_sidecar
 from flexmm.model.spec import RobotSpec, load_spec, load_spec_text
 from flexmm.results import SimulationResult
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["DesignResult", "design_arm", "gradient_check", "write_design"]
 
@@ -360,8 +362,8 @@ def design_summary(result: DesignResult) -> dict[str, Any]:
     }
 
 
-def _figure(result: DesignResult) -> bytes:
-    from flexmm.plots import plot_tip_error
+def _figure(result: DesignResult) -> Figure:
+    from flexmm.plots import plot_tip_error  # matplotlib, only when a design is written
 
     fig = plot_tip_error(
         {
@@ -374,9 +376,7 @@ def _figure(result: DesignResult) -> bytes:
     if bound is not None:
         fig.axes[0].axhline(bound * 1e3, color="k", linestyle="--", linewidth=0.8, label="bound")
         fig.axes[0].legend(loc="best")
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120)
-    return buffer.getvalue()
+    return fig
 
 
 def write_design(result: DesignResult, out: str | Path) -> Path:
@@ -384,9 +384,11 @@ def write_design(result: DesignResult, out: str | Path) -> Path:
     the folder appears complete or not at all. Returns ``out``."""
     text = _sidecar_text(result)
     summary = json.dumps(design_summary(result), indent=2, default=float)
+    from flexmm.plots import save_figure
+
     figure = _figure(result)
     with staged_folder(out) as stage:
         write_file_atomically(stage / "design.toml", lambda f: f.write(text.encode("utf-8")))
         write_file_atomically(stage / "design.json", lambda f: f.write(summary.encode("utf-8")))
-        write_file_atomically(stage / "tip_error.png", lambda f: f.write(figure))
+        save_figure(figure, stage / "tip_error.png")  # atomic, like the others
     return Path(out)
