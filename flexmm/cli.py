@@ -6,11 +6,11 @@
     flexmm run CASE [--out DIR] [--spec FILE] [--model URDF] [--reference] [--html]
     flexmm modes [--pose B] [--joints clamped|controlled] [--base locked|suspension]
     flexmm report [--out flexmm-report]    the reproduction report
-    flexmm calibrate                        recompute the two calibrations
+    flexmm calibrate                        recompute the three calibrations
     flexmm cases                            list the cases
     flexmm init ROBOT --out FILE [--fixed-base] [--flexible all|LINK,...] [--tip-link LINK]
                 [--vehicle-link LINK] [--force]   a first sidecar for any URDF robot
-    flexmm design --case S4 --max-tip-error M --out D [--spec FILE] [--variables ...]
+    flexmm design --case S4|S5 --max-tip-error M --out D [--spec FILE] [--variables ...]
                 [--starts N]      the lightest tubes within the bound (D/design.toml, .json)
 
 Exit codes: 0 success, 2 bad input, 3 numerical failure, 1 internal error (a bug), 130
@@ -129,16 +129,16 @@ def _cmd_design(args) -> int:
     spec = _load(args.spec, None)
     if args.case not in CASES:
         raise FlexmmError(f"unknown case '{args.case}' (known: {', '.join(CASES)})")
-    if not CASES[args.case].locked or not CASES[args.case].flexible:
+    case = CASES[args.case]
+    if not case.flexible or case.suspension_law is not None:
         raise FlexmmError(
-            f"--case {args.case}: flexmm design needs a flexible case with a locked vehicle "
-            "(S3 or S4): on the suspension the vehicle's nominal path moves with the design, "
-            "a dependence its sensitivities do not carry yet"
+            f"--case {args.case}: flexmm design needs a flexible case on linear equations "
+            "(S3, S4 or S5)"
         )
     if args.controller != "pd":
         raise FlexmmError(
             f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
-            "('pd'); the controllers beyond the paper act on the vehicle, which S3 and S4 lock"
+            "('pd'); the controllers beyond the paper are not differentiated yet"
         )
     variables = [v for item in args.variables for v in item.split(",") if v] or ["tubes"]
     from flexmm.design import design_variables
@@ -378,6 +378,7 @@ def _cmd_modes(args) -> int:
 def _cmd_calibrate(args) -> int:
     from flexmm.studies.cases import (
         CALIBRATIONS,
+        calibrate_corner_geometry,
         calibrate_design_rule,
         calibrate_reported_errors,
         write_calibration,
@@ -390,13 +391,32 @@ def _cmd_calibrate(args) -> int:
     stiffness = calibrate_reported_errors(spec)
     print(f"reported_errors: joint rotational stiffness {stiffness:.4g} N·m/rad (S4 = 12 mm)")
     source = f"flexmm calibrate on {spec.file}"
-    found = (
-        dataclasses.replace(CALIBRATIONS["design_rule"], youngs_modulus=modulus),
-        dataclasses.replace(CALIBRATIONS["reported_errors"], joint_rotational_stiffness=stiffness),
+    reported = dataclasses.replace(
+        CALIBRATIONS["reported_errors"], joint_rotational_stiffness=stiffness
     )
-    for calibration in found:
+    found = [
+        ("S4", dataclasses.replace(CALIBRATIONS["design_rule"], youngs_modulus=modulus)),
+        ("S4", reported),
+    ]
+    if spec.suspension.model == "targets" and spec.suspension.corners:
+        progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+        scale = calibrate_corner_geometry(spec, links=reported, progress=progress)
+        wheelbase, track = spec.suspension.footprint
+        print(
+            f"corner_geometry: corner footprint x {scale:.5g} (wheelbase {scale * wheelbase:.4g} "
+            f"m, track {scale * track:.4g} m; S5 = 250 mm)"
+        )
+        corner = dataclasses.replace(
+            CALIBRATIONS["corner_geometry"],
+            joint_rotational_stiffness=stiffness,
+            corner_scale=scale,
+        )
+        found.append(("S5", corner))
+    else:
+        print("corner_geometry: skipped (the spec's suspension has no corner springs)")
+    for case, calibration in found:
         path = write_calibration(calibration, out / f"{calibration.name}.toml", source=source)
-        print(f"  written to {path}: flexmm run S4 --spec {spec.file} --calibration {path}")
+        print(f"  written to {path}: flexmm run {case} --spec {spec.file} --calibration {path}")
     return 0
 
 
@@ -754,7 +774,7 @@ def _parser() -> argparse.ArgumentParser:
     design = sub.add_parser(
         "design", help="the lightest tubes that keep a case's tip error within a bound"
     )
-    design.add_argument("--case", default="S4", help="S3 or S4 (default: %(default)s)")
+    design.add_argument("--case", default="S4", help="S3, S4 or S5 (default: %(default)s)")
     design.add_argument(
         "--max-tip-error",
         type=_positive_metres,
@@ -774,7 +794,9 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         help="design variables: tubes, LINK.outer_diameter, LINK.wall, LINK.density, "
         "LINK.youngs_modulus, LINK.joint_stiffness, density, youngs_modulus, "
-        "control.bandwidth (default: tubes, every flexible link's diameter and wall)",
+        "control.bandwidth; on the suspension (S5) also vehicle.suspension.frequency_x "
+        "(_y, _z), vehicle.suspension.wheelbase, vehicle.suspension.track (default: tubes, "
+        "every flexible link's diameter and wall)",
     )
     design.add_argument(
         "--starts",
@@ -797,14 +819,18 @@ def _parser() -> argparse.ArgumentParser:
     design.set_defaults(func=_cmd_design)
 
     calibrate = sub.add_parser(
-        "calibrate", help="recompute the two calibrations and write them as calibration files"
+        "calibrate",
+        help="recompute the three calibrations and write them as calibration files",
     )
     calibrate.add_argument("--spec", default=None, help="sidecar TOML (default: the paper's)")
     calibrate.add_argument(
         "--out",
         default="flexmm-calibration",
-        help="folder for design_rule.toml and reported_errors.toml, which 'flexmm run "
-        "--calibration FILE' reads (default: %(default)s)",
+        help="folder for design_rule.toml, reported_errors.toml and corner_geometry.toml, "
+        "which 'flexmm run --calibration FILE' reads (default: %(default)s)",
+    )
+    calibrate.add_argument(
+        "--quiet", action="store_true", help="no progress output (default: progress on stderr)"
     )
     calibrate.set_defaults(func=_cmd_calibrate)
     return parser

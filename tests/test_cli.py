@@ -170,11 +170,22 @@ def test_calibrate_writes_files_that_run_accepts(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(cases, "calibrate_design_rule", lambda spec: 6.2e11)
     monkeypatch.setattr(cases, "calibrate_reported_errors", lambda spec: 2.46e5)
-    assert main(["calibrate", "--out", str(tmp_path / "cal")]) == 0
+    fitted_links = []
+
+    def corner_geometry(spec, *, links, progress=None):
+        fitted_links.append(links)
+        return 0.45
+
+    monkeypatch.setattr(cases, "calibrate_corner_geometry", corner_geometry)
+    assert main(["calibrate", "--quiet", "--out", str(tmp_path / "cal")]) == 0
     written = tmp_path / "cal" / "reported_errors.toml"
     assert written.is_file() and str(written) in capsys.readouterr().out
     loaded = cases.load_calibration(written)
     assert loaded.joint_rotational_stiffness == 2.46e5 and loaded.youngs_modulus == 69e9
+    # the corner geometry is fitted on the links just calibrated, and written as a third file
+    assert fitted_links[0].joint_rotational_stiffness == 2.46e5
+    corner = cases.load_calibration(tmp_path / "cal" / "corner_geometry.toml")
+    assert corner.corner_scale == 0.45 and corner.joint_rotational_stiffness == 2.46e5
     out = tmp_path / "run"
     assert main(["run", "S4", "--calibration", str(written), "--quiet", "--out", str(out)]) == 0
     assert abs(load_result(out / "S4").max_tip_error - 0.01198) < 5e-5

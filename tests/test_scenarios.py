@@ -53,6 +53,19 @@ def test_calibrations_still_meet_their_targets(paper_spec):
     assert s4.max_tip_error == pytest.approx(0.012, rel=0.02)
 
 
+def test_the_corner_geometry_calibration_gives_s5_the_papers_250_mm(paper_spec):
+    """corner_geometry: the reported_errors links, the suspension corners' footprint scaled
+    (CORNER_GEOMETRY_SCALE, 4 digits) so that S5 = the paper's 250 mm (0.1 %); S4 is the
+    reported_errors one (the vehicle is locked there, its corners do nothing)."""
+    from flexmm.studies.cases import CORNER_GEOMETRY_SCALE, calibrated_spec
+
+    s5 = run_case("S5", paper_spec, calibration="corner_geometry")
+    assert s5.max_tip_error == pytest.approx(0.25, rel=1e-3)
+    spec = calibrated_spec(paper_spec, "corner_geometry")
+    wheelbase, track = spec.suspension.footprint
+    assert (wheelbase, track) == pytest.approx((CORNER_GEOMETRY_SCALE, 2 * CORNER_GEOMETRY_SCALE))
+
+
 @pytest.mark.parametrize("calibration", ["design_rule", "reported_errors"])
 def test_tip_errors_grow_from_s3_to_s4_to_s5(calibration, paper_spec):
     """Flexing alone < flexing under gravity < flexing on the rocking vehicle (paper §4)."""

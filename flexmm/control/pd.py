@@ -156,12 +156,13 @@ def pd_tangent(
         if moved is None or controller.feedforward_kind == "none":
             return np.zeros((len(times), n))
         commands = trajectory.many(times)
-        return (
+        return cast(
+            np.ndarray,
             np.asarray(
                 moved.feedforward_many(times, *commands)
                 - controller.feedforward_many(times, *commands)
             )
-            / tangent.scale
+            / tangent.scale,
         )
 
     return ControllerTangent(gain_q, gain_v, feedforward)

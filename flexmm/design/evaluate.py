@@ -154,7 +154,9 @@ def evaluate(
     d_torque = np.zeros((count, joints, len(variables)))
     for i, variable in enumerate(variables if derivatives else ()):
         seeds = variable.seeds()
-        tangent = plant_tangent(system.plant, seeds.links)
+        tangent = plant_tangent(
+            system.plant, seeds.links, variable.suspension_direction(system.spec)
+        )
         assert system.controller is not None
         controller = pd_tangent(system.controller, system.plant, tangent, seeds.bandwidth)  # type: ignore[arg-type]
         sensitivity = run.derivative(tangent, controller)

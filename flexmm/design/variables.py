@@ -5,7 +5,11 @@ link's tube; the other stays when one changes), ``LINK.density`` and
 ``LINK.youngs_modulus`` (its material; ``density`` and ``youngs_modulus`` alone: every
 flexible link's), ``LINK.joint_stiffness`` (the rotational stiffness of the link's joint
 about its three axes, N·m/rad; its translations stay) and ``control.bandwidth`` (the PD's,
-Hz). ``tubes`` stands for every flexible link's outer diameter and wall.
+Hz). ``tubes`` stands for every flexible link's outer diameter and wall. On the suspension:
+``vehicle.suspension.frequency_x`` (``_y``, ``_z``), its frequency targets (Hz), and
+``vehicle.suspension.wheelbase`` and ``vehicle.suspension.track``, the corners' extent along
+the vehicle's x and y axes (m; the corners move about the footprint's centre,
+`SuspensionSpec.with_footprint`).
 
 A link whose tube is designed carries its nonstructural part (`urdf_tube`): `prepared_spec`
 takes the sidecar's tube as the one the URDF link's inertial includes, so the link's mass
@@ -24,8 +28,9 @@ from dataclasses import dataclass, field
 from typing import Any, cast
 
 from flexmm.dynamics.flexible import LinkSeed
+from flexmm.dynamics.sensitivity import SuspensionDirection
 from flexmm.errors import SpecError
-from flexmm.model.spec import FlexibleLinkSpec, RobotSpec
+from flexmm.model.spec import FlexibleLinkSpec, RobotSpec, SuspensionSpec
 
 __all__ = [
     "MANUFACTURING_BOUNDS",
@@ -45,6 +50,8 @@ MANUFACTURING_BOUNDS: dict[str, tuple[float, float]] = {
     "youngs_modulus": (4e10, 4e11),  # Pa (magnesium to high-modulus CFRP)
     "joint_stiffness": (1e4, 1e8),  # N·m/rad
     "bandwidth": (1.0, 50.0),  # Hz
+    "frequency": (0.5, 30.0),  # Hz (a soft ride 0.5-2 Hz to stiff solid tyres' tens of Hz)
+    "footprint": (0.2, 5.0),  # m (a hand truck's axle to a lorry's wheelbase)
 }
 _UNITS = {
     "outer_diameter": "m",
@@ -53,6 +60,15 @@ _UNITS = {
     "youngs_modulus": "Pa",
     "joint_stiffness": "N·m/rad",
     "bandwidth": "Hz",
+    "frequency": "Hz",
+    "footprint": "m",
+}
+_SUSPENSION = {
+    "vehicle.suspension.frequency_x": "frequency",
+    "vehicle.suspension.frequency_y": "frequency",
+    "vehicle.suspension.frequency_z": "frequency",
+    "vehicle.suspension.wheelbase": "footprint",
+    "vehicle.suspension.track": "footprint",
 }
 _LINK_KINDS = ("outer_diameter", "wall", "density", "youngs_modulus", "joint_stiffness")
 
@@ -72,7 +88,7 @@ class DesignVariable:
     Attributes:
         name: e.g. "link2.outer_diameter", "density", "control.bandwidth".
         kind: one of `MANUFACTURING_BOUNDS`' keys.
-        links: the flexible links it changes (empty for the bandwidth).
+        links: the flexible links it changes (empty for the bandwidth and the suspension).
         lower, upper: its bounds (SI).
     """
 
@@ -90,6 +106,10 @@ class DesignVariable:
         """Its value in ``spec`` (the first link's for a material variable of all links)."""
         if self.kind == "bandwidth":
             return spec.control.bandwidth
+        if self.kind == "frequency":
+            return float(getattr(spec.suspension, self._key))
+        if self.kind == "footprint":
+            return spec.suspension.footprint[("wheelbase", "track").index(self._key)]
         link = _link(spec, self.links[0])
         if self.kind == "outer_diameter":
             return link.outer_diameter
@@ -106,6 +126,8 @@ class DesignVariable:
             return dataclasses.replace(
                 spec, control=dataclasses.replace(spec.control, bandwidth=float(value))
             )
+        if self.kind in ("frequency", "footprint"):
+            return dataclasses.replace(spec, suspension=self._suspension_at(spec, float(value)))
         links = []
         for f in spec.flexible:
             if f.link in self.links:
@@ -113,8 +135,31 @@ class DesignVariable:
             links.append(f)
         return dataclasses.replace(spec, flexible=tuple(links))
 
+    @property
+    def _key(self) -> str:
+        return self.name.rpartition(".")[2]
+
+    def _suspension_at(self, spec: RobotSpec, value: float) -> SuspensionSpec:
+        susp = spec.suspension
+        if self.kind == "frequency":
+            return dataclasses.replace(susp, **cast(dict[str, Any], {self._key: value}))
+        wheelbase, track = susp.footprint
+        if self._key == "wheelbase":
+            return susp.with_footprint(value, track)
+        return susp.with_footprint(wheelbase, value)
+
+    def suspension_direction(self, spec: RobotSpec) -> SuspensionDirection | None:
+        """The suspension's direction of a unit change (None: not a suspension variable)."""
+        if self.kind not in ("frequency", "footprint"):
+            return None
+        value = self.value(spec)
+        return SuspensionDirection(lambda t: self._suspension_at(spec, value + t), value)
+
     def seeds(self) -> Seeds:
-        """The direction of a unit change of this variable."""
+        """The direction of a unit change of this variable (the links' and the bandwidth's;
+        a suspension variable's: `suspension_direction`)."""
+        if self.kind in ("frequency", "footprint"):
+            return Seeds()
         if self.kind == "bandwidth":
             return Seeds(bandwidth=1.0)
         seed = {
@@ -181,8 +226,27 @@ def design_variables(
 def _variable(spec: RobotSpec, name: str) -> DesignVariable:
     known = (
         "tubes, control.bandwidth, density, youngs_modulus, LINK.outer_diameter, LINK.wall, "
-        "LINK.density, LINK.youngs_modulus, LINK.joint_stiffness"
+        "LINK.density, LINK.youngs_modulus, LINK.joint_stiffness, " + ", ".join(_SUSPENSION)
     )
+    if name in _SUSPENSION:
+        susp = spec.suspension
+        if susp.model != "targets" or not susp.corners:
+            raise SpecError(
+                str(spec.file),
+                "vehicle.suspension",
+                f"a suspension by frequency targets on corners for the variable {name} "
+                f"(model = {susp.model!r}, {len(susp.corners)} corners)",
+            )
+        kind = _SUSPENSION[name]
+        if kind == "footprint":
+            size = susp.footprint[("wheelbase", "track").index(name.rpartition(".")[2])]
+            if size <= 0:
+                raise SpecError(
+                    str(spec.file),
+                    "vehicle.suspension.corners",
+                    f"corners spread along the vehicle's axis of {name}",
+                )
+        return DesignVariable(name, kind, (), *MANUFACTURING_BOUNDS[kind])
     if name == "control.bandwidth":
         return DesignVariable(name, "bandwidth", (), *MANUFACTURING_BOUNDS["bandwidth"])
     if name in ("density", "youngs_modulus"):

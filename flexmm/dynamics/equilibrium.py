@@ -37,37 +37,51 @@ def vehicle_equilibrium(
     model = models.floating
     data = model.createData()
     q = models.configuration(False, joints, None if q_start is None else q_start[:7])
-    scale = 1.0
-    residual = np.zeros(6)
-    step_size = np.inf
-    for _ in range(max_iter):
-        placement = pin.XYZQUATToSE3(q[:7])
+
+    def residual_at(q: np.ndarray) -> tuple[np.ndarray, float]:
         gravity = pin.computeGeneralizedGravity(model, data, q)[:6]
-        residual = gravity - suspension.wrench(placement, np.zeros(6))
-        # Converged relative to the weight carried, whatever the first guess was.
-        scale = max(scale, float(np.abs(gravity).max()))
-        if np.abs(residual).max() <= tol * scale:
-            return q
-        if step_size < 1e-13:  # the last step was at round-off: as converged as it can be
-            return q
+        wrench = suspension.wrench(pin.XYZQUATToSE3(q[:7]), np.zeros(6))
+        return gravity - wrench, float(np.abs(gravity).max())
+
+    residual, weight = residual_at(q)
+    scale = max(1.0, weight)  # converged relative to the weight carried, whatever the guess
+    for iteration in range(max_iter):
+        # Converged: one Newton step more takes the error from the tolerance to round-off,
+        # so that the rest is a smooth function of the robot (not of where Newton stopped):
+        # the design sensitivities difference it (`flexmm.dynamics.sensitivity`).
+        converged = bool(np.abs(residual).max() <= tol * scale)
         dg_dq = pin.computeGeneralizedGravityDerivatives(model, data, q)
-        tangent = np.asarray(dg_dq)[:6, :6] + suspension.stiffness_at(placement)
+        tangent = np.asarray(dg_dq)[:6, :6] + suspension.stiffness_at(pin.XYZQUATToSE3(q[:7]))
         try:
             delta = -np.linalg.solve(tangent, residual)
         except np.linalg.LinAlgError as exc:
             raise DivergenceError(
                 0.0,
-                _,
+                iteration,
                 "vehicle pose",
                 float(np.abs(residual).max()),
                 "the vehicle has no stable rest on its suspension (it tips over): the "
                 "suspension is too soft to carry the robot",
                 what="vehicle equilibrium (Newton)",
             ) from exc
-        step_size = float(np.abs(delta).max())
         step = np.zeros(model.nv)
         step[:6] = delta
-        q = pin.integrate(model, q, step)
+        # Far from the rest a full step can overshoot to a tilt where gravity overturns the
+        # springs and Newton runs away (soft tilt: small corner footprints): the step is
+        # halved until the residual falls.
+        length = 1.0
+        while True:
+            trial = pin.integrate(model, q, length * step)
+            trial_residual, weight = residual_at(trial)
+            falls = np.linalg.norm(trial_residual) < np.linalg.norm(residual)
+            if converged or falls or length <= 2.0**-20:
+                break
+            length /= 2
+        q, residual = trial, trial_residual
+        scale = max(scale, weight)
+        # the step at round-off: as converged as it can be
+        if converged or length * float(np.abs(delta).max()) < 1e-13:
+            return np.asarray(q, dtype=float)
     raise DivergenceError(
         0.0,
         max_iter,

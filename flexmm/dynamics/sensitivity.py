@@ -26,9 +26,21 @@ q_k = q_n,k ⊕ x_k has ė_k = u_kᵀ J_tip(q_k) J_⊕(q_n,k, x_k) ẋ_k (u the 
 J_⊕ Pinocchio's dIntegrate), the joint torques τ = τ_ff − G_q x − G_v v have
 τ̇ = τ̇_ff − Ġ_q x − G_q ẋ − Ġ_v v − G_v v̇.
 
-Scope: a locked vehicle (on the suspension the vehicle's nominal path moves with the design,
-a dependence not differentiated here: refused with that reason), a controller without
-sensor states, linear terms only.
+On the suspension the vehicle's part of the plant moves with the design too: the suspension
+is designed for the robot's mass (its corner springs meet the frequency targets) and the
+vehicle's nominal path is its static equilibrium along the command. Both are solutions of
+nonlinear equations (Newton to round-off), and the terms depend on the path through
+Pinocchio's kinematics and dynamics, so this part is the one not differentiated
+analytically: the terms T(p, vehicle(p + t)) of the plant with the links at the design
+and the vehicle (suspension design, rest, path) rebuilt at p + t are differentiated in t by
+the fourth-order central stencil (−T₂ + 8T₁ − 8T₋₁ + T₋₂) / 12t, t = `VEHICLE_STEP` of the
+parameter's scale, and so is the tip error's dependence on the nominal path (`VehicleTangent`).
+The stencil's truncation is O(t⁴) (1e-12 relative at t = 1e-3) and its round-off the
+vehicle's Newton tolerances over t (1e-13 / 1e-3 = 1e-10): far below the 1e-6 the tests
+ask against central differences of whole runs. The march's derivative stays exact.
+
+Scope: a controller without sensor states, linear terms only, gravity on when the vehicle is
+on its suspension.
 """
 
 from __future__ import annotations
@@ -48,18 +60,25 @@ from flexmm.dynamics.flexible import (
     flexible_link_terms,
     link_tangent,
 )
-from flexmm.dynamics.perturbation import TermHistory
-from flexmm.dynamics.simulate import static_equilibrium, term_history
-from flexmm.dynamics.system import Plant, RobotSystem
+from flexmm.dynamics.nominal import NominalMotion
+from flexmm.dynamics.nonlinear import nonlinear_forces
+from flexmm.dynamics.perturbation import PerturbationModel, TermHistory
+from flexmm.dynamics.simulate import result_from_configurations, static_equilibrium, term_history
+from flexmm.dynamics.system import Plant, RobotSystem, vehicle_motion
 from flexmm.errors import ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
 from flexmm.model.robot import RobotModels
+from flexmm.model.spec import SuspensionSpec
+from flexmm.spatial import skew
 
 __all__ = [
+    "VEHICLE_STEP",
     "ControllerTangent",
     "MarchSensitivity",
     "PlantTangent",
     "SensitivityRun",
+    "SuspensionDirection",
+    "VehicleTangent",
     "dynamic_parameters",
     "lowest_frequency_tangent",
     "plant_tangent",
@@ -70,6 +89,10 @@ __all__ = [
 _BETA, _GAMMA = 0.25, 0.5
 # s π̇ is this fraction of π (the inertial parameters' finite difference, exact by linearity)
 _INERTIA_STEP = 0.1
+#: t of the vehicle's stencil, relative to the parameter's scale (module docstring)
+VEHICLE_STEP = 1e-3
+# the fourth-order central stencil of a first derivative: offsets (in t) and weights (× 1/t)
+_STENCIL = ((-2.0, 1.0 / 12.0), (-1.0, -8.0 / 12.0), (1.0, 8.0 / 12.0), (2.0, -1.0 / 12.0))
 
 
 def dynamic_parameters(rigid_mass: np.ndarray) -> np.ndarray:
@@ -86,6 +109,52 @@ def dynamic_parameters(rigid_mass: np.ndarray) -> np.ndarray:
     return np.array([mass, *moment, i[0, 0], i[0, 1], i[1, 1], i[0, 2], i[1, 2], i[2, 2]])
 
 
+@dataclass(frozen=True)
+class SuspensionDirection:
+    """A design direction of the suspension itself (a frequency target, the corners).
+
+    Attributes:
+        at: ``t -> SuspensionSpec`` of the design moved by t along the direction (t in the
+            parameter's unit; ``at(0)`` is the plant's).
+        scale: the parameter's magnitude, in its unit (the stencil's t is `VEHICLE_STEP` of
+            it).
+    """
+
+    at: Callable[[float], SuspensionSpec]
+    scale: float
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleTangent:
+    """The vehicle's part of a plant moved along a design direction (module docstring): the
+    plant's equations (no controller) with the links as designed and the vehicle (suspension
+    design, rest, path) rebuilt at p + j t for the stencil's offsets j.
+
+    Attributes:
+        perturbations: the plant's equations at each offset; step: t.
+    """
+
+    perturbations: tuple[PerturbationModel, ...]
+    step: float
+
+    def terms(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
+        """d(M, C, K, F) of the plant's (selected) terms at ``times`` through the vehicle."""
+        out: list[np.ndarray] | None = None
+        for pert, (_, weight) in zip(self.perturbations, _STENCIL, strict=True):
+            h = pert.history(times)
+            parts = [weight / self.step * a for a in (h.M, h.C, h.K, h.F)]
+            out = parts if out is None else [a + b for a, b in zip(out, parts, strict=True)]
+        assert out is not None
+        return tuple(out)
+
+    def nominals(self) -> tuple[tuple[NominalMotion, float], ...]:
+        """Each offset's nominal motion with its weight (× 1/t)."""
+        return tuple(
+            (pert.nominal, weight / self.step)
+            for pert, (_, weight) in zip(self.perturbations, _STENCIL, strict=True)
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class PlantTangent:
     """A plant's derivative along one design direction.
@@ -95,27 +164,80 @@ class PlantTangent:
         models: the flexible (or rigid) models with π + s π̇ for the links whose inertia
             changes (None: no inertia changes); rigid_models: the same of the rigid models.
         scale: s.
+        vehicle: the vehicle's part on the suspension (None: locked, or nothing of the
+            vehicle moves).
     """
 
     links: tuple[LinkTangent | None, ...]
     models: RobotModels | None
     rigid_models: RobotModels | None
     scale: float
+    vehicle: VehicleTangent | None = None
 
 
-def _refuse(plant: Plant) -> None:
-    if not plant.locked:
+def vehicle_tangent(
+    plant: Plant,
+    inertias: Mapping[str, tuple[pin.Inertia, np.ndarray]],
+    suspension: SuspensionDirection | None = None,
+) -> VehicleTangent | None:
+    """The vehicle's part (`VehicleTangent`) of the direction that moves the links' inertial
+    parameters by ``inertias`` ``{link: (inertia, dπ)}`` and the suspension by
+    ``suspension``; None when locked or when neither is given."""
+    if plant.locked or (not inertias and suspension is None):
+        return None
+    if not plant.gravity:
         raise ModelError(
-            "design sensitivities need a locked vehicle: on the suspension the vehicle's "
-            "nominal path (its equilibrium along the motion) moves with the design, a "
-            "dependence flexmm does not differentiate"
+            "design sensitivities on the suspension need gravity on (the suspension is "
+            "designed and loaded by it)"
         )
+    scales = [
+        np.linalg.norm(i.toDynamicParameters()) / np.linalg.norm(d) for i, d in inertias.values()
+    ]
+    if suspension is not None:
+        scales.append(abs(suspension.scale))
+    step = VEHICLE_STEP * min(scales)
+    spec = plant.spec
+    perturbations = []
+    for offset, _ in _STENCIL:
+        t = offset * step
+        moved = {
+            link: (
+                inertia,
+                pin.Inertia.FromDynamicParameters(inertia.toDynamicParameters() + t * d),
+            )
+            for link, (inertia, d) in inertias.items()
+        }
+        hardware = plant.rigid_models.with_link_inertias(moved) if moved else plant.rigid_models
+        models = plant.models.with_link_inertias(moved) if moved else plant.models
+        moved_spec = spec
+        if suspension is not None:
+            moved_spec = dataclasses.replace(spec, suspension=suspension.at(t))
+        design, pose, path = vehicle_motion(
+            moved_spec, plant.options, hardware, models, plant.trajectory, plant.t_end
+        )
+        assert design is not None  # on the suspension
+        nominal = NominalMotion(plant.models, False, plant.trajectory, pose, path)
+        perturbations.append(
+            PerturbationModel(
+                nominal,
+                design.suspension,
+                None,
+                plant.flexible,
+                geometric_stiffening=plant.options.geometric_stiffening,
+            )
+        )
+    return VehicleTangent(tuple(perturbations), float(step))
 
 
-def plant_tangent(plant: Plant, seeds: Mapping[str, LinkSeed]) -> PlantTangent:
+def plant_tangent(
+    plant: Plant,
+    seeds: Mapping[str, LinkSeed],
+    suspension: SuspensionDirection | None = None,
+) -> PlantTangent:
     """The plant's derivative for the flexible links' seeds ``{link: LinkSeed}`` (links not
-    named do not change)."""
-    _refuse(plant)
+    named do not change) and, on the suspension, the suspension's own direction."""
+    if suspension is not None and plant.locked:
+        raise ModelError("a suspension design parameter needs a run on the suspension")
     setup = plant.flexible
     names = set() if setup is None else {item.link.name for item in setup.attachments}
     unknown = sorted(set(seeds) - names)
@@ -125,7 +247,7 @@ def plant_tangent(plant: Plant, seeds: Mapping[str, LinkSeed]) -> PlantTangent:
             f"{sorted(names) or 'none'})"
         )
     if setup is None:
-        return PlantTangent((), None, None, 1.0)
+        return PlantTangent((), None, None, 1.0, vehicle_tangent(plant, {}, suspension))
     tangents: list[LinkTangent | None] = []
     changes: dict[str, tuple[pin.Inertia, np.ndarray]] = {}
     for item in setup.attachments:
@@ -140,8 +262,9 @@ def plant_tangent(plant: Plant, seeds: Mapping[str, LinkSeed]) -> PlantTangent:
             props = item.link.body.mass_properties()
             inertia = pin.Inertia(props.mass, props.center_of_mass, props.inertia)
             changes[item.link.name] = (inertia, d_params)
+    vehicle = vehicle_tangent(plant, changes, suspension)
     if not changes:
-        return PlantTangent(tuple(tangents), None, None, 1.0)
+        return PlantTangent(tuple(tangents), None, None, 1.0, vehicle)
     scale = _INERTIA_STEP * min(
         np.linalg.norm(i.toDynamicParameters()) / np.linalg.norm(d) for i, d in changes.values()
     )
@@ -157,6 +280,7 @@ def plant_tangent(plant: Plant, seeds: Mapping[str, LinkSeed]) -> PlantTangent:
         plant.models.with_link_inertias(moved),
         plant.rigid_models.with_link_inertias(moved),
         float(scale),
+        vehicle,
     )
 
 
@@ -203,7 +327,7 @@ def _plant_terms_tangent(
     ]
     wrenches = [np.zeros_like(kin.interface_wrench) for kin in kinematics]
     if tangent.models is not None:
-        moved = pert._rigid_many(states, tangent.models.model(True))
+        moved = pert._rigid_many(states, tangent.models.model(system.locked))
         for i in range(4):
             d[i] = (moved[i] - (mass, damping, stiffness, force)[i]) / tangent.scale
         wrenches = [
@@ -263,6 +387,11 @@ def _history_tangent(
         mass, damping, stiffness, force = _select(
             system, _plant_terms_tangent(system, tangent, times, rigid=rigid)
         )
+        if tangent.vehicle is not None:
+            for total, part in zip(
+                (mass, damping, stiffness, force), tangent.vehicle.terms(times), strict=True
+            ):
+                total += part
         feedforward = np.zeros((count, nj))
         gain_q = np.zeros((count, nj, layout.size))
         gain_v = np.zeros((count, nj, layout.size))
@@ -305,12 +434,16 @@ class SensitivityRun:
     """
 
     def __init__(self, system: RobotSystem, step: float | None = None):
-        _refuse(system.plant)
         if system.controller is None:
             raise ModelError("design sensitivities need a controller (the joints are prescribed)")
         if system.controller.sensor_terms(system.perturbation, np.zeros(1)) is not None:
             raise ModelError(
                 "design sensitivities: a controller with sensor states is not supported"
+            )
+        if nonlinear_forces(system, np.zeros(1)):
+            raise ModelError(
+                "design sensitivities are of the linear equations: a nonlinear suspension "
+                "law or controller term is not supported (vehicle.suspension.nonlinear)"
             )
         self.system = system
         self.step = float(system.spec.simulation.step if step is None else step)
@@ -331,7 +464,7 @@ class SensitivityRun:
             - np.einsum("njc,nc->nj", terms.gain_q, self.x)
             - np.einsum("njc,nc->nj", terms.gain_v, self.v)
         )
-        self.tip_error, self._tip_rows = self._tip()
+        self.tip_error, self._tip_rows, self._tip_start_rows = self._tip()
         self._rigid_cache: dict[bytes, _Rigid] = {}
 
     def _rigid(self, times: np.ndarray) -> _Rigid:
@@ -376,36 +509,83 @@ class SensitivityRun:
             xs[k], vs[k], accs[k] = x, v, a
         return xs, vs, accs
 
-    def _tip(self) -> tuple[np.ndarray, np.ndarray]:
-        """The tip error (steps,) and its rows u_kᵀ J_tip J_⊕ S (steps, n)."""
+    def _configurations(self, nominal: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """q_k = q_n,k ⊕ S x_k (steps, nq) of nominal configurations and coordinates."""
+        pert = self.system.perturbation
+        model = pert.model
+        select = np.zeros((pert.n_full, pert.size))
+        select[pert.kept, np.arange(pert.size)] = 1.0
+        deltas = x @ select[: model.nv].T
+        return np.array([pin.integrate(model, q, d) for q, d in zip(nominal, deltas, strict=True)])
+
+    def _tip_errors(self, nominal: np.ndarray) -> np.ndarray:
+        """The engine's tip error (`flexmm.dynamics.simulate.result_from_configurations`) of
+        the run's coordinates about ``nominal`` configurations (steps, nq)."""
+        configurations = self._configurations(nominal, self.x)
+        torque = np.zeros((len(self.times), self.system.models.n_joints))
+        return result_from_configurations(
+            self.system, self.times, configurations, torque, {}
+        ).tip_error
+
+    def _tip(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tip error (steps,), its rows u_kᵀ J_tip J_⊕ S (steps, n) on x_k and, on the
+        suspension, its rows on x₀ (the commanded tip rides on the vehicle's pose at t = 0:
+        c_k = R₀ l_k + p₀, dc_k = R₀ (dv₀ − [l_k]× dω₀), (dv₀, dω₀) the base's local twist)."""
         system = self.system
         pert = system.perturbation
-        models, model = system.models, pert.model
+        model = pert.model
         data = model.createData()
-        tip = models.tip_frame(True)
+        tip = system.models.tip_frame(system.locked)
         nominal = system.nominal.configurations(self.times)
-        target = system.tip_reference.many(self.times)[0]
-        q_ref = models.configuration(True, target[0])
+        errors = self._tip_errors(nominal)
         nv = model.nv
         select = np.zeros((pert.n_full, pert.size))
         select[pert.kept, np.arange(pert.size)] = 1.0
         select = select[:nv]
-        errors = np.zeros(len(self.times))
+        configurations = self._configurations(nominal, self.x)
+        commanded = self._commanded_tips()
         rows = np.zeros((len(self.times), pert.size))
-        for k in range(len(self.times)):
-            models.set_joints(True, q_ref, target[k])
-            pin.forwardKinematics(model, data, q_ref)
-            commanded = pin.updateFramePlacement(model, data, tip).translation.copy()
-            delta = select @ self.x[k]
-            q = pin.integrate(model, nominal[k], delta)
+        start_rows = np.zeros((len(self.times), pert.size))
+        start_map = None
+        if not system.locked:  # the base's twist at t = 0 per unit of x₀ (6, n)
+            delta = select @ self.x[0]
+            start_map = (pin.dIntegrate(model, nominal[0], delta, pin.ARG1) @ select)[:6]
+            origin = pin.XYZQUATToSE3(configurations[0][:7])
+        for k, q in enumerate(configurations):
             jacobian = pin.computeFrameJacobian(model, data, q, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
-            actual = data.oMf[tip].translation
-            error = actual - commanded
-            errors[k] = np.linalg.norm(error)
-            if errors[k] > 0.0:
-                j_int = pin.dIntegrate(model, nominal[k], delta, pin.ARG1)
-                rows[k] = (error / errors[k]) @ jacobian @ j_int @ select
-        return errors, rows
+            error = data.oMf[tip].translation - commanded[k]
+            if errors[k] <= 0.0:
+                continue
+            u = error / errors[k]
+            j_int = pin.dIntegrate(model, nominal[k], select @ self.x[k], pin.ARG1)
+            rows[k] = u @ jacobian @ j_int @ select
+            if start_map is not None:
+                local = self._tip_local[k]
+                carried = origin.rotation @ np.hstack([np.eye(3), -skew(local)])
+                start_rows[k] = -u @ carried @ start_map
+        return errors, rows, start_rows
+
+    def _commanded_tips(self) -> np.ndarray:
+        """The commanded tip (steps, 3), world frame (`result_from_configurations`); keeps its
+        vehicle-frame part l_k as ``_tip_local``."""
+        system = self.system
+        models, locked = system.models, system.locked
+        model = models.model(locked)
+        data = model.createData()
+        tip = models.tip_frame(locked)
+        target = system.tip_reference.many(self.times)[0]
+        q_ref = models.configuration(locked, target[0])
+        local = np.zeros((len(self.times), 3))
+        for k in range(len(self.times)):
+            models.set_joints(locked, q_ref, target[k])
+            pin.forwardKinematics(model, data, q_ref)
+            local[k] = pin.updateFramePlacement(model, data, tip).translation
+        self._tip_local = local
+        if locked:
+            return local
+        nominal = system.nominal.configurations(self.times[:1])
+        origin = pin.XYZQUATToSE3(self._configurations(nominal, self.x[:1])[0][:7])
+        return np.asarray(local @ origin.rotation.T + origin.translation, dtype=float)
 
     def derivative(
         self, tangent: PlantTangent, controller: ControllerTangent | None
@@ -435,7 +615,12 @@ class SensitivityRun:
             - np.einsum("njc,nc->nj", d.gain_v, self.v)
             - np.einsum("njc,nc->nj", terms.gain_v, dv)
         )
-        return MarchSensitivity(dx, dv, np.einsum("kn,kn->k", self._tip_rows, dx), torque)
+        tip = np.einsum("kn,kn->k", self._tip_rows, dx) + self._tip_start_rows @ dx[0]
+        if tangent.vehicle is not None:  # the nominal path's part, at the run's x (stencil)
+            times = self.times
+            for nominal, weight in tangent.vehicle.nominals():
+                tip += weight * self._tip_errors(nominal.configurations(times))
+        return MarchSensitivity(dx, dv, tip, torque)
 
 
 def lowest_frequency_tangent(

@@ -229,7 +229,7 @@ def _rotation_vectors(quaternions: np.ndarray) -> np.ndarray:
     angle = 2 * np.arctan2(sine, q[:, 3])
     # angle / sin(angle/2) → 2 as the angle → 0
     scale = np.where(sine > 1e-12, angle / np.where(sine > 1e-12, sine, 1.0), 2.0)
-    return q[:, :3] * scale[:, None]
+    return np.asarray(q[:, :3] * scale[:, None], dtype=float)
 
 
 def result_from_configurations(

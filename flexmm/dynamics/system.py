@@ -45,6 +45,7 @@ __all__ = [
     "SystemOptions",
     "build_plant",
     "close_loop",
+    "vehicle_motion",
 ]
 
 #: How the vehicle's nominal motion is taken: its static equilibrium along the command, or
@@ -292,24 +293,9 @@ def build_plant(
         key="motion",
         step=step if 0 < step <= t_end else None,
     )
-    design = None
-    vehicle_pose = None
-    vehicle_path = None
-    if not locked:
-        susp = spec.suspension
-        if susp.model == "targets" and not susp.corners:
-            raise SpecError(
-                str(spec.file),
-                "vehicle.suspension.corners",
-                "corner points [x, y, z] (m) for a run on the suspension (the sidecar's "
-                "vehicle is locked and gives none)",
-                MISSING,
-            )
-        # The suspension is hardware: designed with gravity on, whatever the case simulates.
-        design = design_suspension(susp, hardware, _pose(spec, trajectory, susp.design_pose))
-        vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
-        if options.vehicle_nominal == "quasi_static":
-            vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
+    design, vehicle_pose, vehicle_path = vehicle_motion(
+        spec, options, hardware, models, trajectory, t_end
+    )
     nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
     suspension = None if design is None else design.suspension
     plant = Plant(
@@ -336,6 +322,41 @@ def build_plant(
         # carries >= 1 % of the tip deflection along this motion (issue 18)
         check_dropped_interface_dofs(plant)
     return plant
+
+
+def vehicle_motion(
+    spec: RobotSpec,
+    options: SystemOptions,
+    hardware: RobotModels,
+    models: RobotModels,
+    trajectory: JointTrajectory,
+    t_end: float,
+) -> tuple[SuspensionDesign | None, np.ndarray | None, QuasiStaticVehiclePath | None]:
+    """The vehicle's part of a plant (all None when locked): the suspension designed on the
+    rigid ``hardware`` models (gravity on: it is hardware), the vehicle's rest at t = 0
+    (XYZQUAT) and, for ``options.vehicle_nominal == "quasi_static"``, its path of static
+    equilibrium along the command, on ``models`` (as simulated).
+
+    Raises:
+        SpecError: a suspension by targets without corner points.
+    """
+    if spec.suspension.locked:
+        return None, None, None
+    susp = spec.suspension
+    if susp.model == "targets" and not susp.corners:
+        raise SpecError(
+            str(spec.file),
+            "vehicle.suspension.corners",
+            "corner points [x, y, z] (m) for a run on the suspension (the sidecar's "
+            "vehicle is locked and gives none)",
+            MISSING,
+        )
+    design = design_suspension(susp, hardware, _pose(spec, trajectory, susp.design_pose))
+    vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
+    vehicle_path = None
+    if options.vehicle_nominal == "quasi_static":
+        vehicle_path = QuasiStaticVehiclePath(models, design.suspension, trajectory, t_end)
+    return design, vehicle_pose, vehicle_path
 
 
 def close_loop(plant: Plant, controller: ControllerFactory | None) -> RobotSystem:

@@ -131,6 +131,31 @@ class SuspensionSpec:
     damping: np.ndarray | None = field(default=None, compare=False)
     nonlinear: CornerLaw | None = None
 
+    @property
+    def footprint(self) -> tuple[float, float]:
+        """(wheelbase, track): the corners' extent along the vehicle's x and y axes, m."""
+        xy = np.array(self.corners, dtype=float).reshape(-1, 3)[:, :2]
+        if len(xy) == 0:
+            raise ModelError("the suspension has no corners (a footprint needs them)")
+        extent = xy.max(axis=0) - xy.min(axis=0)
+        return float(extent[0]), float(extent[1])
+
+    def with_footprint(self, wheelbase: float, track: float) -> SuspensionSpec:
+        """The suspension with its corners moved so that their footprint (`footprint`) is
+        ``wheelbase`` x ``track`` (m): x and y scaled about the footprint's centre, heights
+        kept."""
+        corners = np.array(self.corners, dtype=float)
+        now = self.footprint
+        for axis, (new, old) in enumerate(zip((wheelbase, track), now, strict=True)):
+            if not (math.isfinite(new) and new > 0):
+                raise ValueError(f"a footprint of positive finite size, m: got {new!r}")
+            if old <= 0:
+                raise ModelError("the corners span no footprint along the vehicle's x or y")
+            centre = 0.5 * (corners[:, axis].max() + corners[:, axis].min())
+            corners[:, axis] = centre + (corners[:, axis] - centre) * (new / old)
+        moved = tuple((float(x), float(y), float(z)) for x, y, z in corners)
+        return replace(self, corners=moved)
+
 
 @dataclass(frozen=True)
 class ControlSpec:

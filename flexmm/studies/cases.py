@@ -40,7 +40,7 @@ from flexmm.errors import MISSING, FlexmmError, SpecError
 from flexmm.io import write_file_atomically
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.paper_arm import heavy_payload_urdf_path, paper_spec_path, paper_urdf_path
-from flexmm.model.spec import RobotSpec, load_spec
+from flexmm.model.spec import RobotSpec, SuspensionSpec, load_spec
 from flexmm.results import SimulationResult
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "Case",
     "ComparisonRow",
     "PaperValue",
+    "calibrate_corner_geometry",
     "calibrate_design_rule",
     "calibrate_reported_errors",
     "calibrated_spec",
@@ -70,6 +71,10 @@ __all__ = [
 # now the lowest mode, 27.7 Hz at that modulus) and 2.39e5 N·m/rad (S4 12.25 mm with six).
 DESIGN_RULE_MODULUS = 6.20e11  # Pa (flexmm calibrate: 6.201e11)
 REPORTED_ERRORS_JOINT_STIFFNESS = 2.46e5  # N·m/rad (flexmm calibrate: 2.456e5)
+# Found by `calibrate_corner_geometry` (issue 16): the paper gives the vehicle's inertia and
+# its suspension's frequencies, not where the springs sit; the 1.0 x 2.0 m box's corners
+# are a choice, and this factor on them is the one that gives S5 the paper's 250 mm.
+CORNER_GEOMETRY_SCALE = 0.4496  # (flexmm calibrate: 0.44959): wheelbase 0.45 m, track 0.90 m
 
 
 @dataclass(frozen=True)
@@ -124,12 +129,15 @@ class Calibration:
         joint_rotational_stiffness: stiffness of every flexible link's joint about its three
             axes, N·m/rad (None: rigid joints); the joint's translations get
             ``JOINT_TRANSLATIONAL_STIFFNESS``.
+        corner_scale: factor on the suspension corners' footprint, wheelbase and track in
+            proportion (`SuspensionSpec.with_footprint`; None: the spec's corners).
     """
 
     name: str
     description: str
     youngs_modulus: float | None = None
     joint_rotational_stiffness: float | None = None
+    corner_scale: float | None = None
 
 
 # Bearings carry the joint's forces with little play: 1e9 N/m (a pair of preloaded angular
@@ -148,6 +156,14 @@ CALIBRATIONS: Mapping[str, Calibration] = {
         "S4 maximum tip error = the paper's 12 mm; aluminium tubes on compliant joints",
         youngs_modulus=69e9,
         joint_rotational_stiffness=REPORTED_ERRORS_JOINT_STIFFNESS,
+    ),
+    "corner_geometry": Calibration(
+        "corner_geometry",
+        "reported_errors, and the suspension corners' footprint (wheelbase and track in "
+        "proportion) scaled so that S5's maximum tip error = the paper's 250 mm",
+        youngs_modulus=69e9,
+        joint_rotational_stiffness=REPORTED_ERRORS_JOINT_STIFFNESS,
+        corner_scale=CORNER_GEOMETRY_SCALE,
     ),
 }
 
@@ -172,6 +188,11 @@ def write_calibration(calibration: Calibration, path: str | Path, *, source: str
             f"joint_rotational_stiffness = {calibration.joint_rotational_stiffness!r}"
             "  # N·m/rad, every flexible link's joint, about its three axes"
         )
+    if calibration.corner_scale is not None:
+        lines.append(
+            f"corner_scale = {calibration.corner_scale!r}"
+            "  # factor on the suspension corners' wheelbase and track"
+        )
     text = "\n".join(lines) + "\n"
     return write_file_atomically(Path(path), lambda stream: stream.write(text.encode()))
 
@@ -194,7 +215,7 @@ def load_calibration(path: str | Path) -> Calibration:
     table = data.get(CALIBRATION_TABLE)
     if not isinstance(table, Mapping):
         raise SpecError(file, CALIBRATION_TABLE, f"a [{CALIBRATION_TABLE}] table", MISSING)
-    known = {"name", "description", "youngs_modulus", "joint_rotational_stiffness"}
+    known = {"name", "description", "youngs_modulus", "joint_rotational_stiffness", "corner_scale"}
     for key in table:
         if key not in known:
             raise SpecError(
@@ -207,7 +228,7 @@ def load_calibration(path: str | Path) -> Calibration:
     if not isinstance(name, str) or not name:
         raise SpecError(file, f"{CALIBRATION_TABLE}.name", "a non-empty string", name)
     values: dict[str, float | None] = {}
-    for key in ("youngs_modulus", "joint_rotational_stiffness"):
+    for key in ("youngs_modulus", "joint_rotational_stiffness", "corner_scale"):
         value = table.get(key)
         if value is not None and (
             isinstance(value, bool)
@@ -221,6 +242,7 @@ def load_calibration(path: str | Path) -> Calibration:
         str(table.get("description", f"from {path.name}")),
         youngs_modulus=values["youngs_modulus"],
         joint_rotational_stiffness=values["joint_rotational_stiffness"],
+        corner_scale=values["corner_scale"],
     )
 
 
@@ -241,7 +263,26 @@ def calibrated_spec(spec: RobotSpec, calibration: Calibration | str) -> RobotSpe
             t = JOINT_TRANSLATIONAL_STIFFNESS
             link = dataclasses.replace(link, joint_stiffness=(t, t, t, k, k, k))
         links.append(link)
-    return dataclasses.replace(spec, flexible=tuple(links))
+    spec = dataclasses.replace(spec, flexible=tuple(links))
+    if calibration.corner_scale is not None:
+        spec = dataclasses.replace(
+            spec, suspension=_footprint_scaled(spec, calibration.corner_scale)
+        )
+    return spec
+
+
+def _footprint_scaled(spec: RobotSpec, scale: float) -> SuspensionSpec:
+    """The spec's suspension with its corners' footprint scaled by ``scale``."""
+    susp = spec.suspension
+    if not susp.corners:
+        raise SpecError(
+            str(spec.file),
+            "vehicle.suspension.corners",
+            "corner points for a calibration that scales them",
+            MISSING,
+        )
+    wheelbase, track = susp.footprint
+    return susp.with_footprint(scale * wheelbase, scale * track)
 
 
 def lowest_frequency(spec: RobotSpec, pose: str = "B") -> float:
@@ -291,6 +332,85 @@ def calibrate_reported_errors(spec: RobotSpec, target_m: float = 0.012) -> float
     # the error falls as the joints stiffen: solve in 1/k so the secant sees a rising curve
     inverse = _secant_log(lambda c: s4_error(1.0 / c), target_m, 1 / 3e5, 1 / 2e5)
     return 1.0 / inverse
+
+
+def calibrate_corner_geometry(
+    spec: RobotSpec,
+    target_m: float = 0.25,
+    *,
+    links: Calibration | str = "reported_errors",
+    tol: float = 1e-4,
+    max_iter: int = 20,
+    progress: Callable[[str], None] | None = None,
+) -> float:
+    """The factor c on the suspension corners' footprint (wheelbase and track in proportion,
+    the links as the calibration ``links`` sets them) that gives S5 a maximum tip error of
+    ``target_m``.
+
+    Newton's method on target / e_max = 1 in u = c², with the exact derivative of the run
+    (`flexmm.dynamics.sensitivity`: the suspension redesigned for its targets on the moved
+    corners, the vehicle's rest and path with it): d e_max / dc is the derivative of the
+    error at its peak step (a kink of the maximum is not met in practice: the peak is one
+    step's). The error is mostly the vehicle's tilt, 1/e ~ k_tilt − k_gravity with the
+    springs' tilt stiffness k_tilt ∝ c², so 1/e is nearly linear in u: Newton's steps land
+    close, where in c or ln c they overshoot towards the tipping limit. Converged when
+    |ln e_max − ln target| < ``tol``."""
+    from flexmm.control.pd import pd_tangent
+    from flexmm.dynamics.sensitivity import SensitivityRun, SuspensionDirection, plant_tangent
+
+    base = calibrated_spec(spec, links)
+    case = CASES["S5"]
+    options = SystemOptions(
+        locked=case.locked, gravity=case.gravity, feedforward=case.feedforward, flexible=True
+    )
+    # u = c² bracketed: at u_small the error is above the target (or the vehicle has no rest
+    # on its springs), at u_large below; Newton's step is taken inside the bracket, else the
+    # bracket is halved
+    u, u_small, u_large = 1.0, 0.0, math.inf
+    for _ in range(max_iter):
+        scale = math.sqrt(u)
+        trial = dataclasses.replace(base, suspension=_footprint_scaled(base, scale))
+        try:
+            system = build_system(case_spec(case, trial), options)
+        except FlexmmError as exc:  # the suspension cannot carry the robot on these corners
+            if progress is not None:
+                progress(f"corner_geometry: scale {scale:.6g}: {str(exc).splitlines()[0]}")
+            u_small = u
+            u = 0.5 * (u_small + u_large) if math.isfinite(u_large) else 2.0 * u
+            continue
+        run = SensitivityRun(system)
+        peak = int(np.argmax(run.tip_error))
+        error = float(run.tip_error[peak])
+        if progress is not None:
+            progress(f"corner_geometry: scale {scale:.6g}, S5 max tip error {error * 1e3:.4g} mm")
+        if abs(math.log(error / target_m)) < tol:
+            return scale
+        if error > target_m:
+            u_small = u
+        else:
+            u_large = u
+        suspension = system.spec.suspension
+        wheelbase, track = suspension.footprint
+
+        def scaled(t: float, s=suspension, b=wheelbase, w=track) -> SuspensionSpec:
+            return s.with_footprint(b * (1 + t), w * (1 + t))  # t: relative change of the scale
+
+        moved = SuspensionDirection(scaled, 1.0)
+        tangent = plant_tangent(system.plant, {}, moved)
+        assert system.controller is not None
+        controller = pd_tangent(system.controller, system.plant, tangent)  # type: ignore[arg-type]
+        d_error = float(run.derivative(tangent, controller).tip_error[peak])  # per ln c
+        # g(u) = target / e − 1: dg/du = −target/e² · de/d ln c / (2u)
+        slope = -target_m / error**2 * d_error / (2 * u)
+        proposal = u - (target_m / error - 1.0) / slope if slope != 0 else math.nan
+        if math.isfinite(proposal) and u_small < proposal < u_large:
+            u = proposal
+        else:
+            u = 0.5 * (u_small + u_large) if math.isfinite(u_large) else 2.0 * u
+    raise FlexmmError(
+        f"corner_geometry calibration did not converge in {max_iter} steps "
+        f"(last scale {math.sqrt(u):.6g})"
+    )
 
 
 CASES: Mapping[str, Case] = {

@@ -52,6 +52,8 @@ RIGID_CASES = ("S1", "S2", "S5R")
 FLEXIBLE_CASES = ("S3", "S4", "S5")
 #: The calibrations of the paper's robot's flexible cases, and another robot's one.
 PAPER_CALIBRATIONS = ("design_rule", "reported_errors")
+#: The calibration of S5's suspension corners (on reported_errors' links): run for S5 only.
+CORNER_CALIBRATION = "corner_geometry"
 OWN_CALIBRATION = "as_specified"
 
 
@@ -270,6 +272,11 @@ def run_paper_study(
             results[name] = run_case(
                 case, spec, calibration=cal, step=step, progress=progress(name)
             )
+    if is_paper_robot(spec):  # the third calibration fits S5 alone (the corners' footprint)
+        name = label("S5", CORNER_CALIBRATION)
+        results[name] = run_case(
+            "S5", spec, calibration=CORNER_CALIBRATION, step=step, progress=progress(name)
+        )
     return PaperStudy(results, frequencies, spec)
 
 

@@ -20,8 +20,9 @@ from pathlib import Path
 
 from flexmm.io import write_file_atomically
 from flexmm.model.spec import RobotSpec
-from flexmm.studies.cases import CALIBRATIONS, case_quantities, run_case
+from flexmm.studies.cases import CALIBRATIONS, calibrated_spec, case_quantities, run_case
 from flexmm.studies.paper import (
+    CORNER_CALIBRATION,
     FLEXIBLE_CASES,
     OWN_CALIBRATION,
     RIGID_CASES,
@@ -365,6 +366,8 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
         return write_file_atomically(folder / "README.md", lambda stream: stream.write(body))
     rep = "reported_errors"
     des = "design_rule"
+    cor = CORNER_CALIBRATION
+    wheelbase, track = calibrated_spec(study.spec, cor).suspension.footprint
 
     def v(case, quantity):
         return _value(rows, case, quantity)
@@ -390,6 +393,21 @@ def write_report(study: PaperStudy, folder: Path, control=None) -> Path:
         f"about each axis of each link's joint; lowest frequency "
         f"{study.lowest_frequency_hz[rep]:.2f} Hz — the design brief's estimate (≈ 5 Hz) "
         "from the bound on the static gravity sag.",
+        f"* **{cor}** (S5 only) — the paper's S5 error: {rep}'s links, and the suspension "
+        "corners' footprint (wheelbase and track in proportion; the paper gives neither) "
+        f"scaled by {CALIBRATIONS[cor].corner_scale:.4g}, to "
+        f"{wheelbase:.3g} × {track:.3g} m, so that S5's maximum tip error is 250 mm "
+        f"(fitted by Newton's method on the exact sensitivities, `flexmm calibrate`): "
+        f"{v(label('S5', cor), 'max_tip_error'):.4g} mm. Not fitted, it predicts peak "
+        f"torques {v(label('S5', cor), 'peak_torque_joint1'):.4g} / "
+        f"{v(label('S5', cor), 'peak_torque_joint2'):.4g} N·m (paper 250 / 1200; "
+        f"{rep} {v(label('S5', rep), 'peak_torque_joint1'):.4g} / "
+        f"{v(label('S5', rep), 'peak_torque_joint2'):.4g}) and a vehicle yaw swing of "
+        f"{v(label('S5', cor), 'vehicle_yaw_swing'):.3g}° (paper 0.014°; {rep} "
+        f"{v(label('S5', rep), 'vehicle_yaw_swing'):.3g}°), with a vehicle rotation swing "
+        f"of {v(label('S5', cor), 'vehicle_rotation_swing'):.3g}°. A footprint that makes "
+        "the error the paper's moves the yaw away from the paper's and the torques only "
+        "part of the way: the three numbers do not come from one geometry of this vehicle.",
         "",
         "## Comparison",
         "",

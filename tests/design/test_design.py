@@ -140,7 +140,8 @@ def test_the_frequency_rules_design_meets_its_frequency_with_the_least_mass(side
     ("extra", "message"),
     [
         (["--max-tip-error", "-1"], "positive length"),
-        (["--max-tip-error", "0.001", "--case", "S5"], "locked vehicle"),
+        (["--max-tip-error", "0.001", "--case", "S5L"], "linear equations"),
+        (["--max-tip-error", "0.001", "--case", "S5R"], "flexible case"),
         (["--max-tip-error", "0.001", "--variables", "link9.wall"], "link9"),
         (["--max-tip-error", "0.001", "--variables", "link2.colour"], "unknown design variable"),
         (["--max-tip-error", "0.001", "--controller", "end-point"], "sidecar's PD"),

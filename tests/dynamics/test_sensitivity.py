@@ -1,6 +1,7 @@
 """Design sensitivities are the exact derivatives of the discrete march: every kind of design
 parameter's derivative of the tip error and the joint torques equals central differences of
-the run itself (Richardson-extrapolated) to 1e-6 relative, and the lowest frequency's too."""
+the run itself (Richardson-extrapolated) to 1e-6 relative, on a locked vehicle and on the
+suspension (its frequency targets and corner footprint too), and the lowest frequency's."""
 
 from __future__ import annotations
 
@@ -132,10 +133,60 @@ def test_dynamic_parameters_of_a_rigid_mass_matrix_are_pinocchios():
     )
 
 
-def test_a_vehicle_on_its_suspension_is_refused_with_the_reason(paper):
-    system = flexmm.build_system(paper, SystemOptions(locked=False, flexible=True))
-    with pytest.raises(ModelError, match="nominal path"):
-        plant_tangent(system.plant, {})
+S5 = SystemOptions(locked=False, flexible=True)
+
+
+def test_the_sensitivity_run_is_the_engines_run_on_the_suspension(paper):
+    system = flexmm.build_system(paper, S5)
+    run = SensitivityRun(system)
+    result = flexmm.simulate(system)
+    assert _relative(run.tip_error, result.tip_error) < 1e-12
+    assert _relative(run.joint_torque, result.joint_torque) < 1e-12
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "link1.wall",
+        "density",
+        "vehicle.suspension.frequency_z",
+        "vehicle.suspension.frequency_x",
+        "vehicle.suspension.track",
+    ],
+)
+def test_on_the_suspension_each_derivative_equals_central_differences(name, paper):
+    """The vehicle's part (suspension design, rest and path rebuilt: a fourth-order stencil)
+    included. The whole run's outputs carry ~1e-9 relative of noise in the links' mass (the
+    vehicle's Newton solves), so the differences take a 1 % step, whose Richardson
+    extrapolation is accurate to O(h⁴) = 1e-8 (at 0.1 % the noise gives 1e-6)."""
+    (variable,) = design_variables(paper, [name])
+    spec = prepared_spec(paper, [variable])
+    exact = evaluate(spec, S5, [variable])
+
+    def outputs(value):
+        changed = evaluate(variable.apply(spec, value), S5, [variable], derivatives=False)
+        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
+
+    x = variable.value(spec)
+    differences = _richardson(outputs, x, 1e-2 * x)
+    n = len(exact.tip_error)
+    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    assert np.abs(exact.d_tip_error).max() > 0
+
+
+def test_a_suspension_parameter_of_a_locked_run_is_refused(paper):
+    system = flexmm.build_system(paper, S4)
+    (variable,) = design_variables(paper, ["vehicle.suspension.frequency_z"])
+    with pytest.raises(ModelError, match="on the suspension"):
+        plant_tangent(system.plant, {}, variable.suspension_direction(system.spec))
+
+
+def test_on_the_suspension_without_gravity_sensitivities_are_refused(paper):
+    system = flexmm.build_system(paper, SystemOptions(locked=False, flexible=True, gravity=False))
+    (variable,) = design_variables(paper, ["vehicle.suspension.frequency_z"])
+    with pytest.raises(ModelError, match="gravity"):
+        plant_tangent(system.plant, {}, variable.suspension_direction(system.spec))
 
 
 def test_a_tube_seed_needs_a_link_whose_mass_follows_its_tube(paper):

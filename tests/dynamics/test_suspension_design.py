@@ -185,6 +185,20 @@ def test_the_papers_design_is_unchanged(paper):
     np.testing.assert_allclose(design.frequencies[[3, 4, 1]], TARGETS, rtol=1e-9)
 
 
+@pytest.mark.parametrize("scale", [0.41, 0.46, 0.47, 0.50, 0.52])
+def test_a_small_footprint_soft_in_tilt_still_gets_its_design(paper, scale):
+    """The paper's corners drawn in to ``scale`` of their footprint: the tilt modes fall to
+    0.76-1.0 Hz and the vehicle's rest tilts far from the unloaded pose. A full Newton step
+    of the rest from there ran away (these scales failed with 'no stable rest'); halved
+    until the residual falls it converges, and the targets are met."""
+    spec, models, pose = paper
+    wheelbase, track = spec.suspension.footprint
+    suspension = spec.suspension.with_footprint(scale * wheelbase, scale * track)
+    design = design_suspension(suspension, models, pose)
+    np.testing.assert_allclose(design.tracked, TARGETS, rtol=1e-9)
+    assert design.frequencies.min() > 0.7
+
+
 def test_unreachable_targets_name_the_target_and_the_nearest_reachable_ones(paper):
     """X = Y = 3 Hz, Z = 1.5 Hz on the paper's robot: the y-translation mode would change
     places with roll. The error names Y, meets X and Z, and its nearest targets are met by
