@@ -135,10 +135,19 @@ def _cmd_design(args) -> int:
             f"--case {args.case}: flexmm design needs a flexible case on linear equations "
             "(S3, S4 or S5)"
         )
-    if args.controller != "pd":
+    from flexmm.design import DIFFERENTIATED_CONTROLLERS
+
+    controller = "PD" if args.controller.lower() == "pd" else args.controller
+    if controller not in DIFFERENTIATED_CONTROLLERS:
         raise FlexmmError(
             f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
-            "('pd'); the controllers beyond the paper are not differentiated yet"
+            "('pd') and, on S5, "
+            + ", ".join(repr(name) for name in DIFFERENTIATED_CONTROLLERS[1:])
+            + " (the end-point loop and the sensor models are not differentiated)"
+        )
+    if controller != "PD" and args.case != "S5":
+        raise FlexmmError(
+            f"--controller {args.controller!r} runs case S5 (as flexmm run), not {args.case}"
         )
     variables = [v for item in args.variables for v in item.split(",") if v] or ["tubes"]
     from flexmm.design import design_variables
@@ -153,6 +162,7 @@ def _cmd_design(args) -> int:
         case=args.case,
         max_tip_error=args.max_tip_error,
         variables=variables,
+        controller=controller,
         starts=args.starts,
         rule=not args.no_design_rule,
         progress=progress,
@@ -173,9 +183,17 @@ def _cmd_design(args) -> int:
         f"{summary['baseline_max_tip_error_m'] * 1e3:.4g} mm); gradient check: max relative "
         f"error {summary['gradient_check'].get('max_rel_error', float('nan')):.2e}"
     )
+    fixed = summary["max_tip_error_fixed_command_m"]
+    if fixed is not None:
+        print(
+            f"  on the command planned for the spec's tubes (held fixed while optimising): "
+            f"{fixed * 1e3:.4g} mm; re-planned for the design: "
+            f"{summary['max_tip_error_m'] * 1e3:.4g} mm"
+        )
+    confirm = "" if controller == "PD" else f" --controller '{controller}'"
     print(
         f"written to {out}: design.toml (flexmm run {args.case} --spec {out / 'design.toml'} "
-        "--calibration as_specified), design.json, tip_error.png"
+        f"--calibration as_specified{confirm}), design.json, tip_error.png"
     )
     return 0
 
@@ -785,8 +803,10 @@ def _parser() -> argparse.ArgumentParser:
     design.add_argument(
         "--controller",
         default="pd",
-        help="the controller whose run is constrained: 'pd', the sidecar's PD, the one "
-        "differentiated (default: %(default)s)",
+        help="the controller whose run is constrained: 'pd', the sidecar's PD, or on S5 "
+        "'vehicle feedback', 'corrected command', 'corrected + vehicle feedback' (a corrected "
+        "command is planned for the spec's tubes, held fixed while optimising, re-planned "
+        "for the design; default: %(default)s)",
     )
     design.add_argument(
         "--variables",

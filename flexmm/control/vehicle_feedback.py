@@ -18,17 +18,18 @@ from typing import cast
 import numpy as np
 import pinocchio as pin
 
-from flexmm.control.pd import PDController, spec_pd
+from flexmm.control.pd import PDController, pd_tangent, spec_pd
 from flexmm.control.sensor import SaturationForce, SensorModel, sensor_feedback
 from flexmm.control.tip_kinematics import damped_inverse
 from flexmm.dynamics.controller import JointCommand, MeasuredState, SensorFeedback
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.nominal import NominalMotion
 from flexmm.dynamics.perturbation import PerturbationModel
+from flexmm.dynamics.sensitivity import ControllerTangent, PlantTangent
 from flexmm.dynamics.system import ControllerFactory, Plant
-from flexmm.errors import FlexmmError
+from flexmm.errors import FlexmmError, ModelError
 
-__all__ = ["VehicleFeedbackPD"]
+__all__ = ["VehicleFeedbackPD", "vehicle_feedback_tangent"]
 
 
 @dataclass(frozen=True)
@@ -174,3 +175,52 @@ class VehicleFeedbackPD(PDController):
             return cls.from_pd(spec_pd(plant), plant.nominal, gain, damping, sensor)
 
         return make
+
+
+def vehicle_feedback_tangent(
+    controller: VehicleFeedbackPD,
+    plant: Plant,
+    tangent: PlantTangent,
+    d_bandwidth: float = 0.0,
+) -> ControllerTangent:
+    """The derivative of the vehicle feedback (ideal sensor) on ``plant`` along a design
+    direction (``tangent``, d f_b Hz per unit).
+
+    Its gains are the PD's with −Kp C(t), −Kd C(t) on the vehicle coordinates, C = −g J_θ⁺ J_ξ
+    at the nominal configuration, so dG = dG_PD − (dKp C + Kp dC) (and Kd likewise). C moves
+    with the design only through the vehicle's nominal path (the Jacobians are kinematic):
+    dC is the stencil of C along the moved paths of ``tangent.vehicle`` (locked, or nothing
+    of the vehicle moving: dC = 0).
+    """
+    if controller.sensor is not None:
+        raise ModelError(
+            "design sensitivities: the vehicle feedback through a sensor model is not "
+            "differentiated (its sensor states)"
+        )
+    base = pd_tangent(controller, plant, tangent, d_bandwidth)
+    layout = plant.perturbation.layout
+    if len(layout.vehicle) != 6:  # a locked vehicle: the plain PD
+        return base
+    rows = np.arange(len(controller.kp))
+    d_kp = base.gain_q[rows, layout.joints]
+    d_kd = base.gain_v[rows, layout.joints]
+    moved = () if tangent.vehicle is None else tangent.vehicle.nominals()
+
+    def varying(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        correction = controller._corrections(times)
+        d_correction = np.zeros_like(correction)
+        for nominal, weight in moved:
+            d_correction += weight * dataclasses.replace(controller, nominal=nominal)._corrections(
+                times
+            )
+        gain_q = np.zeros((len(times), len(rows), layout.size))
+        gain_v = np.zeros_like(gain_q)
+        gain_q[:, :, layout.vehicle] = -(
+            d_kp[None, :, None] * correction + controller.kp[None, :, None] * d_correction
+        )
+        gain_v[:, :, layout.vehicle] = -(
+            d_kd[None, :, None] * correction + controller.kd[None, :, None] * d_correction
+        )
+        return gain_q, gain_v
+
+    return dataclasses.replace(base, varying=varying)

@@ -15,7 +15,14 @@ case's tip error within a bound and its torques within the actuators' limits
 
 from __future__ import annotations
 
-from flexmm.design.evaluate import KS_RHO, Evaluation, evaluate, ks_aggregate, lowest_frequency
+from flexmm.design.evaluate import (
+    DIFFERENTIATED_CONTROLLERS,
+    KS_RHO,
+    Evaluation,
+    evaluate,
+    ks_aggregate,
+    lowest_frequency,
+)
 from flexmm.design.optimise import (
     SLENDERNESS_LIMIT,
     DesignProblem,
@@ -39,6 +46,7 @@ from flexmm.design.variables import (
 )
 
 __all__ = [
+    "DIFFERENTIATED_CONTROLLERS",
     "KS_RHO",
     "MANUFACTURING_BOUNDS",
     "SLENDERNESS_LIMIT",

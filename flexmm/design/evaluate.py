@@ -15,13 +15,15 @@ step (smooth, no |·|). Its gradient is Σ_k w_k dy_k/dp, w the softmax weights.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from flexmm.control.pd import pd_tangent
+from flexmm.control.pd import spec_pd
 from flexmm.control.system import build_system
+from flexmm.control.tangent import controller_tangent
 from flexmm.design.variables import DesignVariable
 from flexmm.dynamics.actuators import effort_limits
 from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
@@ -30,16 +32,21 @@ from flexmm.dynamics.sensitivity import (
     lowest_frequency_tangent,
     plant_tangent,
 )
-from flexmm.dynamics.system import SystemOptions
-from flexmm.dynamics.trajectory import PointToPoint
+from flexmm.dynamics.system import RobotSystem, SystemOptions
+from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.model.spec import RobotSpec
+from flexmm.planner import compensated_command
+from flexmm.studies.control_variants import controller_variant
 
 __all__ = [
+    "DIFFERENTIATED_CONTROLLERS",
     "KS_RHO",
     "Evaluation",
+    "design_system",
     "evaluate",
     "ks_aggregate",
     "lowest_frequency",
+    "planned_command",
     "structural_mass",
     "tube_mass",
 ]
@@ -137,17 +144,70 @@ def _lengths(setup: FlexibleSetup | None) -> dict[str, float]:
     }
 
 
+#: The controllers of `flexmm.studies.control_variants.CONTROLLERS` that have a derivative
+#: (`flexmm.control.tangent`): the PD and the vehicle feedback on an ideal sensor, each on
+#: the spec's command or a corrected one. The end-point loop and the sensor models do not.
+DIFFERENTIATED_CONTROLLERS = (
+    "PD",
+    "corrected command",
+    "vehicle feedback",
+    "corrected + vehicle feedback",
+    "corrected + vehicle feedback, λ² = 1e-3",
+)
+
+
+def design_system(
+    spec: RobotSpec,
+    options: SystemOptions,
+    controller: str = "PD",
+    command: JointTrajectory | None = None,
+) -> RobotSystem:
+    """The system a design runs: ``spec`` under ``options`` with the controller ``controller``
+    (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (a corrected
+    command, held fixed; None: the spec's A → B motion), its tip measured against A → B."""
+    if controller not in DIFFERENTIATED_CONTROLLERS:
+        raise ValueError(
+            f"controller {controller!r} is not differentiated: expected one of "
+            + ", ".join(repr(name) for name in DIFFERENTIATED_CONTROLLERS)
+        )
+    variant = controller_variant(controller)
+    factory = spec_pd if variant.controller is None else variant.controller(1.0)
+    if command is None:
+        return build_system(spec, options, controller=factory)
+    m = spec.motion
+    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
+    with warnings.catch_warnings():  # a corrected command may exceed the URDF's rate limit
+        warnings.simplefilter("ignore")
+        return build_system(spec, options, command, controller=factory, reference=reference)
+
+
+def planned_command(spec: RobotSpec, options: SystemOptions) -> JointTrajectory:
+    """The corrected command of ``spec`` under ``options``: its A → B motion corrected for the
+    predicted sag and vehicle tilt of these links (`flexmm.planner.compensated_command`, on
+    the sidecar's PD, as `flexmm run --controller` plans it)."""
+    m = spec.motion
+    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
+    planned = compensated_command(
+        lambda trajectory: design_system(spec, options, "PD", trajectory), reference
+    )
+    return planned.trajectory
+
+
 def evaluate(
     spec: RobotSpec,
     options: SystemOptions,
     variables: Sequence[DesignVariable],
     *,
     derivatives: bool = True,
+    controller: str = "PD",
+    command: JointTrajectory | None = None,
 ) -> Evaluation:
-    """The run of ``spec`` under ``options`` (the sidecar's PD) with the exact derivatives of
-    its tip error and joint torques along every variable (`flexmm.dynamics.sensitivity`;
-    without ``derivatives`` they are left zero: the run alone)."""
-    system = build_system(spec, options)
+    """The run of ``spec`` under ``options`` (`design_system`: ``controller`` along
+    ``command``) with the exact derivatives of its tip error and joint torques along every
+    variable (`flexmm.dynamics.sensitivity`; without ``derivatives`` they are left zero: the
+    run alone). A corrected ``command`` is held fixed: its own dependence on the design (it
+    is planned for one) is not differentiated."""
+    system = design_system(spec, options, controller, command)
     run = SensitivityRun(system)
     count, joints = run.joint_torque.shape
     d_tip = np.zeros((count, len(variables)))
@@ -158,8 +218,8 @@ def evaluate(
             system.plant, seeds.links, variable.suspension_direction(system.spec)
         )
         assert system.controller is not None
-        controller = pd_tangent(system.controller, system.plant, tangent, seeds.bandwidth)  # type: ignore[arg-type]
-        sensitivity = run.derivative(tangent, controller)
+        d_controller = controller_tangent(system.controller, system.plant, tangent, seeds.bandwidth)
+        sensitivity = run.derivative(tangent, d_controller)
         d_tip[:, i] = sensitivity.tip_error
         d_torque[:, :, i] = sensitivity.joint_torque
     lengths = _lengths(system.plant.flexible)

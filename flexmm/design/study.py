@@ -18,10 +18,12 @@ runs it as written), ``design.json`` (the numbers, the inputs, the checks) and
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import hashlib
 import json
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,8 +31,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from flexmm.control.system import build_system
-from flexmm.design.evaluate import KS_RHO, Evaluation, evaluate
+from flexmm.design.evaluate import (
+    KS_RHO,
+    Evaluation,
+    design_system,
+    evaluate,
+    planned_command,
+)
 from flexmm.design.optimise import (
     MAX_WALL_RATIO,
     SLENDERNESS_LIMIT,
@@ -47,12 +54,13 @@ from flexmm.design.variables import (
     prepared_spec,
 )
 from flexmm.dynamics.simulate import simulate
-from flexmm.errors import FlexmmError, SpecError
+from flexmm.errors import FlexmmError, FlexmmWarning, SpecError
 from flexmm.io import staged_folder, write_file_atomically
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.sidecar_edit import edit_sidecar
 from flexmm.model.spec import RobotSpec, load_spec, load_spec_text
 from flexmm.results import SimulationResult
+from flexmm.studies.control_variants import controller_variant
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -79,6 +87,10 @@ class DesignResult:
             of reach of the variables); rule_note: which ("reached", or why not).
         gradient_check: `gradient_check` at the design.
         seconds: wall time.
+        fixed_command_max_tip_error: a corrected command's: the design's maximum tip error
+            on the command the optimiser held fixed (planned for the spec's tubes), m;
+            ``simulated`` runs the command re-planned for the design (None: no corrected
+            command).
     """
 
     problem: DesignProblem
@@ -93,6 +105,7 @@ class DesignResult:
     rule_note: str
     gradient_check: dict[str, Any]
     seconds: float
+    fixed_command_max_tip_error: float | None = None
 
     @property
     def spec(self) -> RobotSpec:
@@ -148,6 +161,7 @@ def design_arm(
     case: str = "S4",
     max_tip_error: float = 1e-3,
     variables: Sequence[str] = ("tubes",),
+    controller: str = "PD",
     starts: int = 1,
     executor: concurrent.futures.Executor | None = None,
     rule: bool = True,
@@ -157,28 +171,69 @@ def design_arm(
     """The lightest design of ``variables`` (`flexmm.design.variables`) whose case ``case``
     keeps its tip error within ``max_tip_error`` (m) and its torques within the actuators'
     limits (`flexmm.design.optimise`), from ``starts`` starts on ``executor``; ``rule``: also
-    the design rule's lightest tubes; ``check``: the gradient check at the design."""
+    the design rule's lightest tubes; ``check``: the gradient check at the design.
+
+    ``controller``: the sidecar's PD ("PD") or, on S5, a controller beyond the paper with a
+    derivative (`flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`). A corrected command
+    is planned for the spec's tubes and held fixed through the optimisation (its own
+    dependence on the tubes is not differentiated); the design is then re-simulated on the
+    command re-planned for it, as ``flexmm run S5 --controller`` runs it."""
     began = time.monotonic()
     if spec is None:
         spec = paper_spec_path()
     if not isinstance(spec, RobotSpec):
         spec = load_spec(spec)
+    if controller != "PD" and case != "S5":
+        raise ValueError(f"controller {controller!r} runs case S5 (as flexmm run), not {case}")
     chosen = design_variables(spec, variables)
     prepared = prepared_spec(spec, chosen)
-    problem = DesignProblem(prepared, case, chosen, max_tip_error=max_tip_error)
+    problem = DesignProblem(
+        prepared, case, chosen, max_tip_error=max_tip_error, controller=controller
+    )
     say = progress or (lambda line: None)
+    corrected = controller_variant(controller).corrected
+    if corrected:
+        say(f"planning the corrected command for the spec's tubes ({controller})")
+        start_spec = spec_at(problem, problem.start())
+        problem = dataclasses.replace(problem, command=planned_command(start_spec, problem.options))
     names = ", ".join(v.name for v in chosen)
     say(f"designing {names} for {case}, tip error <= {max_tip_error * 1e3:g} mm")
     best, all_starts = optimise(problem, starts=starts, executor=executor, progress=progress)
-    evaluation = evaluate(spec_at(problem, best.values), problem.options, problem.variables)
+    design_spec = spec_at(problem, best.values)
+    evaluation = evaluate(
+        design_spec,
+        problem.options,
+        problem.variables,
+        controller=controller,
+        command=problem.command,
+    )
+    command = problem.command
+    fixed_error = None
+    if corrected:
+        say("re-planning the corrected command for the design")
+        command = planned_command(design_spec, problem.options)
+        fixed_error = evaluation.max_tip_error
     say("re-simulating the design and the baseline")
-    designed = build_system(spec_at(problem, best.values), problem.options)
+    designed = design_system(design_spec, problem.options, controller, command)
     simulated = simulate(designed, name=f"{case} design")
+    if fixed_error is not None and simulated.max_tip_error > max_tip_error:
+        warnings.warn(
+            f"{case} design with '{controller}': on the command re-planned for the design the "
+            f"max tip error is {simulated.max_tip_error * 1e3:.4g} mm, over the bound "
+            f"{max_tip_error * 1e3:g} mm (on the command held fixed while optimising, planned "
+            f"for the spec's tubes: {fixed_error * 1e3:.4g} mm); the re-planning's own "
+            "dependence on the tubes is not differentiated",
+            FlexmmWarning,
+            stacklevel=2,
+        )
     # the step's share of the design's error: the same run at half the step
     step = designed.spec.simulation.step
     halved = simulate(designed, step=step / 2, name=f"{case} design, half step")
     baseline_spec = spec_at(problem, problem.start())
-    baseline = simulate(build_system(baseline_spec, problem.options), name=f"{case} baseline")
+    baseline = simulate(
+        design_system(baseline_spec, problem.options, controller, problem.command),
+        name=f"{case} baseline",
+    )
     baseline_mass = float(evaluate_point(problem, problem.start())[0])
     rule_result, rule_note = None, "not asked"
     if rule:
@@ -211,6 +266,7 @@ def design_arm(
         rule_note=rule_note,
         gradient_check=checked,
         seconds=time.monotonic() - began,
+        fixed_command_max_tip_error=fixed_error,
     )
 
 
@@ -295,6 +351,13 @@ def design_summary(result: DesignResult) -> dict[str, Any]:
     spec_file = Path(problem.spec.file)
     return {
         "case": problem.case,
+        "controller": problem.controller,
+        "command": "the spec's A -> B motion"
+        if problem.command is None
+        else "corrected: planned for the spec's tubes and held fixed in the optimisation "
+        "(max_tip_error_fixed_command_m); max_tip_error_m on the command re-planned for the "
+        "design, as flexmm run S5 --controller plans it",
+        "max_tip_error_fixed_command_m": result.fixed_command_max_tip_error,
         "max_tip_error_bound_m": problem.max_tip_error,
         "structural_mass_kg": result.best.structural_mass,
         "baseline_structural_mass_kg": result.baseline_mass,

@@ -289,13 +289,16 @@ class ControllerTangent:
     """The derivative of a controller's terms along one design direction.
 
     Attributes:
-        gain_q, gain_v: (joints, n) d G_q, d G_v (constant gains).
+        gain_q, gain_v: (joints, n) d G_q, d G_v (their constant part).
         feedforward: ``times -> (N, joints)`` d τ_ff, N·m per unit of the parameter.
+        varying: ``times -> (N, joints, n) × 2``, the time-varying part of d G_q, d G_v
+            (gains along the nominal path, as the vehicle feedback's); None: none.
     """
 
     gain_q: np.ndarray
     gain_v: np.ndarray
     feedforward: Callable[[np.ndarray], np.ndarray]
+    varying: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 _Rigid = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[LinkKinematics]]
@@ -399,6 +402,10 @@ def _history_tangent(
             feedforward = np.asarray(controller.feedforward(times), dtype=float)
             gain_q = np.broadcast_to(controller.gain_q, gain_q.shape).copy()
             gain_v = np.broadcast_to(controller.gain_v, gain_v.shape).copy()
+            if controller.varying is not None:
+                varying_q, varying_v = controller.varying(times)
+                gain_q += varying_q
+                gain_v += varying_v
             stiffness[:, rows] += gain_q
             damping[:, rows] += gain_v
             force[:, rows] += feedforward
@@ -518,14 +525,14 @@ class SensitivityRun:
         deltas = x @ select[: model.nv].T
         return np.array([pin.integrate(model, q, d) for q, d in zip(nominal, deltas, strict=True)])
 
-    def _tip_errors(self, nominal: np.ndarray) -> np.ndarray:
-        """The engine's tip error (`flexmm.dynamics.simulate.result_from_configurations`) of
-        the run's coordinates about ``nominal`` configurations (steps, nq)."""
+    def _tip_vectors(self, nominal: np.ndarray) -> np.ndarray:
+        """The engine's tip error vector, actual − commanded tip (steps, 3), world frame, m
+        (`flexmm.dynamics.simulate.result_from_configurations`), of the run's coordinates
+        about ``nominal`` configurations (steps, nq)."""
         configurations = self._configurations(nominal, self.x)
         torque = np.zeros((len(self.times), self.system.models.n_joints))
-        return result_from_configurations(
-            self.system, self.times, configurations, torque, {}
-        ).tip_error
+        result = result_from_configurations(self.system, self.times, configurations, torque, {})
+        return np.asarray(result.tip_position - result.tip_position_cmd, dtype=float)
 
     def _tip(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The tip error (steps,), its rows u_kᵀ J_tip J_⊕ S (steps, n) on x_k and, on the
@@ -537,7 +544,10 @@ class SensitivityRun:
         data = model.createData()
         tip = system.models.tip_frame(system.locked)
         nominal = system.nominal.configurations(self.times)
-        errors = self._tip_errors(nominal)
+        vectors = self._tip_vectors(nominal)
+        errors = np.linalg.norm(vectors, axis=1)
+        # u_k: the direction of the error, on which the nominal path's part is projected
+        self._tip_directions = vectors / np.where(errors > 0.0, errors, 1.0)[:, None]
         nv = model.nv
         select = np.zeros((pert.n_full, pert.size))
         select[pert.kept, np.arange(pert.size)] = 1.0
@@ -616,10 +626,14 @@ class SensitivityRun:
             - np.einsum("njc,nc->nj", terms.gain_v, dv)
         )
         tip = np.einsum("kn,kn->k", self._tip_rows, dx) + self._tip_start_rows @ dx[0]
-        if tangent.vehicle is not None:  # the nominal path's part, at the run's x (stencil)
+        if tangent.vehicle is not None:  # the nominal path's part, at the run's x
+            # the stencil of the error vector, projected on u_k: the vector is smooth in the
+            # design where its norm is not (an error passing near zero)
             times = self.times
+            moved = np.zeros((len(times), 3))
             for nominal, weight in tangent.vehicle.nominals():
-                tip += weight * self._tip_errors(nominal.configurations(times))
+                moved += weight * self._tip_vectors(nominal.configurations(times))
+            tip += np.einsum("ki,ki->k", self._tip_directions, moved)
         return MarchSensitivity(dx, dv, tip, torque)
 
 

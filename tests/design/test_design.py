@@ -145,6 +145,7 @@ def test_the_frequency_rules_design_meets_its_frequency_with_the_least_mass(side
         (["--max-tip-error", "0.001", "--variables", "link9.wall"], "link9"),
         (["--max-tip-error", "0.001", "--variables", "link2.colour"], "unknown design variable"),
         (["--max-tip-error", "0.001", "--controller", "end-point"], "sidecar's PD"),
+        (["--max-tip-error", "0.001", "--controller", "vehicle feedback"], "runs case S5"),
     ],
 )
 def test_bad_input_is_refused_before_any_work(extra, message, tmp_path, capsys):

@@ -175,6 +175,84 @@ def test_on_the_suspension_each_derivative_equals_central_differences(name, pape
     assert np.abs(exact.d_tip_error).max() > 0
 
 
+@pytest.mark.parametrize(
+    "name", ["link2.wall", "vehicle.suspension.frequency_x", "control.bandwidth"]
+)
+def test_the_vehicle_feedbacks_derivative_equals_central_differences(name, paper):
+    """The vehicle feedback's gains ride on the nominal path (its rigid tip Jacobians there),
+    which moves with the design: their derivative comes by the vehicle's stencil, and the
+    PD gains' by the gain law."""
+    (variable,) = design_variables(paper, [name])
+    spec = prepared_spec(paper, [variable])
+    exact = evaluate(spec, S5, [variable], controller="vehicle feedback")
+
+    def outputs(value):
+        changed = evaluate(
+            variable.apply(spec, value),
+            S5,
+            [variable],
+            derivatives=False,
+            controller="vehicle feedback",
+        )
+        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
+
+    x = variable.value(spec)
+    differences = _richardson(outputs, x, 1e-2 * x)
+    n = len(exact.tip_error)
+    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+
+
+def test_on_a_corrected_command_held_fixed_the_derivative_equals_central_differences(paper):
+    """The corrected command takes the tip error near zero at places, where its norm has a
+    kink that central differences of the norm cannot resolve at a finite step (the
+    derivative itself projects the smooth error vector): the tip error is compared where it
+    is at least a tenth of its maximum, the torques everywhere."""
+    from flexmm.design.evaluate import planned_command
+
+    (variable,) = design_variables(paper, ["link3.outer_diameter"])
+    spec = prepared_spec(paper, [variable])
+    command = planned_command(spec, S5)
+    controller = "corrected + vehicle feedback"
+    exact = evaluate(spec, S5, [variable], controller=controller, command=command)
+    plain = evaluate(spec, S5, [], controller="vehicle feedback")
+    assert exact.max_tip_error < 0.5 * plain.max_tip_error  # the command does correct
+
+    def outputs(value):
+        changed = evaluate(
+            variable.apply(spec, value),
+            S5,
+            [variable],
+            derivatives=False,
+            controller=controller,
+            command=command,
+        )
+        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
+
+    x = variable.value(spec)
+    differences = _richardson(outputs, x, 3e-3 * x)
+    n = len(exact.tip_error)
+    away = exact.tip_error > 0.1 * exact.max_tip_error
+    assert away.mean() > 0.8
+    assert _relative(exact.d_tip_error[away, 0], differences[:n][away]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+
+
+def test_a_controller_without_a_derivative_is_refused(paper):
+    from flexmm.control.tangent import controller_tangent
+    from flexmm.studies.control_variants import controller_variant
+
+    (variable,) = design_variables(paper, ["link2.wall"])
+    spec = prepared_spec(paper, [variable])
+    factory = controller_variant("end-point").controller(1.0)
+    system = flexmm.build_system(spec, S5, controller=factory)
+    tangent = plant_tangent(system.plant, variable.seeds().links)
+    with pytest.raises(ModelError, match="EndPointFeedbackPD is not differentiated"):
+        controller_tangent(system.controller, system.plant, tangent)
+    with pytest.raises(ValueError, match="not differentiated"):
+        evaluate(spec, S5, [variable], controller="end-point")
+
+
 def test_a_suspension_parameter_of_a_locked_run_is_refused(paper):
     system = flexmm.build_system(paper, S4)
     (variable,) = design_variables(paper, ["vehicle.suspension.frequency_z"])
