@@ -141,9 +141,8 @@ def _cmd_design(args) -> int:
     if controller not in DIFFERENTIATED_CONTROLLERS:
         raise FlexmmError(
             f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
-            "('pd') and, on S5, "
-            + ", ".join(repr(name) for name in DIFFERENTIATED_CONTROLLERS[1:])
-            + " (the end-point loop and the sensor models are not differentiated)"
+            "('pd') and, on S5, 'vehicle feedback'; not the corrected command's planner, the "
+            "end-point loop or the sensor models"
         )
     if controller != "PD" and args.case != "S5":
         raise FlexmmError(
@@ -183,13 +182,6 @@ def _cmd_design(args) -> int:
         f"{summary['baseline_max_tip_error_m'] * 1e3:.4g} mm); gradient check: max relative "
         f"error {summary['gradient_check'].get('max_rel_error', float('nan')):.2e}"
     )
-    fixed = summary["max_tip_error_fixed_command_m"]
-    if fixed is not None:
-        print(
-            f"  on the command planned for the spec's tubes (held fixed while optimising): "
-            f"{fixed * 1e3:.4g} mm; re-planned for the design: "
-            f"{summary['max_tip_error_m'] * 1e3:.4g} mm"
-        )
     confirm = "" if controller == "PD" else f" --controller '{controller}'"
     print(
         f"written to {out}: design.toml (flexmm run {args.case} --spec {out / 'design.toml'} "
@@ -804,9 +796,7 @@ def _parser() -> argparse.ArgumentParser:
         "--controller",
         default="pd",
         help="the controller whose run is constrained: 'pd', the sidecar's PD, or on S5 "
-        "'vehicle feedback', 'corrected command', 'corrected + vehicle feedback' (a corrected "
-        "command is planned for the spec's tubes, held fixed while optimising, re-planned "
-        "for the design; default: %(default)s)",
+        "'vehicle feedback' (the feedback laws with a derivative; default: %(default)s)",
     )
     design.add_argument(
         "--variables",

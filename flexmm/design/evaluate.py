@@ -144,16 +144,11 @@ def _lengths(setup: FlexibleSetup | None) -> dict[str, float]:
     }
 
 
-#: The controllers of `flexmm.studies.control_variants.CONTROLLERS` that have a derivative
-#: (`flexmm.control.tangent`): the PD and the vehicle feedback on an ideal sensor, each on
-#: the spec's command or a corrected one. The end-point loop and the sensor models do not.
-DIFFERENTIATED_CONTROLLERS = (
-    "PD",
-    "corrected command",
-    "vehicle feedback",
-    "corrected + vehicle feedback",
-    "corrected + vehicle feedback, λ² = 1e-3",
-)
+#: The feedback laws of `flexmm.studies.control_variants.CONTROLLERS` that have a
+#: derivative (`flexmm.control.tangent`): the sidecar's PD and the vehicle feedback on an
+#: ideal sensor. The end-point loop and the sensor models have none; the corrected
+#: command's planner has none either (a command is then given, and held fixed).
+DIFFERENTIATED_CONTROLLERS = ("PD", "vehicle feedback")
 
 
 def design_system(
@@ -163,8 +158,9 @@ def design_system(
     command: JointTrajectory | None = None,
 ) -> RobotSystem:
     """The system a design runs: ``spec`` under ``options`` with the controller ``controller``
-    (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (a corrected
-    command, held fixed; None: the spec's A → B motion), its tip measured against A → B."""
+    (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (e.g. a corrected
+    command, `planned_command`, held fixed; None: the spec's A → B motion), its tip
+    measured against A → B."""
     if controller not in DIFFERENTIATED_CONTROLLERS:
         raise ValueError(
             f"controller {controller!r} is not differentiated: expected one of "

@@ -18,12 +18,10 @@ runs it as written), ``design.json`` (the numbers, the inputs, the checks) and
 from __future__ import annotations
 
 import concurrent.futures
-import dataclasses
 import hashlib
 import json
 import math
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,13 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from flexmm.design.evaluate import (
-    KS_RHO,
-    Evaluation,
-    design_system,
-    evaluate,
-    planned_command,
-)
+from flexmm.design.evaluate import KS_RHO, Evaluation, design_system, evaluate
 from flexmm.design.optimise import (
     MAX_WALL_RATIO,
     SLENDERNESS_LIMIT,
@@ -54,13 +46,12 @@ from flexmm.design.variables import (
     prepared_spec,
 )
 from flexmm.dynamics.simulate import simulate
-from flexmm.errors import FlexmmError, FlexmmWarning, SpecError
+from flexmm.errors import FlexmmError, SpecError
 from flexmm.io import staged_folder, write_file_atomically
 from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.sidecar_edit import edit_sidecar
 from flexmm.model.spec import RobotSpec, load_spec, load_spec_text
 from flexmm.results import SimulationResult
-from flexmm.studies.control_variants import controller_variant
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -87,10 +78,6 @@ class DesignResult:
             of reach of the variables); rule_note: which ("reached", or why not).
         gradient_check: `gradient_check` at the design.
         seconds: wall time.
-        fixed_command_max_tip_error: a corrected command's: the design's maximum tip error
-            on the command the optimiser held fixed (planned for the spec's tubes), m;
-            ``simulated`` runs the command re-planned for the design (None: no corrected
-            command).
     """
 
     problem: DesignProblem
@@ -105,7 +92,6 @@ class DesignResult:
     rule_note: str
     gradient_check: dict[str, Any]
     seconds: float
-    fixed_command_max_tip_error: float | None = None
 
     @property
     def spec(self) -> RobotSpec:
@@ -173,11 +159,11 @@ def design_arm(
     limits (`flexmm.design.optimise`), from ``starts`` starts on ``executor``; ``rule``: also
     the design rule's lightest tubes; ``check``: the gradient check at the design.
 
-    ``controller``: the sidecar's PD ("PD") or, on S5, a controller beyond the paper with a
-    derivative (`flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`). A corrected command
-    is planned for the spec's tubes and held fixed through the optimisation (its own
-    dependence on the tubes is not differentiated); the design is then re-simulated on the
-    command re-planned for it, as ``flexmm run S5 --controller`` runs it."""
+    ``controller``: the sidecar's PD ("PD") or, on S5, the vehicle feedback ("vehicle
+    feedback"): the feedback laws with a derivative
+    (`flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`). The corrected command is not
+    offered: its planner's dependence on the tubes is not differentiated, and a command
+    held fixed misleads (docs: "Design with exact sensitivities")."""
     began = time.monotonic()
     if spec is None:
         spec = paper_spec_path()
@@ -191,48 +177,20 @@ def design_arm(
         prepared, case, chosen, max_tip_error=max_tip_error, controller=controller
     )
     say = progress or (lambda line: None)
-    corrected = controller_variant(controller).corrected
-    if corrected:
-        say(f"planning the corrected command for the spec's tubes ({controller})")
-        start_spec = spec_at(problem, problem.start())
-        problem = dataclasses.replace(problem, command=planned_command(start_spec, problem.options))
     names = ", ".join(v.name for v in chosen)
     say(f"designing {names} for {case}, tip error <= {max_tip_error * 1e3:g} mm")
     best, all_starts = optimise(problem, starts=starts, executor=executor, progress=progress)
     design_spec = spec_at(problem, best.values)
-    evaluation = evaluate(
-        design_spec,
-        problem.options,
-        problem.variables,
-        controller=controller,
-        command=problem.command,
-    )
-    command = problem.command
-    fixed_error = None
-    if corrected:
-        say("re-planning the corrected command for the design")
-        command = planned_command(design_spec, problem.options)
-        fixed_error = evaluation.max_tip_error
+    evaluation = evaluate(design_spec, problem.options, problem.variables, controller=controller)
     say("re-simulating the design and the baseline")
-    designed = design_system(design_spec, problem.options, controller, command)
+    designed = design_system(design_spec, problem.options, controller)
     simulated = simulate(designed, name=f"{case} design")
-    if fixed_error is not None and simulated.max_tip_error > max_tip_error:
-        warnings.warn(
-            f"{case} design with '{controller}': on the command re-planned for the design the "
-            f"max tip error is {simulated.max_tip_error * 1e3:.4g} mm, over the bound "
-            f"{max_tip_error * 1e3:g} mm (on the command held fixed while optimising, planned "
-            f"for the spec's tubes: {fixed_error * 1e3:.4g} mm); the re-planning's own "
-            "dependence on the tubes is not differentiated",
-            FlexmmWarning,
-            stacklevel=2,
-        )
     # the step's share of the design's error: the same run at half the step
     step = designed.spec.simulation.step
     halved = simulate(designed, step=step / 2, name=f"{case} design, half step")
     baseline_spec = spec_at(problem, problem.start())
     baseline = simulate(
-        design_system(baseline_spec, problem.options, controller, problem.command),
-        name=f"{case} baseline",
+        design_system(baseline_spec, problem.options, controller), name=f"{case} baseline"
     )
     baseline_mass = float(evaluate_point(problem, problem.start())[0])
     rule_result, rule_note = None, "not asked"
@@ -266,7 +224,6 @@ def design_arm(
         rule_note=rule_note,
         gradient_check=checked,
         seconds=time.monotonic() - began,
-        fixed_command_max_tip_error=fixed_error,
     )
 
 
@@ -352,12 +309,6 @@ def design_summary(result: DesignResult) -> dict[str, Any]:
     return {
         "case": problem.case,
         "controller": problem.controller,
-        "command": "the spec's A -> B motion"
-        if problem.command is None
-        else "corrected: planned for the spec's tubes and held fixed in the optimisation "
-        "(max_tip_error_fixed_command_m); max_tip_error_m on the command re-planned for the "
-        "design, as flexmm run S5 --controller plans it",
-        "max_tip_error_fixed_command_m": result.fixed_command_max_tip_error,
         "max_tip_error_bound_m": problem.max_tip_error,
         "structural_mass_kg": result.best.structural_mass,
         "baseline_structural_mass_kg": result.baseline_mass,

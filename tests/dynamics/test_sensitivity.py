@@ -213,7 +213,7 @@ def test_on_a_corrected_command_held_fixed_the_derivative_equals_central_differe
     (variable,) = design_variables(paper, ["link3.outer_diameter"])
     spec = prepared_spec(paper, [variable])
     command = planned_command(spec, S5)
-    controller = "corrected + vehicle feedback"
+    controller = "vehicle feedback"  # on the corrected command: the best S5 controller
     exact = evaluate(spec, S5, [variable], controller=controller, command=command)
     plain = evaluate(spec, S5, [], controller="vehicle feedback")
     assert exact.max_tip_error < 0.5 * plain.max_tip_error  # the command does correct

@@ -178,8 +178,11 @@ def test_huge_frequency_target_builds_a_nearly_locked_vehicle():
 
 
 def test_a_suspension_too_soft_to_carry_the_robot_gives_a_named_error():
-    spec = parse_spec(_with("vehicle.suspension.frequency_z", 0.5), rc.SPEC_PATH)
-    with pytest.raises(FlexmmError):
+    # 0.5 Hz still carries it: a stable rest, sunk 0.97 m and leaning 10.7° (all six rigid
+    # modes real), which the damped Newton steps of the vehicle's equilibrium find; at 0.45
+    # Hz there is no stable rest near the targets
+    spec = parse_spec(_with("vehicle.suspension.frequency_z", 0.45), rc.SPEC_PATH)
+    with pytest.raises(FlexmmError, match="no stable rest"):
         build_system(spec, SystemOptions(locked=False))
 
 
