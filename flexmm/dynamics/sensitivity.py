@@ -471,7 +471,7 @@ class SensitivityRun:
             - np.einsum("njc,nc->nj", terms.gain_q, self.x)
             - np.einsum("njc,nc->nj", terms.gain_v, self.v)
         )
-        self.tip_error, self._tip_rows, self._tip_start_rows = self._tip()
+        self.tip_error, self._tip_directions, self._tip_rows, self._tip_start_rows = self._tip()
         self._rigid_cache: dict[bytes, _Rigid] = {}
 
     def _rigid(self, times: np.ndarray) -> _Rigid:
@@ -525,35 +525,39 @@ class SensitivityRun:
         deltas = x @ select[: model.nv].T
         return np.array([pin.integrate(model, q, d) for q, d in zip(nominal, deltas, strict=True)])
 
-    def _tip_vectors(self, nominal: np.ndarray) -> np.ndarray:
-        """The engine's tip error vector, actual − commanded tip (steps, 3), world frame, m
-        (`flexmm.dynamics.simulate.result_from_configurations`), of the run's coordinates
-        about ``nominal`` configurations (steps, nq)."""
-        configurations = self._configurations(nominal, self.x)
+    def _tips(self, configurations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The engine's actual and commanded tips (steps, 3 each), world frame, m
+        (`flexmm.dynamics.simulate.result_from_configurations`), of ``configurations``."""
         torque = np.zeros((len(self.times), self.system.models.n_joints))
         result = result_from_configurations(self.system, self.times, configurations, torque, {})
-        return np.asarray(result.tip_position - result.tip_position_cmd, dtype=float)
+        return result.tip_position, result.tip_position_cmd
 
-    def _tip(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The tip error (steps,), its rows u_kᵀ J_tip J_⊕ S (steps, n) on x_k and, on the
-        suspension, its rows on x₀ (the commanded tip rides on the vehicle's pose at t = 0:
-        c_k = R₀ l_k + p₀, dc_k = R₀ (dv₀ − [l_k]× dω₀), (dv₀, dω₀) the base's local twist)."""
+    def _tip_vectors(self, nominal: np.ndarray) -> np.ndarray:
+        """The tip error vector, actual − commanded tip (steps, 3), world frame, m, of the
+        run's coordinates about ``nominal`` configurations (steps, nq)."""
+        actual, commanded = self._tips(self._configurations(nominal, self.x))
+        return np.asarray(actual - commanded, dtype=float)
+
+    def _tip(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The tip error (steps,), its directions u_k (steps, 3), its rows u_kᵀ J_tip J_⊕ S
+        (steps, n) on x_k and, on the suspension, its rows on x₀ (the commanded tip rides on
+        the vehicle's pose at t = 0: c_k = R₀ l_k + p₀, dc_k = R₀ (dv₀ − [l_k]× dω₀), (dv₀,
+        dω₀) the base's local twist)."""
         system = self.system
         pert = system.perturbation
         model = pert.model
         data = model.createData()
         tip = system.models.tip_frame(system.locked)
         nominal = system.nominal.configurations(self.times)
-        vectors = self._tip_vectors(nominal)
+        configurations = self._configurations(nominal, self.x)
+        actual, commanded = self._tips(configurations)
+        vectors = actual - commanded
         errors = np.linalg.norm(vectors, axis=1)
-        # u_k: the direction of the error, on which the nominal path's part is projected
-        self._tip_directions = vectors / np.where(errors > 0.0, errors, 1.0)[:, None]
+        directions = vectors / np.where(errors > 0.0, errors, 1.0)[:, None]
         nv = model.nv
         select = np.zeros((pert.n_full, pert.size))
         select[pert.kept, np.arange(pert.size)] = 1.0
         select = select[:nv]
-        configurations = self._configurations(nominal, self.x)
-        commanded = self._commanded_tips()
         rows = np.zeros((len(self.times), pert.size))
         start_rows = np.zeros((len(self.times), pert.size))
         start_map = None
@@ -561,41 +565,18 @@ class SensitivityRun:
             delta = select @ self.x[0]
             start_map = (pin.dIntegrate(model, nominal[0], delta, pin.ARG1) @ select)[:6]
             origin = pin.XYZQUATToSE3(configurations[0][:7])
+            local = (commanded - origin.translation) @ origin.rotation  # l_k = R₀ᵀ (c_k − p₀)
         for k, q in enumerate(configurations):
-            jacobian = pin.computeFrameJacobian(model, data, q, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
-            error = data.oMf[tip].translation - commanded[k]
             if errors[k] <= 0.0:
                 continue
-            u = error / errors[k]
+            u = directions[k]
+            jacobian = pin.computeFrameJacobian(model, data, q, tip, pin.LOCAL_WORLD_ALIGNED)[:3]
             j_int = pin.dIntegrate(model, nominal[k], select @ self.x[k], pin.ARG1)
             rows[k] = u @ jacobian @ j_int @ select
             if start_map is not None:
-                local = self._tip_local[k]
-                carried = origin.rotation @ np.hstack([np.eye(3), -skew(local)])
+                carried = origin.rotation @ np.hstack([np.eye(3), -skew(local[k])])
                 start_rows[k] = -u @ carried @ start_map
-        return errors, rows, start_rows
-
-    def _commanded_tips(self) -> np.ndarray:
-        """The commanded tip (steps, 3), world frame (`result_from_configurations`); keeps its
-        vehicle-frame part l_k as ``_tip_local``."""
-        system = self.system
-        models, locked = system.models, system.locked
-        model = models.model(locked)
-        data = model.createData()
-        tip = models.tip_frame(locked)
-        target = system.tip_reference.many(self.times)[0]
-        q_ref = models.configuration(locked, target[0])
-        local = np.zeros((len(self.times), 3))
-        for k in range(len(self.times)):
-            models.set_joints(locked, q_ref, target[k])
-            pin.forwardKinematics(model, data, q_ref)
-            local[k] = pin.updateFramePlacement(model, data, tip).translation
-        self._tip_local = local
-        if locked:
-            return local
-        nominal = system.nominal.configurations(self.times[:1])
-        origin = pin.XYZQUATToSE3(self._configurations(nominal, self.x[:1])[0][:7])
-        return np.asarray(local @ origin.rotation.T + origin.translation, dtype=float)
+        return errors, directions, rows, start_rows
 
     def derivative(
         self, tangent: PlantTangent, controller: ControllerTangent | None
