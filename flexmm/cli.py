@@ -435,7 +435,6 @@ def _cmd_run(args) -> int:
     from flexmm.dynamics.reference import simulate_reference
     from flexmm.dynamics.simulate import Progress, simulate
     from flexmm.dynamics.step_rule import check_step
-    from flexmm.dynamics.system import SystemOptions
     from flexmm.io import staged_folder
     from flexmm.studies.cases import CASES, case_system, compare_with_paper
 
@@ -468,12 +467,7 @@ def _cmd_run(args) -> int:
         rigid = (
             system
             if not case.flexible
-            else build_system(
-                spec,
-                SystemOptions(
-                    locked=case.locked, gravity=case.gravity, feedforward=case.feedforward
-                ),
-            )
+            else build_system(spec, dataclasses.replace(case.options, flexible=False))
         )
         progress = None if args.quiet else Progress(f"{case.name} nonlinear ABA")
         results[f"{case.name} ABA"] = simulate_reference(

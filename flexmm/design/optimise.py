@@ -117,10 +117,7 @@ class DesignProblem:
 
     @property
     def options(self) -> SystemOptions:
-        case = CASES[self.case]
-        return SystemOptions(
-            locked=case.locked, gravity=case.gravity, feedforward=case.feedforward, flexible=True
-        )
+        return CASES[self.case].options  # a flexible case (checked above)
 
     @property
     def case_spec(self) -> RobotSpec:

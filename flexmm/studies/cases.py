@@ -117,6 +117,16 @@ class Case:
     settle: float | None = None
     suspension_law: CornerLaw | None = None
 
+    @property
+    def options(self) -> SystemOptions:
+        """What the case models (`SystemOptions`): its vehicle, gravity, feed-forward, links."""
+        return SystemOptions(
+            locked=self.locked,
+            gravity=self.gravity,
+            feedforward=self.feedforward,
+            flexible=self.flexible,
+        )
+
 
 @dataclass(frozen=True)
 class Calibration:
@@ -355,14 +365,11 @@ def calibrate_corner_geometry(
     springs' tilt stiffness k_tilt ∝ c², so 1/e is nearly linear in u: Newton's steps land
     close, where in c or ln c they overshoot towards the tipping limit. Converged when
     |ln e_max − ln target| < ``tol``."""
-    from flexmm.control.pd import pd_tangent
+    from flexmm.control.tangent import controller_tangent
     from flexmm.dynamics.sensitivity import SensitivityRun, SuspensionDirection, plant_tangent
 
     base = calibrated_spec(spec, links)
     case = CASES["S5"]
-    options = SystemOptions(
-        locked=case.locked, gravity=case.gravity, feedforward=case.feedforward, flexible=True
-    )
     # u = c² bracketed: at u_small the error is above the target (or the vehicle has no rest
     # on its springs), at u_large below; Newton's step is taken inside the bracket, else the
     # bracket is halved
@@ -371,7 +378,7 @@ def calibrate_corner_geometry(
         scale = math.sqrt(u)
         trial = dataclasses.replace(base, suspension=_footprint_scaled(base, scale))
         try:
-            system = build_system(case_spec(case, trial), options)
+            system = build_system(case_spec(case, trial), case.options)
         except FlexmmError as exc:  # the suspension cannot carry the robot on these corners
             if progress is not None:
                 progress(f"corner_geometry: scale {scale:.6g}: {str(exc).splitlines()[0]}")
@@ -398,7 +405,7 @@ def calibrate_corner_geometry(
         moved = SuspensionDirection(scaled, 1.0)
         tangent = plant_tangent(system.plant, {}, moved)
         assert system.controller is not None
-        controller = pd_tangent(system.controller, system.plant, tangent)  # type: ignore[arg-type]
+        controller = controller_tangent(system.controller, system.plant, tangent)
         d_error = float(run.derivative(tangent, controller).tip_error[peak])  # per ln c
         # g(u) = target / e − 1: dg/du = −target/e² · de/d ln c / (2u)
         slope = -target_m / error**2 * d_error / (2 * u)
@@ -589,15 +596,7 @@ def case_system(
     spec = case_spec(case, spec, linear_suspension=linear_suspension)
     if case.flexible:
         spec = calibrated_spec(spec, calibration)
-    return build_system(
-        spec,
-        SystemOptions(
-            locked=case.locked,
-            gravity=case.gravity,
-            feedforward=case.feedforward,
-            flexible=case.flexible,
-        ),
-    )
+    return build_system(spec, case.options)
 
 
 def run_case(
