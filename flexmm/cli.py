@@ -135,19 +135,13 @@ def _cmd_design(args) -> int:
             f"--case {args.case}: flexmm design needs a flexible case on linear equations "
             "(S3, S4 or S5)"
         )
-    from flexmm.design import DIFFERENTIATED_CONTROLLERS
+    from flexmm.design.evaluate import check_controller
 
     controller = "PD" if args.controller.lower() == "pd" else args.controller
-    if controller not in DIFFERENTIATED_CONTROLLERS:
-        raise FlexmmError(
-            f"--controller {args.controller!r}: flexmm design differentiates the sidecar's PD "
-            "('pd') and, on S5, 'vehicle feedback'; not the corrected command's planner, the "
-            "end-point loop or the sensor models"
-        )
-    if controller != "PD" and args.case != "S5":
-        raise FlexmmError(
-            f"--controller {args.controller!r} runs case S5 (as flexmm run), not {args.case}"
-        )
+    try:  # checked before any work
+        check_controller(controller, args.case)
+    except ValueError as exc:
+        raise FlexmmError(f"--controller: {exc}") from None
     variables = [v for item in args.variables for v in item.split(",") if v] or ["tubes"]
     from flexmm.design import design_variables
 

@@ -35,7 +35,6 @@ from flexmm.dynamics.sensitivity import (
 from flexmm.dynamics.system import RobotSystem, SystemOptions
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.model.spec import RobotSpec
-from flexmm.planner import compensated_command
 from flexmm.studies.control_variants import controller_variant
 
 __all__ = [
@@ -46,7 +45,6 @@ __all__ = [
     "evaluate",
     "ks_aggregate",
     "lowest_frequency",
-    "planned_command",
     "structural_mass",
     "tube_mass",
 ]
@@ -151,6 +149,19 @@ def _lengths(setup: FlexibleSetup | None) -> dict[str, float]:
 DIFFERENTIATED_CONTROLLERS = ("PD", "vehicle feedback")
 
 
+def check_controller(controller: str, case: str | None = None) -> None:
+    """Raises ValueError unless ``controller`` is one of `DIFFERENTIATED_CONTROLLERS` and,
+    beyond the PD, ``case`` (when given) is S5, where the controllers act (as `flexmm run`)."""
+    if controller not in DIFFERENTIATED_CONTROLLERS:
+        raise ValueError(
+            f"controller {controller!r} is not differentiated: flexmm design differentiates "
+            "the sidecar's PD ('PD') and, on S5, 'vehicle feedback'; not the corrected "
+            "command's planner, the end-point loop or the sensor models"
+        )
+    if case is not None and controller != "PD" and case != "S5":
+        raise ValueError(f"controller {controller!r} runs case S5 (as flexmm run), not {case}")
+
+
 def design_system(
     spec: RobotSpec,
     options: SystemOptions,
@@ -159,13 +170,8 @@ def design_system(
 ) -> RobotSystem:
     """The system a design runs: ``spec`` under ``options`` with the controller ``controller``
     (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (e.g. a corrected
-    command, `planned_command`, held fixed; None: the spec's A → B motion), its tip
-    measured against A → B."""
-    if controller not in DIFFERENTIATED_CONTROLLERS:
-        raise ValueError(
-            f"controller {controller!r} is not differentiated: expected one of "
-            + ", ".join(repr(name) for name in DIFFERENTIATED_CONTROLLERS)
-        )
+    command, held fixed; None: the spec's A → B motion), its tip measured against A → B."""
+    check_controller(controller)
     variant = controller_variant(controller)
     factory = spec_pd if variant.controller is None else variant.controller(1.0)
     if command is None:
@@ -175,18 +181,6 @@ def design_system(
     with warnings.catch_warnings():  # a corrected command may exceed the URDF's rate limit
         warnings.simplefilter("ignore")
         return build_system(spec, options, command, controller=factory, reference=reference)
-
-
-def planned_command(spec: RobotSpec, options: SystemOptions) -> JointTrajectory:
-    """The corrected command of ``spec`` under ``options``: its A → B motion corrected for the
-    predicted sag and vehicle tilt of these links (`flexmm.planner.compensated_command`, on
-    the sidecar's PD, as `flexmm run --controller` plans it)."""
-    m = spec.motion
-    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
-    planned = compensated_command(
-        lambda trajectory: design_system(spec, options, "PD", trajectory), reference
-    )
-    return planned.trajectory
 
 
 def evaluate(

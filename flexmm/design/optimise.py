@@ -39,14 +39,13 @@ import scipy.optimize
 from numpy.typing import ArrayLike
 
 from flexmm.design.evaluate import (
-    DIFFERENTIATED_CONTROLLERS,
+    check_controller,
     evaluate,
     lowest_frequency,
     structural_mass,
 )
 from flexmm.design.variables import DesignVariable
 from flexmm.dynamics.system import SystemOptions
-from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import FlexmmError
 from flexmm.model.spec import RobotSpec
 from flexmm.studies.cases import CASES, case_spec
@@ -83,9 +82,7 @@ class DesignProblem:
         min_frequency_hz: the lowest natural frequency at least this (the design rule), or
             None.
         controller: the controller of the constrained run (a name of
-            `flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`).
-        command: its corrected command, held fixed (`flexmm.design.evaluate.planned_command`
-            of one design); None: the spec's A → B motion.
+            `flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`; beyond the PD, on S5).
     """
 
     spec: RobotSpec
@@ -94,7 +91,6 @@ class DesignProblem:
     max_tip_error: float | None = None
     min_frequency_hz: float | None = None
     controller: str = "PD"
-    command: JointTrajectory | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.case not in CASES:
@@ -109,11 +105,7 @@ class DesignProblem:
             raise ValueError(f"the design bound must be positive and finite, got {bound!r}")
         if not self.variables:
             raise ValueError("no design variables")
-        if self.controller not in DIFFERENTIATED_CONTROLLERS:
-            raise ValueError(
-                f"controller {self.controller!r} is not differentiated: expected one of "
-                + ", ".join(repr(name) for name in DIFFERENTIATED_CONTROLLERS)
-            )
+        check_controller(self.controller, self.case)
 
     @property
     def options(self) -> SystemOptions:
@@ -244,7 +236,6 @@ def evaluate_point(
             problem.variables,
             derivatives=derivatives,
             controller=problem.controller,
-            command=problem.command,
         )
         tip, d_tip = ev.tip_constraint(problem.max_tip_error)
         torque, d_torque = ev.torque_constraint()

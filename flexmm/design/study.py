@@ -169,8 +169,6 @@ def design_arm(
         spec = paper_spec_path()
     if not isinstance(spec, RobotSpec):
         spec = load_spec(spec)
-    if controller != "PD" and case != "S5":
-        raise ValueError(f"controller {controller!r} runs case S5 (as flexmm run), not {case}")
     chosen = design_variables(spec, variables)
     prepared = prepared_spec(spec, chosen)
     problem = DesignProblem(

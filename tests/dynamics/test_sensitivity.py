@@ -22,6 +22,7 @@ from flexmm.errors import ModelError
 from flexmm.studies.cases import calibrated_spec
 
 S4 = SystemOptions(locked=True, flexible=True)
+S5 = SystemOptions(locked=False, flexible=True)
 
 
 def _short(spec):
@@ -51,8 +52,28 @@ def _relative(a, b):
     return float(np.abs(a - b).max() / np.abs(b).max())
 
 
-def test_the_sensitivity_run_is_the_engines_run(paper):
-    system = flexmm.build_system(paper, S4)
+def _exact_and_differences(spec, variable, options, relative_step, **run):
+    """The exact derivatives of the run of ``spec`` (`evaluate`, with ``run``'s controller
+    and command) along ``variable``, and central differences of the run itself
+    (Richardson-extrapolated) at ``relative_step`` of the variable: (the evaluation, the
+    tip error's differences, the joint torques' differences, flattened)."""
+    exact = evaluate(spec, options, [variable], **run)
+
+    def outputs(value):
+        changed = evaluate(
+            variable.apply(spec, value), options, [variable], derivatives=False, **run
+        )
+        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
+
+    x = variable.value(spec)
+    differences = _richardson(outputs, x, relative_step * x)
+    n = len(exact.tip_error)
+    return exact, differences[:n], differences[n:]
+
+
+@pytest.mark.parametrize("options", [S4, S5], ids=["locked", "on the suspension"])
+def test_the_sensitivity_run_is_the_engines_run(paper, options):
+    system = flexmm.build_system(paper, options)
     run = SensitivityRun(system)
     result = flexmm.simulate(system)
     assert _relative(run.tip_error, result.tip_error) < 1e-12
@@ -77,17 +98,9 @@ def test_each_parameters_derivative_equals_central_differences(
     spec = request.getfixturevalue(fixture)
     (variable,) = design_variables(spec, [name])
     spec = prepared_spec(spec, [variable])
-    exact = evaluate(spec, S4, [variable])
-
-    def outputs(value):
-        changed = evaluate(variable.apply(spec, value), S4, [variable], derivatives=False)
-        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
-
-    x = variable.value(spec)
-    differences = _richardson(outputs, x, relative_step * x)
-    n = len(exact.tip_error)
-    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
-    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    exact, d_tip, d_torque = _exact_and_differences(spec, variable, S4, relative_step)
+    assert _relative(exact.d_tip_error[:, 0], d_tip) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
     assert np.abs(exact.d_tip_error).max() > 0  # a derivative that is there
 
 
@@ -133,17 +146,6 @@ def test_dynamic_parameters_of_a_rigid_mass_matrix_are_pinocchios():
     )
 
 
-S5 = SystemOptions(locked=False, flexible=True)
-
-
-def test_the_sensitivity_run_is_the_engines_run_on_the_suspension(paper):
-    system = flexmm.build_system(paper, S5)
-    run = SensitivityRun(system)
-    result = flexmm.simulate(system)
-    assert _relative(run.tip_error, result.tip_error) < 1e-12
-    assert _relative(run.joint_torque, result.joint_torque) < 1e-12
-
-
 @pytest.mark.parametrize(
     "name",
     [
@@ -161,17 +163,9 @@ def test_on_the_suspension_each_derivative_equals_central_differences(name, pape
     extrapolation is accurate to O(h⁴) = 1e-8 (at 0.1 % the noise gives 1e-6)."""
     (variable,) = design_variables(paper, [name])
     spec = prepared_spec(paper, [variable])
-    exact = evaluate(spec, S5, [variable])
-
-    def outputs(value):
-        changed = evaluate(variable.apply(spec, value), S5, [variable], derivatives=False)
-        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
-
-    x = variable.value(spec)
-    differences = _richardson(outputs, x, 1e-2 * x)
-    n = len(exact.tip_error)
-    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
-    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    exact, d_tip, d_torque = _exact_and_differences(spec, variable, S5, 1e-2)
+    assert _relative(exact.d_tip_error[:, 0], d_tip) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
     assert np.abs(exact.d_tip_error).max() > 0
 
 
@@ -184,23 +178,11 @@ def test_the_vehicle_feedbacks_derivative_equals_central_differences(name, paper
     PD gains' by the gain law."""
     (variable,) = design_variables(paper, [name])
     spec = prepared_spec(paper, [variable])
-    exact = evaluate(spec, S5, [variable], controller="vehicle feedback")
-
-    def outputs(value):
-        changed = evaluate(
-            variable.apply(spec, value),
-            S5,
-            [variable],
-            derivatives=False,
-            controller="vehicle feedback",
-        )
-        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
-
-    x = variable.value(spec)
-    differences = _richardson(outputs, x, 1e-2 * x)
-    n = len(exact.tip_error)
-    assert _relative(exact.d_tip_error[:, 0], differences[:n]) < 1e-6
-    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    exact, d_tip, d_torque = _exact_and_differences(
+        spec, variable, S5, 1e-2, controller="vehicle feedback"
+    )
+    assert _relative(exact.d_tip_error[:, 0], d_tip) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
 
 
 def test_on_a_corrected_command_held_fixed_the_derivative_equals_central_differences(paper):
@@ -208,34 +190,22 @@ def test_on_a_corrected_command_held_fixed_the_derivative_equals_central_differe
     kink that central differences of the norm cannot resolve at a finite step (the
     derivative itself projects the smooth error vector): the tip error is compared where it
     is at least a tenth of its maximum, the torques everywhere."""
-    from flexmm.design.evaluate import planned_command
+    from flexmm.studies.control import controlled_system
 
     (variable,) = design_variables(paper, ["link3.outer_diameter"])
     spec = prepared_spec(paper, [variable])
-    command = planned_command(spec, S5)
+    # the command `flexmm run S5 --controller 'corrected command'` plans for these tubes
+    command = controlled_system("corrected command", spec, "as_specified")[0].plant.trajectory
     controller = "vehicle feedback"  # on the corrected command: the best S5 controller
-    exact = evaluate(spec, S5, [variable], controller=controller, command=command)
-    plain = evaluate(spec, S5, [], controller="vehicle feedback")
+    exact, d_tip, d_torque = _exact_and_differences(
+        spec, variable, S5, 3e-3, controller=controller, command=command
+    )
+    plain = evaluate(spec, S5, [], controller=controller)
     assert exact.max_tip_error < 0.5 * plain.max_tip_error  # the command does correct
-
-    def outputs(value):
-        changed = evaluate(
-            variable.apply(spec, value),
-            S5,
-            [variable],
-            derivatives=False,
-            controller=controller,
-            command=command,
-        )
-        return np.concatenate([changed.tip_error, changed.joint_torque.ravel()])
-
-    x = variable.value(spec)
-    differences = _richardson(outputs, x, 3e-3 * x)
-    n = len(exact.tip_error)
     away = exact.tip_error > 0.1 * exact.max_tip_error
     assert away.mean() > 0.8
-    assert _relative(exact.d_tip_error[away, 0], differences[:n][away]) < 1e-6
-    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), differences[n:]) < 1e-6
+    assert _relative(exact.d_tip_error[away, 0], d_tip[away]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
 
 
 def test_a_controller_without_a_derivative_is_refused(paper):
