@@ -175,6 +175,16 @@ class PlantTangent:
     vehicle: VehicleTangent | None = None
 
 
+def _inertia_scale(changes: Mapping[str, tuple[pin.Inertia, np.ndarray]]) -> float:
+    """The smallest |π| / |dπ| of the links' inertial parameters π and their derivatives dπ
+    (``{link: (inertia, dπ)}``): the parameter change that is of the size of a link's."""
+    return float(
+        min(
+            np.linalg.norm(i.toDynamicParameters()) / np.linalg.norm(d) for i, d in changes.values()
+        )
+    )
+
+
 def vehicle_tangent(
     plant: Plant,
     inertias: Mapping[str, tuple[pin.Inertia, np.ndarray]],
@@ -190,9 +200,7 @@ def vehicle_tangent(
             "design sensitivities on the suspension need gravity on (the suspension is "
             "designed and loaded by it)"
         )
-    scales = [
-        np.linalg.norm(i.toDynamicParameters()) / np.linalg.norm(d) for i, d in inertias.values()
-    ]
+    scales = [_inertia_scale(inertias)] if inertias else []
     if suspension is not None:
         scales.append(abs(suspension.scale))
     step = VEHICLE_STEP * min(scales)
@@ -265,9 +273,7 @@ def plant_tangent(
     vehicle = vehicle_tangent(plant, changes, suspension)
     if not changes:
         return PlantTangent(tuple(tangents), None, None, 1.0, vehicle)
-    scale = _INERTIA_STEP * min(
-        np.linalg.norm(i.toDynamicParameters()) / np.linalg.norm(d) for i, d in changes.values()
-    )
+    scale = _INERTIA_STEP * _inertia_scale(changes)
     moved = {
         link: (
             inertia,
