@@ -784,7 +784,8 @@ def _parser() -> argparse.ArgumentParser:
         "--controller",
         default="pd",
         help="the controller whose run is constrained: 'pd', the sidecar's PD, or on S5 "
-        "'vehicle feedback' (the feedback laws with a derivative; default: %(default)s)",
+        "'vehicle feedback', 'corrected command' or 'corrected + vehicle feedback' (the "
+        "command re-planned for each design; default: %(default)s)",
     )
     design.add_argument(
         "--variables",

@@ -8,8 +8,9 @@ configuration held at rest, x_s(t) = K(t)⁻¹ F(t) (the links' sag under gravit
 static joint error, the vehicle on its equilibrium path), moves the tip by e(t); the
 command is corrected by damped least squares, θ ← θ − J⁺ e, with J the effective Jacobian
 of that static tip (by finite differences: moving the arm also moves the vehicle's
-equilibrium), and the correction is iterated (Newton's method on the static tip error).
-The controller keeps its PD + gravity feed-forward structure; only its command changes.
+equilibrium), and the correction is iterated to convergence (Newton's method on the static
+tip error, to `TOLERANCE`). The controller keeps its PD + gravity feed-forward structure;
+only its command changes.
 
 Use::
 
@@ -17,11 +18,13 @@ Use::
     system = build_system(spec, options, planned.trajectory)
 
 Each pass builds the system ``joints + 1`` times (the effective Jacobian by finite
-differences), so a pass costs that many system builds.
+differences), so a pass costs that many system builds; the paper's robot converges in 8.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,8 +34,31 @@ from scipy.interpolate import CubicSpline
 
 from flexmm.dynamics.system import RobotSystem
 from flexmm.dynamics.trajectory import JointTrajectory
+from flexmm.errors import FlexmmWarning
 
-__all__ = ["CompensatedCommand", "CompensationReport", "CorrectedTrajectory", "compensated_command"]
+__all__ = [
+    "DAMPING_ERROR",
+    "TOLERANCE",
+    "CompensatedCommand",
+    "CompensationReport",
+    "CorrectedTrajectory",
+    "compensated_command",
+]
+
+#: The quasi-static tip error (m) at which a plan has converged: 1 pm, above the round-off
+#: of the quasi-static tips (their vehicle equilibria are solved to ~1e-13 m; the paper's
+#: robot reaches 1e-13 to 2e-15 m a pass later), and small enough that a plan moves with
+#: the design to ~1e-9 relative (what a 1 % difference of a design needs to reach 1e-7).
+TOLERANCE = 1e-12
+#: Below this quasi-static tip error (m) the damping falls as |e|²: the damped steps keep
+#: large corrections bounded near the straight arm, and once within a millimetre the full
+#: Newton step converges quadratically (the paper's robot: 8 passes to 1e-12 m, where a
+#: fixed λ² = 1e-4 m² needs 10).
+DAMPING_ERROR = 1e-3
+#: rad (m for a prismatic joint): the forward difference of the effective Jacobians; its
+#: truncation (~1e-4 relative) slows Newton's convergence a little and does not move the
+#: solution of e(δ) = 0.
+JACOBIAN_STEP = 1e-4
 
 
 class CorrectedTrajectory(JointTrajectory):
@@ -74,73 +100,166 @@ def compensated_command(
     build: Callable[[JointTrajectory], RobotSystem],
     reference: JointTrajectory,
     *,
-    iterations: int = 4,
+    tolerance: float = TOLERANCE,
+    max_iterations: int = 16,
     sample_step: float = 0.02,
     damping: float = 1e-4,
+    start: CompensatedCommand | None = None,
 ) -> CompensatedCommand:
     """A `CorrectedTrajectory` whose quasi-static tip follows ``reference``'s rigid tip.
 
+    Newton's method on the quasi-static tip error e(δ) at the samples, iterated until
+    max_k |e_k| ≤ ``tolerance``: the plan is then the solution of e(δ) = 0 (with, for an arm
+    of more than three joints, δ in the row space of the effective Jacobian: the least
+    correction), not the end of a fixed number of passes, so it moves smoothly with the
+    design it is planned for (what `flexmm.design` differentiates).
+
     Args:
         build: ``build(trajectory) -> RobotSystem`` (the robot as it will be simulated:
-            flexible links, suspension, controller), called once a pass.
+            flexible links, suspension, controller), called once a pass and once per joint
+            for each effective Jacobian.
         reference: the command whose rigid forward kinematics (vehicle at its initial
             equilibrium) is the tip's target.
-        iterations: correction passes (the tip error of the quasi-static response falls by
-            one to two orders a pass here).
+        tolerance: the quasi-static tip error (m) at which the plan has converged.
+        max_iterations: passes before giving up (with a `FlexmmWarning`).
         sample_step: spacing of the correction's samples, s.
-        damping: λ² of the damped least squares, m² (keeps the step bounded near
-            singular poses).
+        damping: λ² of the damped least squares while the error is large, m² (keeps the
+            step bounded near singular poses); it falls as |e_k|² below `DAMPING_ERROR`, so
+            the last passes are Newton's full steps.
+        start: a plan to start from (the same ``reference`` and grid, e.g. planned for a
+            nearby design), its effective Jacobians included.
+
+    An arm of three joints (J square: the solution of e(δ) = 0 is J's alone) reuses the
+    last effective Jacobians while a pass cuts the error tenfold or more (a chord
+    iteration, one build a pass); any other arm forms them afresh each pass (its least
+    correction is defined by the Jacobian at the solution).
 
     Returns:
-        the corrected command and the quasi-static tip error (m) left after each pass.
+        the corrected command, its samples and effective Jacobians, and the quasi-static
+        tip error (m) before each pass and after the last.
     """
+    if not (tolerance > 0 and math.isfinite(tolerance)):
+        raise ValueError(f"tolerance must be a positive distance in m, got {tolerance!r}")
     system = build(reference)
     t_end = system.t_end
     times = np.linspace(0.0, t_end, max(4, int(np.ceil(t_end / sample_step)) + 1))
-    delta = np.zeros((len(times), reference.n_joints))
-    residuals = []
-    target = None
-    trajectory = reference
-    epsilon = 1e-4  # rad: finite-difference step of the effective Jacobian
-    for _ in range(iterations):
-        if target is None:
-            target = _quasi_static_tips(system, times, reference, rigid=True)
-        tips, _ = _quasi_static_tips(system, times, trajectory, rigid=False)
-        error = tips - target
-        residuals.append(float(np.linalg.norm(error, axis=1).max()))
-        # The effective Jacobian of the quasi-static tip: moving the arm also moves the
-        # vehicle's equilibrium (its centre of mass shifts), which the rigid Jacobian misses
-        # and which makes a plain fixed point diverge on a soft suspension.
-        jacobians = np.zeros((len(times), 3, reference.n_joints))
-        for j in range(reference.n_joints):
-            shifted = delta.copy()
-            shifted[:, j] += epsilon
-            moved = CorrectedTrajectory(reference, times, shifted)
-            tips_j, _ = _quasi_static_tips(build(moved), times, moved, rigid=False)
-            jacobians[:, :, j] = (tips_j - tips) / epsilon
-        for k in range(len(times)):
-            jac = jacobians[k]
-            delta[k] -= jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(3), error[k])
+    joints = reference.n_joints
+    square = joints == 3
+    delta = np.zeros((len(times), joints))
+    jacobians = None
+    if start is not None:
+        if start.times.shape != times.shape or not np.array_equal(start.times, times):
+            raise ValueError("start: a plan on another sample grid (another duration or step)")
+        delta = start.delta.copy()
+        jacobians = start.jacobians if square else None
         trajectory = CorrectedTrajectory(reference, times, delta)
         system = build(trajectory)
-    tips, _ = _quasi_static_tips(system, times, trajectory, rigid=False)
-    residuals.append(float(np.linalg.norm(tips - target, axis=1).max()))
-    return CompensatedCommand(trajectory, CompensationReport(tuple(residuals)))
+    else:
+        trajectory = reference
+    error = _static_error(system, times, trajectory, reference)
+    residuals: list[float] = []
+    converged = False
+    for _ in range(max_iterations + 1):
+        norms = np.linalg.norm(error, axis=1)
+        residuals.append(float(norms.max()))
+        if residuals[-1] <= tolerance:
+            converged = True
+            break
+        if len(residuals) > max_iterations:
+            break
+        # a chord pass that did not cut the error tenfold: fresh Jacobians from here on
+        if jacobians is not None and len(residuals) > 1 and residuals[-1] > 0.1 * residuals[-2]:
+            jacobians = None
+        if jacobians is None or not square:
+            jacobians = _effective_jacobians(build, reference, times, delta, error)
+        lam = damping * np.minimum(1.0, (norms / DAMPING_ERROR) ** 2)
+        for k in range(len(times)):
+            jac = jacobians[k]
+            # lstsq: an arm of fewer than three joints has a singular J Jᵀ once λ² → 0
+            normal = jac @ jac.T + lam[k] * np.eye(3)
+            delta[k] -= jac.T @ np.linalg.lstsq(normal, error[k], rcond=None)[0]
+            if joints > 3:  # the least correction: δ's part in the Jacobian's null space off
+                null = np.linalg.svd(jac)[2][3:]
+                delta[k] -= null.T @ (null @ delta[k])
+        trajectory = CorrectedTrajectory(reference, times, delta)
+        error = _static_error(build(trajectory), times, trajectory, reference)
+    if not converged:
+        warnings.warn(
+            f"the corrected command did not converge: the quasi-static tip error is "
+            f"{residuals[-1]:.3g} m after {len(residuals) - 1} passes (tolerance "
+            f"{tolerance:g} m); the command is the last pass's",
+            FlexmmWarning,
+            stacklevel=2,
+        )
+    return CompensatedCommand(
+        trajectory,
+        CompensationReport(tuple(residuals), converged),
+        times,
+        delta,
+        jacobians
+        if jacobians is not None
+        else _effective_jacobians(build, reference, times, delta, error),
+    )
+
+
+def _effective_jacobians(
+    build: Callable[[JointTrajectory], RobotSystem],
+    reference: JointTrajectory,
+    times: np.ndarray,
+    delta: np.ndarray,
+    error: np.ndarray,
+) -> np.ndarray:
+    """(samples, 3, joints) effective Jacobians of the quasi-static tip error at the
+    correction ``delta`` (its error ``error``, `_static_error`), by forward differences of
+    `JACOBIAN_STEP` per joint: moving the arm also moves the vehicle's equilibrium (its
+    centre of mass shifts), which the rigid Jacobian misses and which makes a plain fixed
+    point diverge on a soft suspension."""
+    jacobians = np.zeros((len(times), 3, reference.n_joints))
+    for j in range(reference.n_joints):
+        shifted = delta.copy()
+        shifted[:, j] += JACOBIAN_STEP
+        moved = CorrectedTrajectory(reference, times, shifted)
+        moved_error = _static_error(build(moved), times, moved, reference)
+        jacobians[:, :, j] = (moved_error - error) / JACOBIAN_STEP
+    return jacobians
 
 
 @dataclass(frozen=True)
 class CompensationReport:
-    """Quasi-static tip error (m) before each correction pass and after the last."""
+    """Quasi-static tip error (m) before each correction pass and after the last, and
+    whether it reached the tolerance."""
 
     residuals: tuple[float, ...]
+    converged: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CompensatedCommand:
-    """What `compensated_command` plans: the corrected command and how well it converged."""
+    """What `compensated_command` plans.
 
-    trajectory: JointTrajectory  # a CorrectedTrajectory (the reference after no pass)
+    Attributes:
+        trajectory: the corrected command (the reference itself when no pass was needed).
+        report: how well it converged.
+        times: (samples,) the correction's sample times, s; delta: (samples, joints) the
+            correction there, rad (or m); jacobians: (samples, 3, joints) the effective
+            Jacobians of the last pass, m per rad (a later plan's start).
+    """
+
+    trajectory: JointTrajectory
     report: CompensationReport
+    times: np.ndarray
+    delta: np.ndarray
+    jacobians: np.ndarray
+
+
+def _static_error(
+    system: RobotSystem, times: np.ndarray, trajectory: JointTrajectory, reference: JointTrajectory
+) -> np.ndarray:
+    """(samples, 3) the quasi-static tip of ``system`` (commanded along ``trajectory``) less
+    its target, the rigid tip of ``reference`` with the vehicle at the run's initial
+    equilibrium (what the run's tip error is measured against), world frame, m."""
+    tips, _ = _quasi_static_tips(system, times, trajectory, rigid=False)
+    return tips - _quasi_static_tips(system, times, reference, rigid=True)
 
 
 def _quasi_static_tips(

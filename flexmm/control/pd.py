@@ -21,7 +21,8 @@ import pinocchio as pin
 from flexmm.dynamics.controller import Controller, JointCommand, MeasuredState
 from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.sensitivity import ControllerTangent, PlantTangent
-from flexmm.dynamics.system import Plant
+from flexmm.dynamics.system import Plant, command_pose
+from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import SpecError
 from flexmm.model.robot import RobotModels, write_joints
 from flexmm.model.spec import ControlSpec
@@ -148,22 +149,33 @@ def pd_tangent(
     n = len(controller.kp)
     gain_q = np.zeros((n, layout.size))
     gain_v = np.zeros((n, layout.size))
+    trajectory = plant.trajectory
+    # a re-planned command (tangent.command): the PD designed at its pose and its
+    # feed-forward along it, by the command's stencil
+    replanned: list[tuple[PDController, JointTrajectory, float]] = []
+    if tangent.command is not None:
+        for command, weight in tangent.command.trajectories():
+            pose = command_pose(plant.spec, command, spec.design_pose)
+            pd = design_pd(spec, plant.rigid_models, pose)
+            replanned.append((pd, command, weight))
+            d_kp += weight * pd.kp
+            d_kd += weight * pd.kd
     gain_q[np.arange(n), layout.joints] = d_kp
     gain_v[np.arange(n), layout.joints] = d_kd
-    trajectory = plant.trajectory
 
     def feedforward(times: np.ndarray) -> np.ndarray:
-        if moved is None or controller.feedforward_kind == "none":
-            return np.zeros((len(times), n))
-        commands = trajectory.many(times)
-        return cast(
-            np.ndarray,
-            np.asarray(
+        out = np.zeros((len(times), n))
+        if controller.feedforward_kind == "none":
+            return out
+        if moved is not None:
+            commands = trajectory.many(times)
+            out += (
                 moved.feedforward_many(times, *commands)
                 - controller.feedforward_many(times, *commands)
-            )
-            / tangent.scale,
-        )
+            ) / tangent.scale
+        for pd, command, weight in replanned:
+            out += weight * np.asarray(pd.feedforward_many(times, *command.many(times)))
+        return out
 
     return ControllerTangent(gain_q, gain_v, feedforward)
 

@@ -188,9 +188,9 @@ def vehicle_feedback_tangent(
 
     Its gains are the PD's with −Kp C(t), −Kd C(t) on the vehicle coordinates, C = −g J_θ⁺ J_ξ
     at the nominal configuration, so dG = dG_PD − (dKp C + Kp dC) (and Kd likewise). C moves
-    with the design only through the vehicle's nominal path (the Jacobians are kinematic):
-    dC is the stencil of C along the moved paths of ``tangent.vehicle`` (locked, or nothing
-    of the vehicle moving: dC = 0).
+    with the design only through the nominal path (the Jacobians are kinematic): dC is the
+    stencil of C along the moved paths of ``tangent``'s nominal parts, the vehicle's and a
+    re-planned command's (locked, or nothing of the path moving: dC = 0).
     """
     if controller.sensor is not None:
         raise ModelError(
@@ -204,7 +204,7 @@ def vehicle_feedback_tangent(
     rows = np.arange(len(controller.kp))
     d_kp = base.gain_q[rows, layout.joints]
     d_kd = base.gain_v[rows, layout.joints]
-    moved = () if tangent.vehicle is None else tangent.vehicle.nominals()
+    moved = [pair for part in tangent.nominal_parts() for pair in part.nominals()]
 
     def varying(times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         correction = controller._corrections(times)

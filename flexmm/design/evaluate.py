@@ -14,6 +14,7 @@ step (smooth, no |·|). Its gradient is Σ_k w_k dy_k/dp, w the softmax weights.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Sequence
@@ -28,16 +29,21 @@ from flexmm.design.variables import DesignVariable
 from flexmm.dynamics.actuators import effort_limits
 from flexmm.dynamics.flexible_setup import FlexibleSetup, flexible_setup
 from flexmm.dynamics.sensitivity import (
+    NominalTangent,
     SensitivityRun,
+    command_tangent,
     lowest_frequency_tangent,
     plant_tangent,
 )
 from flexmm.dynamics.system import RobotSystem, SystemOptions
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.model.spec import RobotSpec
+from flexmm.planner import CompensatedCommand
+from flexmm.studies.control import planned_command
 from flexmm.studies.control_variants import controller_variant
 
 __all__ = [
+    "COMMAND_STEP",
     "DIFFERENTIATED_CONTROLLERS",
     "KS_RHO",
     "Evaluation",
@@ -142,11 +148,23 @@ def _lengths(setup: FlexibleSetup | None) -> dict[str, float]:
     }
 
 
-#: The feedback laws of `flexmm.studies.control_variants.CONTROLLERS` that have a
-#: derivative (`flexmm.control.tangent`): the sidecar's PD and the vehicle feedback on an
-#: ideal sensor. The end-point loop and the sensor models have none; the corrected
-#: command's planner has none either (a command is then given, and held fixed).
-DIFFERENTIATED_CONTROLLERS = ("PD", "vehicle feedback")
+#: The controllers of `flexmm.studies.control_variants.CONTROLLERS` that have a
+#: derivative: the feedback laws of `flexmm.control.tangent` (the sidecar's PD, the vehicle
+#: feedback on an ideal sensor), each also on the corrected command re-planned for the
+#: design (`flexmm.studies.control.planned_command`; its derivative by the stencil of
+#: `COMMAND_STEP`). The end-point loop and the sensor models have none.
+DIFFERENTIATED_CONTROLLERS = (
+    "PD",
+    "vehicle feedback",
+    "corrected command",
+    "corrected + vehicle feedback",
+)
+#: t of a re-planned command's stencil, relative to the variable's value, as the vehicle's
+#: (`flexmm.dynamics.sensitivity.VEHICLE_STEP`): a plan converges to 1e-12 m
+#: (`flexmm.planner.TOLERANCE`) on a suspension designed to 1e-9, whose round-off over t is
+#: ~3e-7 relative; at t = 1e-2 the stencil's truncation, O(t⁴), put the torques' derivative
+#: 2e-6 off on S5 (suspension frequency_z), at 3e-3 it is below 1e-7.
+COMMAND_STEP = 3e-3
 
 
 def check_controller(controller: str, case: str | None = None) -> None:
@@ -155,11 +173,17 @@ def check_controller(controller: str, case: str | None = None) -> None:
     if controller not in DIFFERENTIATED_CONTROLLERS:
         raise ValueError(
             f"controller {controller!r} is not differentiated: flexmm design differentiates "
-            "the sidecar's PD ('PD') and, on S5, 'vehicle feedback'; not the corrected "
-            "command's planner, the end-point loop or the sensor models"
+            "the sidecar's PD ('PD') and, on S5, 'vehicle feedback', 'corrected command' and "
+            "'corrected + vehicle feedback'; not the end-point loop or the sensor models"
         )
     if case is not None and controller != "PD" and case != "S5":
         raise ValueError(f"controller {controller!r} runs case S5 (as flexmm run), not {case}")
+
+
+def _reference(spec: RobotSpec) -> PointToPoint:
+    """The spec's A → B motion: the tip's target."""
+    m = spec.motion
+    return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
 
 
 def design_system(
@@ -169,18 +193,19 @@ def design_system(
     command: JointTrajectory | None = None,
 ) -> RobotSystem:
     """The system a design runs: ``spec`` under ``options`` with the controller ``controller``
-    (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (e.g. a corrected
-    command, held fixed; None: the spec's A → B motion), its tip measured against A → B."""
+    (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (None: the spec's
+    A → B motion, or the corrected command planned for ``spec`` when ``controller`` says
+    so), its tip measured against A → B."""
     check_controller(controller)
     variant = controller_variant(controller)
     factory = spec_pd if variant.controller is None else variant.controller(1.0)
+    if command is None and variant.corrected:
+        command = planned_command(spec).trajectory
     if command is None:
         return build_system(spec, options, controller=factory)
-    m = spec.motion
-    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
     with warnings.catch_warnings():  # a corrected command may exceed the URDF's rate limit
         warnings.simplefilter("ignore")
-        return build_system(spec, options, command, controller=factory, reference=reference)
+        return build_system(spec, options, command, controller=factory, reference=_reference(spec))
 
 
 def evaluate(
@@ -195,8 +220,20 @@ def evaluate(
     """The run of ``spec`` under ``options`` (`design_system`: ``controller`` along
     ``command``) with the exact derivatives of its tip error and joint torques along every
     variable (`flexmm.dynamics.sensitivity`; without ``derivatives`` they are left zero: the
-    run alone). A corrected ``command`` is held fixed: its own dependence on the design (it
-    is planned for one) is not differentiated."""
+    run alone).
+
+    A corrected ``controller`` (without ``command``) re-plans the command for the design,
+    and its derivative includes the command's: the command re-planned at v + j t for the
+    stencil's offsets (t = `COMMAND_STEP` |v|, each plan started from the design's own) and
+    the plant along each (`flexmm.dynamics.sensitivity.command_tangent`). A ``command``
+    given is held fixed: its own dependence on the design is not differentiated."""
+    check_controller(controller)
+    plan = None
+    if command is None and controller_variant(controller).corrected:
+        if options.locked:
+            raise ValueError(f"controller {controller!r} runs case S5 (on the suspension)")
+        plan = planned_command(spec)
+        command = plan.trajectory
     system = design_system(spec, options, controller, command)
     run = SensitivityRun(system)
     count, joints = run.joint_torque.shape
@@ -207,6 +244,10 @@ def evaluate(
         tangent = plant_tangent(
             system.plant, seeds.links, variable.suspension_direction(system.spec)
         )
+        if plan is not None:
+            tangent = dataclasses.replace(
+                tangent, command=_command_part(spec, variable, system, plan)
+            )
         assert system.controller is not None
         d_controller = controller_tangent(system.controller, system.plant, tangent, seeds.bandwidth)
         sensitivity = run.derivative(tangent, d_controller)
@@ -227,6 +268,23 @@ def evaluate(
         effort_limits=np.asarray(limits, dtype=float),
         tube_lengths=lengths,
     )
+
+
+def _command_part(
+    spec: RobotSpec,
+    variable: DesignVariable,
+    system: RobotSystem,
+    plan: CompensatedCommand,
+) -> NominalTangent:
+    """The part of ``variable``'s direction through the command re-planned for the design
+    (`evaluate`)."""
+    value = variable.value(spec)
+    step = COMMAND_STEP * (abs(value) if value != 0 else 1.0)
+
+    def replanned(t: float) -> JointTrajectory:
+        return planned_command(variable.apply(spec, value + t), start=plan).trajectory
+
+    return command_tangent(system.plant, replanned, step)
 
 
 def structural_mass(

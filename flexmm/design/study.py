@@ -160,10 +160,9 @@ def design_arm(
     the design rule's lightest tubes; ``check``: the gradient check at the design.
 
     ``controller``: the sidecar's PD ("PD") or, on S5, the vehicle feedback ("vehicle
-    feedback"): the feedback laws with a derivative
-    (`flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`). The corrected command is not
-    offered: its planner's dependence on the tubes is not differentiated, and a command
-    held fixed misleads (docs: "Design with exact sensitivities")."""
+    feedback"), each also on the corrected command ("corrected command", "corrected +
+    vehicle feedback"), re-planned for every design and differentiated with it
+    (`flexmm.design.evaluate.DIFFERENTIATED_CONTROLLERS`)."""
     began = time.monotonic()
     if spec is None:
         spec = paper_spec_path()

@@ -27,17 +27,20 @@ J_⊕ Pinocchio's dIntegrate), the joint torques τ = τ_ff − G_q x − G_v v 
 τ̇ = τ̇_ff − Ġ_q x − G_q ẋ − Ġ_v v − G_v v̇.
 
 On the suspension the vehicle's part of the plant moves with the design too: the suspension
-is designed for the robot's mass (its corner springs meet the frequency targets) and the
-vehicle's nominal path is its static equilibrium along the command. Both are solutions of
-nonlinear equations (Newton to round-off), and the terms depend on the path through
+is designed for the robot's mass (its corner springs meet the frequency targets, to 1e-9
+relative) and the vehicle's nominal path is its static equilibrium along the command (Newton
+to round-off). Both are solutions of nonlinear equations, and the terms depend on the path through
 Pinocchio's kinematics and dynamics, so this part is the one not differentiated
 analytically: the terms T(p, vehicle(p + t)) of the plant with the links at the design
 and the vehicle (suspension design, rest, path) rebuilt at p + t are differentiated in t by
 the fourth-order central stencil (−T₂ + 8T₁ − 8T₋₁ + T₋₂) / 12t, t = `VEHICLE_STEP` of the
-parameter's scale, and so is the tip error's dependence on the nominal path (`VehicleTangent`).
-The stencil's truncation is O(t⁴) (1e-12 relative at t = 1e-3) and its round-off the
-vehicle's Newton tolerances over t (1e-13 / 1e-3 = 1e-10): far below the 1e-6 the tests
-ask against central differences of whole runs. The march's derivative stays exact.
+parameter's scale, and so is the tip error's dependence on the nominal path (`NominalTangent`).
+The stencil's truncation is O(t⁴) (~1e-10 relative at t = 3e-3) and its round-off the
+suspension design's tolerance over t (1e-9 / 3e-3 ≈ 3e-7): below the 1e-6 the tests ask
+against central differences of whole runs. (At t = 1e-3 that round-off, 1e-6, showed: a
+corrected command's smaller tip error put the derivative 1.7e-6 off.) A command re-planned
+for the design is differentiated by the same stencil (`command_tangent`). The march's
+derivative stays exact.
 
 Scope: a controller without sensor states, linear terms only, gravity on when the vehicle is
 on its suspension.
@@ -65,20 +68,22 @@ from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.perturbation import PerturbationModel, TermHistory
 from flexmm.dynamics.simulate import result_from_configurations, static_equilibrium, term_history
 from flexmm.dynamics.system import Plant, RobotSystem, vehicle_motion
+from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
 from flexmm.model.robot import RobotModels
-from flexmm.model.spec import SuspensionSpec
+from flexmm.model.spec import RobotSpec, SuspensionSpec
 from flexmm.spatial import skew
 
 __all__ = [
     "VEHICLE_STEP",
     "ControllerTangent",
     "MarchSensitivity",
+    "NominalTangent",
     "PlantTangent",
     "SensitivityRun",
     "SuspensionDirection",
-    "VehicleTangent",
+    "command_tangent",
     "dynamic_parameters",
     "lowest_frequency_tangent",
     "plant_tangent",
@@ -90,7 +95,7 @@ _BETA, _GAMMA = 0.25, 0.5
 # s π̇ is this fraction of π (the inertial parameters' finite difference, exact by linearity)
 _INERTIA_STEP = 0.1
 #: t of the vehicle's stencil, relative to the parameter's scale (module docstring)
-VEHICLE_STEP = 1e-3
+VEHICLE_STEP = 3e-3
 # the fourth-order central stencil of a first derivative: offsets (in t) and weights (× 1/t)
 _STENCIL = ((-2.0, 1.0 / 12.0), (-1.0, -8.0 / 12.0), (1.0, 8.0 / 12.0), (2.0, -1.0 / 12.0))
 
@@ -125,10 +130,12 @@ class SuspensionDirection:
 
 
 @dataclass(frozen=True, eq=False)
-class VehicleTangent:
-    """The vehicle's part of a plant moved along a design direction (module docstring): the
-    plant's equations (no controller) with the links as designed and the vehicle (suspension
-    design, rest, path) rebuilt at p + j t for the stencil's offsets j.
+class NominalTangent:
+    """A part of a plant's derivative through its nominal motion, by the stencil (module
+    docstring): the plant's equations (no controller) rebuilt at p + j t for the stencil's
+    offsets j, with the links as designed and either the vehicle (suspension design, rest,
+    path) moved with the design (`vehicle_tangent`) or the command re-planned for it
+    (`command_tangent`).
 
     Attributes:
         perturbations: the plant's equations at each offset; step: t.
@@ -138,7 +145,7 @@ class VehicleTangent:
     step: float
 
     def terms(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
-        """d(M, C, K, F) of the plant's (selected) terms at ``times`` through the vehicle."""
+        """This part of d(M, C, K, F) of the plant's (selected) terms at ``times``."""
         out: list[np.ndarray] | None = None
         for pert, (_, weight) in zip(self.perturbations, _STENCIL, strict=True):
             h = pert.history(times)
@@ -154,6 +161,10 @@ class VehicleTangent:
             for pert, (_, weight) in zip(self.perturbations, _STENCIL, strict=True)
         )
 
+    def trajectories(self) -> tuple[tuple[JointTrajectory, float], ...]:
+        """Each offset's command with its weight (× 1/t)."""
+        return tuple((nominal.trajectory, weight) for nominal, weight in self.nominals())
+
 
 @dataclass(frozen=True, eq=False)
 class PlantTangent:
@@ -166,13 +177,20 @@ class PlantTangent:
         scale: s.
         vehicle: the vehicle's part on the suspension (None: locked, or nothing of the
             vehicle moves).
+        command: the part through a command re-planned for the design (`command_tangent`;
+            None: the command is the design's own, held).
     """
 
     links: tuple[LinkTangent | None, ...]
     models: RobotModels | None
     rigid_models: RobotModels | None
     scale: float
-    vehicle: VehicleTangent | None = None
+    vehicle: NominalTangent | None = None
+    command: NominalTangent | None = None
+
+    def nominal_parts(self) -> tuple[NominalTangent, ...]:
+        """The parts through the nominal motion (the vehicle's, the command's)."""
+        return tuple(part for part in (self.vehicle, self.command) if part is not None)
 
 
 def _inertia_scale(changes: Mapping[str, tuple[pin.Inertia, np.ndarray]]) -> float:
@@ -189,8 +207,8 @@ def vehicle_tangent(
     plant: Plant,
     inertias: Mapping[str, tuple[pin.Inertia, np.ndarray]],
     suspension: SuspensionDirection | None = None,
-) -> VehicleTangent | None:
-    """The vehicle's part (`VehicleTangent`) of the direction that moves the links' inertial
+) -> NominalTangent | None:
+    """The vehicle's part (`NominalTangent`) of the direction that moves the links' inertial
     parameters by ``inertias`` ``{link: (inertia, dπ)}`` and the suspension by
     ``suspension``; None when locked or when neither is given."""
     if plant.locked or (not inertias and suspension is None):
@@ -220,21 +238,59 @@ def vehicle_tangent(
         moved_spec = spec
         if suspension is not None:
             moved_spec = dataclasses.replace(spec, suspension=suspension.at(t))
-        design, pose, path = vehicle_motion(
-            moved_spec, plant.options, hardware, models, plant.trajectory, plant.t_end
-        )
-        assert design is not None  # on the suspension
-        nominal = NominalMotion(plant.models, False, plant.trajectory, pose, path)
         perturbations.append(
-            PerturbationModel(
-                nominal,
-                design.suspension,
-                None,
-                plant.flexible,
-                geometric_stiffening=plant.options.geometric_stiffening,
-            )
+            _plant_equations(plant, moved_spec, hardware, models, plant.trajectory)
         )
-    return VehicleTangent(tuple(perturbations), float(step))
+    return NominalTangent(tuple(perturbations), float(step))
+
+
+def _plant_equations(
+    plant: Plant,
+    spec: RobotSpec,
+    hardware: RobotModels,
+    models: RobotModels,
+    trajectory: JointTrajectory,
+) -> PerturbationModel:
+    """The equations of ``plant`` (on the suspension) with its vehicle's part (suspension
+    design, rest, path) rebuilt from ``spec`` on the ``hardware`` and ``models`` given,
+    commanded along ``trajectory``; the links' FE models are the plant's."""
+    design, pose, path = vehicle_motion(
+        spec, plant.options, hardware, models, trajectory, plant.t_end
+    )
+    assert design is not None  # on the suspension
+    nominal = NominalMotion(plant.models, False, trajectory, pose, path)
+    return PerturbationModel(
+        nominal,
+        design.suspension,
+        None,
+        plant.flexible,
+        geometric_stiffening=plant.options.geometric_stiffening,
+    )
+
+
+def command_tangent(
+    plant: Plant, replanned: Callable[[float], JointTrajectory], step: float
+) -> NominalTangent:
+    """The part of a design direction through a command re-planned for the design: the
+    plant as designed commanded along ``replanned(j t)``, the command re-planned for the
+    design moved by j t (in the parameter's unit) for the stencil's offsets j, t ``step``.
+
+    With the plant at p + j t replanned, d/dp = ∂/∂p (the command held: the other parts of
+    `PlantTangent`) + this part, ∂/∂command · dcommand/dp, by the same fourth-order stencil
+    as the vehicle's.
+
+    Raises:
+        ModelError: a locked vehicle (the corrected command acts on the suspension: S5)."""
+    if plant.locked:
+        raise ModelError("a re-planned command's derivative is taken on the suspension (S5)")
+    hardware, models = plant.rigid_models, plant.models
+    return NominalTangent(
+        tuple(
+            _plant_equations(plant, plant.spec, hardware, models, replanned(offset * step))
+            for offset, _ in _STENCIL
+        ),
+        float(step),
+    )
 
 
 def plant_tangent(
@@ -396,9 +452,9 @@ def _history_tangent(
         mass, damping, stiffness, force = _select(
             system, _plant_terms_tangent(system, tangent, times, rigid=rigid)
         )
-        if tangent.vehicle is not None:
+        for nominal_part in tangent.nominal_parts():
             for total, part in zip(
-                (mass, damping, stiffness, force), tangent.vehicle.terms(times), strict=True
+                (mass, damping, stiffness, force), nominal_part.terms(times), strict=True
             ):
                 total += part
         feedforward = np.zeros((count, nj))
@@ -613,13 +669,15 @@ class SensitivityRun:
             - np.einsum("njc,nc->nj", terms.gain_v, dv)
         )
         tip = np.einsum("kn,kn->k", self._tip_rows, dx) + self._tip_start_rows @ dx[0]
-        if tangent.vehicle is not None:  # the nominal path's part, at the run's x
+        parts = tangent.nominal_parts()
+        if parts:  # the nominal path's part, at the run's x
             # the stencil of the error vector, projected on u_k: the vector is smooth in the
             # design where its norm is not (an error passing near zero)
             times = self.times
             moved = np.zeros((len(times), 3))
-            for nominal, weight in tangent.vehicle.nominals():
-                moved += weight * self._tip_vectors(nominal.configurations(times))
+            for part in parts:
+                for nominal, weight in part.nominals():
+                    moved += weight * self._tip_vectors(nominal.configurations(times))
             tip += np.einsum("ki,ki->k", self._tip_directions, moved)
         return MarchSensitivity(dx, dv, tip, torque)
 

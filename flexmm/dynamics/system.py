@@ -45,6 +45,7 @@ __all__ = [
     "SystemOptions",
     "build_plant",
     "close_loop",
+    "command_pose",
     "vehicle_motion",
 ]
 
@@ -175,10 +176,12 @@ class Plant:
 
     def pose(self, name: str) -> np.ndarray:
         """Pose "A" or "B" (rad): the sidecar's, else the command's start or end."""
-        return _pose(self.spec, self.trajectory, name)
+        return command_pose(self.spec, self.trajectory, name)
 
 
-def _pose(spec: RobotSpec, trajectory: JointTrajectory, name: str) -> np.ndarray:
+def command_pose(spec: RobotSpec, trajectory: JointTrajectory, name: str) -> np.ndarray:
+    """Pose "A" or "B" (rad) of ``spec`` commanded along ``trajectory``: the sidecar's, else
+    the command's start or end."""
     value = spec.motion.pose_a if name == "A" else spec.motion.pose_b
     if value is not None:
         return np.array(value)
@@ -351,7 +354,7 @@ def vehicle_motion(
             "vehicle is locked and gives none)",
             MISSING,
         )
-    design = design_suspension(susp, hardware, _pose(spec, trajectory, susp.design_pose))
+    design = design_suspension(susp, hardware, command_pose(spec, trajectory, susp.design_pose))
     vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
     vehicle_path = None
     if options.vehicle_nominal == "quasi_static":

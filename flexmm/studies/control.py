@@ -38,7 +38,7 @@ from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
 from flexmm.model.spec import RobotSpec
-from flexmm.planner import compensated_command
+from flexmm.planner import CompensatedCommand, compensated_command
 from flexmm.results import SimulationResult
 from flexmm.studies.cases import Calibration, calibrated_spec, case_system
 from flexmm.studies.control_variants import (
@@ -55,6 +55,7 @@ __all__ = [
     "LiftOffComparison",
     "StabilityLimit",
     "controlled_system",
+    "planned_command",
     "run_control_study",
 ]
 
@@ -194,17 +195,38 @@ def _s5_plant(spec: RobotSpec, trajectory: JointTrajectory, reference: JointTraj
         return build_plant(spec, _S5, trajectory, reference=reference)
 
 
-def _s5(spec: RobotSpec, calibration: Calibration | str):
-    """S5's spec under ``calibration``, its A → B command (the tip's target) and
-    ``build(trajectory) -> RobotSystem`` (the sidecar's PD, for the planner)."""
-    spec = calibrated_spec(spec, calibration)
+def _reference(spec: RobotSpec) -> PointToPoint:
+    """The spec's A → B motion: the tip's target."""
     m = spec.motion
-    reference = PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
+    return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
+
+
+def _planning_build(
+    spec: RobotSpec, reference: JointTrajectory
+) -> Callable[[JointTrajectory], RobotSystem]:
+    """``build(trajectory) -> RobotSystem``: S5 of ``spec`` with the sidecar's PD, its tip
+    measured against ``reference`` (what the planner plans on)."""
 
     def build(trajectory: JointTrajectory) -> RobotSystem:
         return close_loop(_s5_plant(spec, trajectory, reference), spec_pd)
 
-    return spec, reference, build
+    return build
+
+
+def _s5(spec: RobotSpec, calibration: Calibration | str):
+    """S5's spec under ``calibration``, its A → B command (the tip's target) and
+    ``build(trajectory) -> RobotSystem`` (the sidecar's PD, for the planner)."""
+    spec = calibrated_spec(spec, calibration)
+    reference = _reference(spec)
+    return spec, reference, _planning_build(spec, reference)
+
+
+def planned_command(spec: RobotSpec, start: CompensatedCommand | None = None) -> CompensatedCommand:
+    """S5's corrected command for ``spec`` as it stands (no calibration applied), planned as
+    `flexmm run S5 --controller 'corrected command'` plans it, from ``start`` (a plan for a
+    nearby design, `flexmm.planner.compensated_command`) when given."""
+    reference = _reference(spec)
+    return compensated_command(_planning_build(spec, reference), reference, start=start)
 
 
 def _closed(plant: Plant, variant: ControllerVariant, scale: float = 1.0) -> RobotSystem:

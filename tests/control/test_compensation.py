@@ -15,7 +15,8 @@ from flexmm.control.vehicle_feedback import VehicleFeedbackPD
 from flexmm.dynamics.simulate import simulate
 from flexmm.dynamics.system import SystemOptions, close_loop
 from flexmm.dynamics.trajectory import PointToPoint
-from flexmm.planner import compensated_command
+from flexmm.errors import FlexmmWarning
+from flexmm.planner import TOLERANCE, CompensatedCommand, compensated_command
 from flexmm.studies.cases import calibrated_spec
 
 
@@ -42,20 +43,41 @@ def s5(paper_spec):
     compensated = simulate(system)
     feedback = close_loop(system.plant, VehicleFeedbackPD.factory())
     both = simulate(feedback)
-    return baseline, report, compensated, both, system
+    return baseline, report, compensated, both, system, (build, reference, planned)
 
 
-def test_newton_on_the_static_tip_error_converges(s5):
-    _, report, _, _, _ = s5
-    assert report.residuals[-1] < 2e-3  # m
+def test_newton_on_the_static_tip_error_converges_to_its_tolerance(s5):
+    report = s5[1]
+    assert report.converged
+    assert report.residuals[-1] <= TOLERANCE  # 1 pm
     assert report.residuals[-1] < report.residuals[-2] < report.residuals[-3]
+
+
+def test_the_plan_is_the_solution_of_the_static_tip_error_not_where_passes_stopped(s5):
+    """Started from another correction (the plan's own, 1 % larger), the planner comes back
+    to the same command: to 1e-10 rad, the solution of e(δ) = 0 the plan converged to."""
+    build, reference, planned = s5[-1]
+    start = CompensatedCommand(
+        planned.trajectory, planned.report, planned.times, 1.01 * planned.delta, planned.jacobians
+    )
+    again = compensated_command(build, reference, start=start)
+    assert again.report.converged and len(again.report.residuals) > 2  # it had work to do
+    assert np.abs(again.delta - planned.delta).max() < 1e-10
+    assert np.abs(planned.delta).max() > 1e-3  # a correction that is there
+
+
+def test_a_plan_that_does_not_converge_says_so(s5):
+    build, reference, _ = s5[-1]
+    with pytest.warns(FlexmmWarning, match="did not converge"):
+        planned = compensated_command(build, reference, max_iterations=1)
+    assert not planned.report.converged and len(planned.report.residuals) == 2
 
 
 def test_the_tip_target_stays_the_original_command(s5):
     """The target is the rigid tip of the original command with the vehicle at the run's
     initial equilibrium, which the corrected start pose moves (and tilts) slightly: the
     target path moves by less than 0.2 mm, an order below what is left of the error."""
-    baseline, _, compensated, both, _ = s5
+    baseline, _, compensated, both, *_ = s5
     for run in (compensated, both):
         shift = np.linalg.norm(run.tip_position_cmd - baseline.tip_position_cmd, axis=1)
         assert shift.max() < 2e-4
@@ -64,7 +86,7 @@ def test_the_tip_target_stays_the_original_command(s5):
 def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
     """S5 (reported_errors): 104 mm uncompensated; the corrected command removes the slow
     tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (3.4 mm)."""
-    baseline, _, compensated, both, _ = s5
+    baseline, _, compensated, both, *_ = s5
     print(
         f"S5 max tip error: {1e3 * baseline.max_tip_error:.1f} mm, compensated command "
         f"{1e3 * compensated.max_tip_error:.1f} mm, + vehicle feedback "
@@ -119,7 +141,7 @@ def test_the_flexible_sag_fed_forward_recovers_most_of_s4(paper_spec):
 def test_the_vehicle_feedback_keeps_the_closed_loop_stable(s5):
     """With the default λ² the frozen-time closed loop is stable along the whole path and at
     rest at pose B; with λ² = 1e-3 m² (larger IK gains near the straight arm) it is not."""
-    *_, system = s5
+    system = s5[4]
     good = close_loop(system.plant, VehicleFeedbackPD.factory())
     assert closed_loop_spectrum(good, spacing=0.02).stable
     aggressive = VehicleFeedbackPD.factory(damping=1e-3)
@@ -130,7 +152,7 @@ def test_the_vehicle_feedback_keeps_the_closed_loop_stable(s5):
 def test_an_ideal_imu_gives_the_plain_feedback_bit_for_bit(s5):
     """The sensor path (states, gains through `sensor_feedback`) with an ideal sensor has no
     states and reproduces the plain gains exactly."""
-    *_, both, system = s5
+    both, system = s5[3], s5[4]
     ideal = VehicleFeedbackPD.factory(sensor=SensorModel())
     again = simulate(close_loop(system.plant, ideal))
     assert np.array_equal(again.tip_error, both.tip_error)
@@ -140,7 +162,7 @@ def test_an_ideal_imu_gives_the_plain_feedback_bit_for_bit(s5):
 def test_a_slower_imu_leaves_more_error(s5):
     """Bandwidth 50 → 10 Hz, then 10 ms of delay on top: each costs tip error, none
     destabilises the loop."""
-    *_, both, system = s5
+    both, system = s5[3], s5[4]
     errors = []
     for sensor in (
         SensorModel(bandwidth=50.0),
@@ -158,7 +180,7 @@ def test_a_slower_imu_leaves_more_error(s5):
 def test_a_noisy_imu_run_is_reproducible_bit_for_bit_and_carries_its_sensor(s5):
     """Seeded noise: the same seed gives the same run bit for bit, another seed another;
     the run's metadata carries the sensor's settings."""
-    *_, system = s5
+    system = s5[4]
     runs = []
     for seed in (0, 0, 1):
         sensor = SensorModel(bandwidth=20.0, noise=1e-4, seed=seed)
@@ -178,7 +200,7 @@ def test_a_slow_sensor_acts_as_its_lag_on_the_feedback(s5):
     Padé delay a delay τ: the tip error's departure from the ideal sensor's run is
     proportional to the lag — halved when the bandwidth doubles, doubled with the delay,
     and equal between 100 Hz (2.25 ms) and 2 ms up to their ratio."""
-    *_, system = s5
+    system = s5[4]
     step = 2.5e-4  # resolves the 100 Hz filter and the 2 ms Padé states (ωh ≤ 0.43)
 
     def departure(sensor):

@@ -20,6 +20,7 @@ from flexmm.dynamics.sensitivity import SensitivityRun, dynamic_parameters, plan
 from flexmm.dynamics.system import SystemOptions
 from flexmm.errors import ModelError
 from flexmm.studies.cases import calibrated_spec
+from flexmm.studies.control import planned_command
 
 S4 = SystemOptions(locked=True, flexible=True)
 S5 = SystemOptions(locked=False, flexible=True)
@@ -206,6 +207,30 @@ def test_on_a_corrected_command_held_fixed_the_derivative_equals_central_differe
     assert away.mean() > 0.8
     assert _relative(exact.d_tip_error[away, 0], d_tip[away]) < 1e-6
     assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
+
+
+@pytest.mark.parametrize("name", ["link3.outer_diameter", "vehicle.suspension.frequency_z"])
+def test_through_the_command_replanned_for_the_design_the_derivative_equals_differences(
+    name, paper
+):
+    """The best S5 controller, the corrected command with the vehicle feedback, re-plans
+    its command for every design: the derivative takes the plan's own dependence on the
+    design (the command re-planned by the stencil, `command_tangent`), and equals central
+    differences of the whole pipeline, planner included, to 1e-6. Without it the tip
+    error's derivative would be several times off (the command's part dominates)."""
+    (variable,) = design_variables(paper, [name])
+    spec = prepared_spec(paper, [variable])
+    controller = "corrected + vehicle feedback"
+    exact, d_tip, d_torque = _exact_and_differences(spec, variable, S5, 3e-3, controller=controller)
+    away = exact.tip_error > 0.1 * exact.max_tip_error  # the norm's kinks near zero left out
+    assert away.mean() > 0.8
+    assert _relative(exact.d_tip_error[away, 0], d_tip[away]) < 1e-6
+    assert _relative(exact.d_joint_torque[:, :, 0].ravel(), d_torque) < 1e-6
+    # the same command held fixed: its derivative misses the plan's part, by far
+    command = planned_command(spec).trajectory
+    held = evaluate(spec, S5, [variable], controller="vehicle feedback", command=command)
+    assert np.array_equal(held.tip_error, exact.tip_error)  # the same run
+    assert _relative(held.d_tip_error[away, 0], d_tip[away]) > 0.1
 
 
 def test_a_controller_without_a_derivative_is_refused(paper):
