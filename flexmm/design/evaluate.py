@@ -280,9 +280,16 @@ def _command_part(
     (`evaluate`)."""
     value = variable.value(spec)
     step = COMMAND_STEP * (abs(value) if value != 0 else 1.0)
+    # each plan starts from a linear extrapolation of the ones before it (O(t²) off, where
+    # the design's own plan is O(t) off): +1 from 0, then +2, −1 and −2
+    plans = {0: plan}
+    for offset, (a, b) in ((1, (0, 0)), (2, (1, 0)), (-1, (0, 1)), (-2, (-1, 0))):
+        guess = 2 * plans[a].delta - plans[b].delta if a != b else plan.delta
+        start = dataclasses.replace(plan, delta=guess)
+        plans[offset] = planned_command(variable.apply(spec, value + offset * step), start=start)
 
     def replanned(t: float) -> JointTrajectory:
-        return planned_command(variable.apply(spec, value + t), start=plan).trajectory
+        return plans[round(t / step)].trajectory
 
     return command_tangent(system.plant, replanned, step)
 

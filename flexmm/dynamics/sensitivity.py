@@ -67,7 +67,8 @@ from flexmm.dynamics.nominal import NominalMotion
 from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.perturbation import PerturbationModel, TermHistory
 from flexmm.dynamics.simulate import result_from_configurations, static_equilibrium, term_history
-from flexmm.dynamics.system import Plant, RobotSystem, vehicle_motion
+from flexmm.dynamics.suspension_design import SuspensionDesign
+from flexmm.dynamics.system import Plant, RobotSystem, command_pose, vehicle_motion
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
@@ -250,12 +251,14 @@ def _plant_equations(
     hardware: RobotModels,
     models: RobotModels,
     trajectory: JointTrajectory,
+    designed: tuple[np.ndarray, SuspensionDesign] | None = None,
 ) -> PerturbationModel:
     """The equations of ``plant`` (on the suspension) with its vehicle's part (suspension
     design, rest, path) rebuilt from ``spec`` on the ``hardware`` and ``models`` given,
-    commanded along ``trajectory``; the links' FE models are the plant's."""
+    commanded along ``trajectory``; the links' FE models are the plant's (``designed``:
+    `flexmm.dynamics.system.vehicle_motion`'s)."""
     design, pose, path = vehicle_motion(
-        spec, plant.options, hardware, models, trajectory, plant.t_end
+        spec, plant.options, hardware, models, trajectory, plant.t_end, designed
     )
     assert design is not None  # on the suspension
     nominal = NominalMotion(plant.models, False, trajectory, pose, path)
@@ -283,10 +286,14 @@ def command_tangent(
         ModelError: a locked vehicle (the corrected command acts on the suspension: S5)."""
     if plant.locked:
         raise ModelError("a re-planned command's derivative is taken on the suspension (S5)")
-    hardware, models = plant.rigid_models, plant.models
+    assert plant.suspension_design is not None  # on the suspension
+    spec, hardware, models = plant.spec, plant.hardware, plant.models
+    # the plant's own suspension design, at its design pose (a command's may move it)
+    pose = command_pose(spec, plant.trajectory, spec.suspension.design_pose)
+    designed = (pose, plant.suspension_design)
     return NominalTangent(
         tuple(
-            _plant_equations(plant, plant.spec, hardware, models, replanned(offset * step))
+            _plant_equations(plant, spec, hardware, models, replanned(offset * step), designed)
             for offset, _ in _STENCIL
         ),
         float(step),

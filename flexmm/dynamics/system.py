@@ -46,6 +46,7 @@ __all__ = [
     "build_plant",
     "close_loop",
     "command_pose",
+    "commanded",
     "vehicle_motion",
 ]
 
@@ -136,6 +137,8 @@ class Plant:
         models: Pinocchio models as simulated (with elastic joints when flexible).
         rigid_models: the rigid robot's models as simulated (the controller's "simple
             fixed-base rigid model"; gravity as simulated).
+        hardware: the rigid robot's models with gravity on (what the suspension is
+            designed for and the joint limits are checked on).
         trajectory: the commanded joint motion.
         reference: the command the tip error is measured against, when ``trajectory`` is a
             corrected one (None: ``trajectory``).
@@ -149,6 +152,7 @@ class Plant:
     options: SystemOptions
     models: RobotModels
     rigid_models: RobotModels
+    hardware: RobotModels
     trajectory: JointTrajectory
     reference: JointTrajectory | None
     suspension_design: SuspensionDesign | None
@@ -286,6 +290,50 @@ def build_plant(
         m = spec.motion
         start, end = tuple(spec.pose("A")), tuple(spec.pose("B"))
         trajectory = PointToPoint(start, end, m.duration, m.profile)
+    return _commanded(
+        spec, options, hardware, rigid_models, models, flexible, trajectory, reference
+    )
+
+
+def commanded(
+    plant: Plant, trajectory: JointTrajectory, *, reference: JointTrajectory | None = None
+) -> Plant:
+    """``plant`` commanded along ``trajectory`` (its tip measured against ``reference``):
+    what `build_plant` of the plant's spec gives, the same numbers, with the plant's models,
+    the flexible links' FE models and (at the same design pose) its suspension design
+    reused: only the command's part is built again (joint-limit check, vehicle rest and
+    path, equations). A planner's builds."""
+    designed = None
+    if plant.suspension_design is not None:
+        pose = command_pose(plant.spec, plant.trajectory, plant.spec.suspension.design_pose)
+        designed = (pose, plant.suspension_design)
+    return _commanded(
+        plant.spec,
+        plant.options,
+        plant.hardware,
+        plant.rigid_models,
+        plant.models,
+        plant.flexible,
+        trajectory,
+        reference,
+        designed,
+    )
+
+
+def _commanded(
+    spec: RobotSpec,
+    options: SystemOptions,
+    hardware: RobotModels,
+    rigid_models: RobotModels,
+    models: RobotModels,
+    flexible: FlexibleSetup | None,
+    trajectory: JointTrajectory,
+    reference: JointTrajectory | None,
+    designed: tuple[np.ndarray, SuspensionDesign] | None = None,
+) -> Plant:
+    """The plant of ``spec`` (options applied) on its built models, along ``trajectory``
+    (``designed``: `vehicle_motion`'s)."""
+    locked = spec.suspension.locked
     t_end = trajectory.duration + spec.motion.settle
     step = spec.simulation.step  # the limits are checked on the integration grid
     check_joint_limits(
@@ -297,7 +345,7 @@ def build_plant(
         step=step if 0 < step <= t_end else None,
     )
     design, vehicle_pose, vehicle_path = vehicle_motion(
-        spec, options, hardware, models, trajectory, t_end
+        spec, options, hardware, models, trajectory, t_end, designed
     )
     nominal = NominalMotion(models, locked, trajectory, vehicle_pose, vehicle_path)
     suspension = None if design is None else design.suspension
@@ -306,6 +354,7 @@ def build_plant(
         options=options,
         models=models,
         rigid_models=rigid_models,
+        hardware=hardware,
         trajectory=trajectory,
         reference=reference,
         suspension_design=design,
@@ -334,11 +383,14 @@ def vehicle_motion(
     models: RobotModels,
     trajectory: JointTrajectory,
     t_end: float,
+    designed: tuple[np.ndarray, SuspensionDesign] | None = None,
 ) -> tuple[SuspensionDesign | None, np.ndarray | None, QuasiStaticVehiclePath | None]:
     """The vehicle's part of a plant (all None when locked): the suspension designed on the
     rigid ``hardware`` models (gravity on: it is hardware), the vehicle's rest at t = 0
     (XYZQUAT) and, for ``options.vehicle_nominal == "quasi_static"``, its path of static
-    equilibrium along the command, on ``models`` (as simulated).
+    equilibrium along the command, on ``models`` (as simulated). ``designed``: (pose, the
+    design of this spec's suspension at that pose), reused when the command's design pose is
+    that pose (the design is a function of the pose alone).
 
     Raises:
         SpecError: a suspension by targets without corner points.
@@ -354,7 +406,11 @@ def vehicle_motion(
             "vehicle is locked and gives none)",
             MISSING,
         )
-    design = design_suspension(susp, hardware, command_pose(spec, trajectory, susp.design_pose))
+    pose = command_pose(spec, trajectory, susp.design_pose)
+    if designed is not None and np.array_equal(designed[0], pose):
+        design = designed[1]
+    else:
+        design = design_suspension(susp, hardware, pose)
     vehicle_pose = vehicle_equilibrium(models, design.suspension, trajectory(0.0)[0])[:7]
     vehicle_path = None
     if options.vehicle_nominal == "quasi_static":

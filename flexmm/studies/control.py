@@ -33,7 +33,14 @@ from flexmm.control.stability import closed_loop_spectrum, critical_value, modal
 from flexmm.dynamics.actuators import ActuatorCheck, actuator_check
 from flexmm.dynamics.nonlinear import lift_off_events
 from flexmm.dynamics.simulate import simulate
-from flexmm.dynamics.system import Plant, RobotSystem, SystemOptions, build_plant, close_loop
+from flexmm.dynamics.system import (
+    Plant,
+    RobotSystem,
+    SystemOptions,
+    build_plant,
+    close_loop,
+    commanded,
+)
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
@@ -205,10 +212,19 @@ def _planning_build(
     spec: RobotSpec, reference: JointTrajectory
 ) -> Callable[[JointTrajectory], RobotSystem]:
     """``build(trajectory) -> RobotSystem``: S5 of ``spec`` with the sidecar's PD, its tip
-    measured against ``reference`` (what the planner plans on)."""
+    measured against ``reference`` (what the planner plans on). The first build makes the
+    plant; the others re-command it (`commanded`: the same numbers, the models and FE
+    models kept)."""
+    built: list[Plant] = []
 
     def build(trajectory: JointTrajectory) -> RobotSystem:
-        return close_loop(_s5_plant(spec, trajectory, reference), spec_pd)
+        if not built:
+            built.append(_s5_plant(spec, trajectory, reference))
+            return close_loop(built[0], spec_pd)
+        with warnings.catch_warnings():  # corrected commands may exceed the URDF's rate limit
+            warnings.simplefilter("ignore")
+            plant = commanded(built[0], trajectory, reference=reference)
+        return close_loop(plant, spec_pd)
 
     return build
 
