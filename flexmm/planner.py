@@ -17,8 +17,12 @@ Use::
     planned = compensated_command(lambda command: build_system(spec, options, command), reference)
     system = build_system(spec, options, planned.trajectory)
 
-Each pass builds the system ``joints + 1`` times (the effective Jacobian by finite
-differences), so a pass costs that many system builds; the paper's robot converges in 8.
+A pass with fresh effective Jacobians (finite differences) builds the system ``joints + 1``
+times, a chord pass (Jacobians kept) once; the paper's robot converges to 1 pm in 11-12
+passes, the first few fresh (the error grows before it falls), then chord passes that each
+cut it 20-30x (the effective Jacobian shifts every sample alike, where the true one couples
+them through the spline and the start pose). ``build`` may re-command one plant
+(`flexmm.dynamics.system.commanded`) rather than build it anew.
 """
 
 from __future__ import annotations
@@ -46,19 +50,25 @@ __all__ = [
 ]
 
 #: The quasi-static tip error (m) at which a plan has converged: 1 pm, above the round-off
-#: of the quasi-static tips (their vehicle equilibria are solved to ~1e-13 m; the paper's
-#: robot reaches 1e-13 to 2e-15 m a pass later), and small enough that a plan moves with
-#: the design to ~1e-9 relative (what a 1 % difference of a design needs to reach 1e-7).
+#: of the quasi-static tips (the paper's robot reaches 1e-13 to 2e-15 m a pass later), and
+#: small enough that a plan re-planned for a design moved by 0.3 % differs from it smoothly
+#: (the stencil of `flexmm.design.evaluate.COMMAND_STEP` then agrees with central
+#: differences of whole runs to 4e-8 to 3.5e-7).
 TOLERANCE = 1e-12
 #: Below this quasi-static tip error (m) the damping falls as |e|²: the damped steps keep
-#: large corrections bounded near the straight arm, and once within a millimetre the full
-#: Newton step converges quadratically (the paper's robot: 8 passes to 1e-12 m, where a
-#: fixed λ² = 1e-4 m² needs 10).
+#: large corrections bounded near the straight arm, and within a millimetre the steps are
+#: Newton's own (with fresh Jacobians each pass the paper's robot took 8 passes to 1e-12 m
+#: this way, 10 with a fixed λ² = 1e-4 m²).
 DAMPING_ERROR = 1e-3
 #: rad (m for a prismatic joint): the forward difference of the effective Jacobians; its
 #: truncation (~1e-4 relative) slows Newton's convergence a little and does not move the
 #: solution of e(δ) = 0.
 JACOBIAN_STEP = 1e-4
+# A pass whose error grows beyond this factor is halved, up to this many times (a far
+# design's first Newton steps can overshoot into a diverging iteration; the paper's robot's
+# first pass grows its error 1.7x, and then converges, so it is left as it is).
+_GROWTH = 2.0
+_HALVINGS = 5
 
 
 class CorrectedTrajectory(JointTrajectory):
@@ -173,16 +183,24 @@ def compensated_command(
         if jacobians is None or not square:
             jacobians = _effective_jacobians(build, reference, times, delta, error)
         lam = damping * np.minimum(1.0, (norms / DAMPING_ERROR) ** 2)
+        moved = delta.copy()
         for k in range(len(times)):
             jac = jacobians[k]
             # lstsq: an arm of fewer than three joints has a singular J Jᵀ once λ² → 0
             normal = jac @ jac.T + lam[k] * np.eye(3)
-            delta[k] -= jac.T @ np.linalg.lstsq(normal, error[k], rcond=None)[0]
+            moved[k] -= jac.T @ np.linalg.lstsq(normal, error[k], rcond=None)[0]
             if joints > 3:  # the least correction: δ's part in the Jacobian's null space off
                 null = np.linalg.svd(jac)[2][3:]
-                delta[k] -= null.T @ (null @ delta[k])
-        trajectory = CorrectedTrajectory(reference, times, delta)
-        error = _static_error(build(trajectory), times, trajectory, reference)
+                moved[k] -= null.T @ (null @ moved[k])
+        step = moved - delta
+        for halving in range(_HALVINGS + 1):
+            trajectory = CorrectedTrajectory(reference, times, delta + step)
+            trial = _static_error(build(trajectory), times, trajectory, reference)
+            grown = np.linalg.norm(trial, axis=1).max()
+            if grown <= _GROWTH * residuals[-1] or halving == _HALVINGS:
+                break  # (not grown: NaN fails the test above, and the step is halved)
+            step = 0.5 * step
+        delta, error = delta + step, trial
     if not converged:
         warnings.warn(
             f"the corrected command did not converge: the quasi-static tip error is "

@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,8 +37,9 @@ from flexmm.dynamics.sensitivity import (
 )
 from flexmm.dynamics.system import RobotSystem, SystemOptions
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
+from flexmm.errors import DivergenceError, FlexmmWarning
 from flexmm.model.spec import RobotSpec
-from flexmm.planner import CompensatedCommand
+from flexmm.planner import TOLERANCE, CompensatedCommand
 from flexmm.studies.control import planned_command
 from flexmm.studies.control_variants import controller_variant
 
@@ -232,7 +233,7 @@ def evaluate(
     if command is None and controller_variant(controller).corrected:
         if options.locked:
             raise ValueError(f"controller {controller!r} runs case S5 (on the suspension)")
-        plan = planned_command(spec)
+        plan = _converged(planned_command, spec)
         command = plan.trajectory
     system = design_system(spec, options, controller, command)
     run = SensitivityRun(system)
@@ -270,6 +271,28 @@ def evaluate(
     )
 
 
+def _converged(plan: Callable[..., CompensatedCommand], *args, **kwargs) -> CompensatedCommand:
+    """``plan(*args, **kwargs)``, a corrected command that converged.
+
+    Raises:
+        DivergenceError: it did not (the design is then no point to differentiate)."""
+    with warnings.catch_warnings():  # its warning becomes the error
+        warnings.simplefilter("ignore", FlexmmWarning)
+        planned = plan(*args, **kwargs)
+    if not planned.report.converged:
+        residuals = planned.report.residuals
+        raise DivergenceError(
+            0.0,
+            len(residuals) - 1,
+            "tip",
+            residuals[-1],
+            hint="the corrected command's quasi-static tip error stays above "
+            f"{TOLERANCE:g} m (flexmm.planner) for this design",
+            what="corrected command (planner)",
+        )
+    return planned
+
+
 def _command_part(
     spec: RobotSpec,
     variable: DesignVariable,
@@ -286,7 +309,8 @@ def _command_part(
     for offset, (a, b) in ((1, (0, 0)), (2, (1, 0)), (-1, (0, 1)), (-2, (-1, 0))):
         guess = 2 * plans[a].delta - plans[b].delta if a != b else plan.delta
         start = dataclasses.replace(plan, delta=guess)
-        plans[offset] = planned_command(variable.apply(spec, value + offset * step), start=start)
+        moved = variable.apply(spec, value + offset * step)
+        plans[offset] = _converged(planned_command, moved, start=start)
 
     def replanned(t: float) -> JointTrajectory:
         return plans[round(t / step)].trajectory

@@ -21,6 +21,12 @@ sensitivity march per variable. The problem is not convex (the tip error is not 
 in a tube's size: a stiffer tube is also heavier), so `optimise` runs it from several starts
 on any `concurrent.futures.Executor` (a process pool by default; a Dask client's executor
 works too) and keeps the lightest design that meets every constraint.
+
+A trial point of the line search whose run cannot be made (the run diverges, or the
+corrected command's planner does not converge there: a step far out, e.g. tubes so heavy
+the vehicle cannot carry them) is not an error: its tip and torque constraints are set to
+`FAILED_CONSTRAINT` and SLSQP steps back. Each start reports how many it met (`failed`).
+The start's own run still raises.
 """
 
 from __future__ import annotations
@@ -178,6 +184,8 @@ class StartResult:
         values: the design found (SI); structural_mass: kg.
         feasible: every constraint met (to 1e-6); constraints: their values (≥ 0 met).
         iterations: SLSQP iterations; evaluations: runs; message: SLSQP's.
+        failed: trial points whose run could not be made (a diverging run or corrected
+            command, e.g. a line search's step far out), each given `FAILED_CONSTRAINT`.
         history: (iteration, mass kg, worst constraint) per iteration.
     """
 
@@ -191,6 +199,7 @@ class StartResult:
     evaluations: int
     message: str
     history: tuple[tuple[int, float, float], ...] = field(default=())
+    failed: int = 0
 
 
 class _Objective:
@@ -201,7 +210,8 @@ class _Objective:
         self.reference = reference
         self._cache: dict[tuple[float, ...], tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
         self.evaluations = 0
-        mass0 = evaluate_point(problem, reference)[0]
+        self.failed = 0
+        mass0 = evaluate_point(problem, reference)[0]  # the start's own run: errors raise
         self.mass_scale = max(mass0, 1e-9)
 
     def __call__(self, z: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -209,7 +219,13 @@ class _Objective:
         if key not in self._cache:
             self.evaluations += 1
             x = z * self.reference
-            mass, d_mass, g, d_g = evaluate_point(self.problem, x)
+            try:
+                mass, d_mass, g, d_g = evaluate_point(self.problem, x)
+            except FlexmmError:
+                # a trial point whose run cannot be made (module docstring): the line search
+                # sees its constraints violated a thousandfold and steps back
+                self.failed += 1
+                mass, d_mass, g, d_g = _failed_point(self.problem, x)
             # to scaled variables: d/dz = d/dx · x_ref
             self._cache = {
                 key: (
@@ -220,6 +236,25 @@ class _Objective:
                 )
             }
         return self._cache[key]
+
+
+#: The tip and torque constraints of a trial point whose run could not be made (its run
+#: diverged or its corrected command did not converge): a violation a thousand times the
+#: bound, with no gradient, so that SLSQP's line search steps back from it.
+FAILED_CONSTRAINT = -1e3
+
+
+def _failed_point(
+    problem: DesignProblem, values: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """`evaluate_point`'s values at a point whose run failed (`FAILED_CONSTRAINT`)."""
+    spec = spec_at(problem, values, clamp=True)
+    geometry, d_geometry = _geometry(problem, values)
+    mass, d_mass = structural_mass(spec, problem.variables)
+    rows = 2 if problem.max_tip_error is not None else 1
+    g = np.concatenate([np.full(rows, FAILED_CONSTRAINT), geometry])
+    d_g = np.vstack([np.zeros((rows, len(values))), d_geometry])
+    return mass, d_mass, g, d_g
 
 
 def evaluate_point(
@@ -301,6 +336,7 @@ def solve(
         constraints=tuple(float(v) for v in g),
         iterations=int(result.nit),
         evaluations=objective.evaluations,
+        failed=objective.failed,
         message=str(result.message),
         history=tuple(history),
     )

@@ -119,6 +119,34 @@ def test_a_design_with_the_vehicle_feedback_is_flexmm_runs_with_that_controller(
     assert confirmed.max_tip_error == pytest.approx(summary["max_tip_error_m"], rel=1e-12)
 
 
+def test_a_design_with_the_best_s5_controller_re_plans_its_command_and_flexmm_run_confirms_it(
+    sidecar, tmp_path
+):
+    """The corrected command with the vehicle feedback: the command is re-planned for every
+    design (and differentiated with it), so the design meets its bound as `flexmm run`
+    plans and runs it, and its gradients pass the check."""
+    from flexmm.studies.control import controlled_system
+
+    controller = "corrected + vehicle feedback"
+    spec = flexmm.load_spec(sidecar)
+    baseline = flexmm.simulate(controlled_system(controller, spec, "as_specified")[0])
+    bound = 1.2 * baseline.max_tip_error  # a lighter tube within reach
+    out = tmp_path / "D"
+    args = ["design", "--case", "S5", "--max-tip-error", str(bound), "--spec", str(sidecar)]
+    args += ["--variables", "link3.wall", "--out", str(out), "--quiet", "--no-design-rule"]
+    args += ["--controller", controller]
+    assert main(args) == 0
+    summary = json.loads((out / "design.json").read_text(encoding="utf-8"))
+    assert summary["controller"] == controller
+    assert summary["baseline_max_tip_error_m"] == pytest.approx(baseline.max_tip_error, rel=1e-12)
+    assert summary["max_tip_error_m"] <= bound
+    assert summary["structural_mass_kg"] < summary["baseline_structural_mass_kg"]
+    assert summary["gradient_check"]["max_rel_error"] < 1e-6
+    designed = flexmm.load_spec(out / "design.toml")
+    confirmed = flexmm.simulate(controlled_system(controller, designed, "as_specified")[0])
+    assert confirmed.max_tip_error == pytest.approx(summary["max_tip_error_m"], rel=1e-12)
+
+
 def test_multi_start_on_a_dask_cluster_keeps_the_lightest_feasible_design(sidecar):
     distributed = pytest.importorskip("distributed", reason="extra 'distributed' not installed")
     spec = flexmm.load_spec(sidecar)
