@@ -157,6 +157,7 @@ def compensated_command(
     square = joints == 3
     delta = np.zeros((len(times), joints))
     jacobians = None
+    trajectory: JointTrajectory = reference
     if start is not None:
         if start.times.shape != times.shape or not np.array_equal(start.times, times):
             raise ValueError("start: a plan on another sample grid (another duration or step)")
@@ -164,8 +165,6 @@ def compensated_command(
         jacobians = start.jacobians if square else None
         trajectory = CorrectedTrajectory(reference, times, delta)
         system = build(trajectory)
-    else:
-        trajectory = reference
     error = _static_error(system, times, trajectory, reference)
     residuals: list[float] = []
     converged = False

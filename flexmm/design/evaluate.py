@@ -41,7 +41,7 @@ from flexmm.errors import DivergenceError, FlexmmWarning
 from flexmm.model.spec import RobotSpec
 from flexmm.planner import TOLERANCE, CompensatedCommand
 from flexmm.studies.control import planned_command
-from flexmm.studies.control_variants import controller_variant
+from flexmm.studies.control_variants import ControllerVariant, controller_variant
 
 __all__ = [
     "COMMAND_STEP",
@@ -187,6 +187,16 @@ def _reference(spec: RobotSpec) -> PointToPoint:
     return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
 
 
+def _variant(controller: str, options: SystemOptions) -> ControllerVariant:
+    """The variant of a differentiated ``controller``; a corrected one on the suspension
+    (its command is planned for S5)."""
+    check_controller(controller)
+    variant = controller_variant(controller)
+    if variant.corrected and options.locked:
+        raise ValueError(f"controller {controller!r} runs case S5 (on the suspension)")
+    return variant
+
+
 def design_system(
     spec: RobotSpec,
     options: SystemOptions,
@@ -197,8 +207,7 @@ def design_system(
     (a name of `DIFFERENTIATED_CONTROLLERS`), commanded along ``command`` (None: the spec's
     A → B motion, or the corrected command planned for ``spec`` when ``controller`` says
     so), its tip measured against A → B."""
-    check_controller(controller)
-    variant = controller_variant(controller)
+    variant = _variant(controller, options)
     factory = spec_pd if variant.controller is None else variant.controller(1.0)
     if command is None and variant.corrected:
         command = planned_command(spec).trajectory
@@ -228,11 +237,8 @@ def evaluate(
     stencil's offsets (t = `COMMAND_STEP` |v|, each plan started from the design's own) and
     the plant along each (`flexmm.dynamics.sensitivity.command_tangent`). A ``command``
     given is held fixed: its own dependence on the design is not differentiated."""
-    check_controller(controller)
     plan = None
-    if command is None and controller_variant(controller).corrected:
-        if options.locked:
-            raise ValueError(f"controller {controller!r} runs case S5 (on the suspension)")
+    if command is None and _variant(controller, options).corrected:
         plan = _converged(planned_command, spec)
         command = plan.trajectory
     system = design_system(spec, options, controller, command)

@@ -205,8 +205,11 @@ class StartResult:
 class _Objective:
     """The problem's functions at scaled variables z = x / x_ref, one run per new point."""
 
-    def __init__(self, problem: DesignProblem, reference: np.ndarray):
+    def __init__(
+        self, problem: DesignProblem, reference: np.ndarray, say: Callable[[str], None] | None
+    ):
         self.problem = problem
+        self.say = say
         self.reference = reference
         self._cache: dict[tuple[float, ...], tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
         self.evaluations = 0
@@ -221,10 +224,12 @@ class _Objective:
             x = z * self.reference
             try:
                 mass, d_mass, g, d_g = evaluate_point(self.problem, x)
-            except FlexmmError:
+            except FlexmmError as exc:
                 # a trial point whose run cannot be made (module docstring): the line search
                 # sees its constraints violated a thousandfold and steps back
                 self.failed += 1
+                if self.say is not None:
+                    self.say(f"trial point {self.evaluations} not run ({exc})")
                 mass, d_mass, g, d_g = _failed_point(self.problem, x)
             # to scaled variables: d/dz = d/dx · x_ref
             self._cache = {
@@ -298,7 +303,13 @@ def solve(
     line an iteration."""
     reference = problem.start()
     x0 = reference if initial is None else np.asarray(initial, dtype=float)
-    objective = _Objective(problem, reference)
+
+    def say(line: str) -> None:
+        if progress is not None:
+            progress.write(f"design start {index}: {line}\n")
+            progress.flush()
+
+    objective = _Objective(problem, reference, say)
     bounds = [(v.lower / r, v.upper / r) for v, r in zip(problem.variables, reference, strict=True)]
     history: list[tuple[int, float, float]] = []
 

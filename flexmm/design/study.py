@@ -52,6 +52,7 @@ from flexmm.model.paper_arm import paper_spec_path
 from flexmm.model.sidecar_edit import edit_sidecar
 from flexmm.model.spec import RobotSpec, load_spec, load_spec_text
 from flexmm.results import SimulationResult
+from flexmm.studies.control_variants import controller_variant
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -60,6 +61,10 @@ __all__ = ["DesignResult", "design_arm", "gradient_check", "write_design"]
 
 #: Relative step of the central differences of `gradient_check`.
 CHECK_STEP = 1e-4
+#: The same with a corrected command re-planned at each point: the plans' round-off (the
+#: suspension designed to 1e-9, the plan converged to 1e-12 m) over 1e-4 swamps a small
+#: derivative (2.7e-4 off for a wall's), and at 3e-3 the tests agree to 4e-8 to 3.5e-7.
+CHECK_STEP_PLANNED = 3e-3
 #: The design rule: lowest natural frequency at this multiple of the control bandwidth.
 RULE_FACTOR = 3.0
 
@@ -110,8 +115,9 @@ def _functions(problem: DesignProblem, values: np.ndarray) -> np.ndarray:
 def gradient_check(problem: DesignProblem, values: Sequence[float]) -> dict[str, Any]:
     """The exact gradients of the structural mass and of every constraint at ``values``
     against central differences, Richardson-extrapolated ((4 D(h/2) − D(h)) / 3, error
-    O(h⁴)) with h = `CHECK_STEP` × each value. Returns {"max_rel_error": max over the
-    functions of ‖exact − differences‖∞ / ‖differences‖∞, "functions": {name: that}, ...}."""
+    O(h⁴)) with h = `CHECK_STEP` × each value (`CHECK_STEP_PLANNED` on a corrected
+    command). Returns {"max_rel_error": max over the functions of ‖exact − differences‖∞ /
+    ‖differences‖∞, "functions": {name: that}, ...}."""
     x = np.asarray(values, dtype=float)
     _, d_mass, g, d_g = evaluate_point(problem, x)
     exact = np.vstack([d_mass, d_g])
@@ -120,8 +126,11 @@ def gradient_check(problem: DesignProblem, values: Sequence[float]) -> dict[str,
     )
     names += [f"geometry_{i}" for i in range(len(g) + 1 - len(names))]
     differences = np.zeros_like(exact)
+    relative = (
+        CHECK_STEP_PLANNED if controller_variant(problem.controller).corrected else CHECK_STEP
+    )
     for i in range(len(x)):
-        h = CHECK_STEP * abs(x[i])
+        h = relative * abs(x[i])
         step = np.zeros(len(x))
         estimates = []
         for size in (h, h / 2):
@@ -137,7 +146,7 @@ def gradient_check(problem: DesignProblem, values: Sequence[float]) -> dict[str,
     return {
         "max_rel_error": max(errors.values()),
         "functions": errors,
-        "method": f"central differences, Richardson-extrapolated, h = {CHECK_STEP:g} x each value",
+        "method": f"central differences, Richardson-extrapolated, h = {relative:g} x each value",
     }
 
 

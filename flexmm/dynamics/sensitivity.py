@@ -70,7 +70,7 @@ from flexmm.dynamics.simulate import result_from_configurations, static_equilibr
 from flexmm.dynamics.suspension_design import SuspensionDesign
 from flexmm.dynamics.system import Plant, RobotSystem, command_pose, vehicle_motion
 from flexmm.dynamics.trajectory import JointTrajectory
-from flexmm.errors import ModelError
+from flexmm.errors import DivergenceError, ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
 from flexmm.model.robot import RobotModels
 from flexmm.model.spec import RobotSpec, SuspensionSpec
@@ -531,10 +531,20 @@ class SensitivityRun:
         terms = self.terms
         effective = terms.M + (_GAMMA * h) * terms.C + (_BETA * h * h) * terms.K
         self._inverse = np.linalg.inv(effective)
-        self.x, self.v, self.a = self._march(
-            x0[:, None], np.zeros((len(x0), 1)), terms.F[:, :, None], first_mass=terms.M[0]
-        )
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging run: raised below
+            self.x, self.v, self.a = self._march(
+                x0[:, None], np.zeros((len(x0), 1)), terms.F[:, :, None], first_mass=terms.M[0]
+            )
         self.x, self.v, self.a = self.x[:, :, 0], self.v[:, :, 0], self.a[:, :, 0]
+        if not np.isfinite(self.x).all():
+            step = int(np.argmax(~np.isfinite(self.x).all(axis=1)))
+            raise DivergenceError(
+                float(self.times[step]),
+                step,
+                int(np.argmax(~np.isfinite(self.x[step]))),
+                float("inf"),
+                hint="the linear equations of this design are unstable (its run diverges)",
+            )
         self.joint_torque = (
             terms.feedforward
             - np.einsum("njc,nc->nj", terms.gain_q, self.x)

@@ -124,17 +124,23 @@ def test_a_design_with_the_best_s5_controller_re_plans_its_command_and_flexmm_ru
 ):
     """The corrected command with the vehicle feedback: the command is re-planned for every
     design (and differentiated with it), so the design meets its bound as `flexmm run`
-    plans and runs it, and its gradients pass the check."""
+    plans and runs it, and its gradients pass the check. (A 1 s manoeuvre, link 3's
+    diameter: the paper's tube, D/t = 100, must come down to the buckling bound.)"""
     from flexmm.studies.control import controlled_system
 
+    text = edit_sidecar(
+        sidecar.read_text(encoding="utf-8"), {"motion": {"duration": 1.0}}, "test: 1 s"
+    )
+    short = tmp_path / "one_second.toml"
+    short.write_text(text, encoding="utf-8")
     controller = "corrected + vehicle feedback"
-    spec = flexmm.load_spec(sidecar)
+    spec = flexmm.load_spec(short)
     baseline = flexmm.simulate(controlled_system(controller, spec, "as_specified")[0])
-    bound = 1.2 * baseline.max_tip_error  # a lighter tube within reach
+    bound = 2.0 * baseline.max_tip_error
     out = tmp_path / "D"
-    args = ["design", "--case", "S5", "--max-tip-error", str(bound), "--spec", str(sidecar)]
-    args += ["--variables", "link3.wall", "--out", str(out), "--quiet", "--no-design-rule"]
-    args += ["--controller", controller]
+    args = ["design", "--case", "S5", "--max-tip-error", str(bound), "--spec", str(short)]
+    args += ["--variables", "link3.outer_diameter", "--out", str(out), "--quiet"]
+    args += ["--no-design-rule", "--controller", controller]
     assert main(args) == 0
     summary = json.loads((out / "design.json").read_text(encoding="utf-8"))
     assert summary["controller"] == controller
