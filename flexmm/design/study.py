@@ -297,6 +297,7 @@ def _start_json(start: StartResult, variables: Sequence[DesignVariable]) -> dict
         "feasible": start.feasible,
         "iterations": start.iterations,
         "evaluations": start.evaluations,
+        "failed_trial_points": start.failed,
         "message": start.message,
         "history": [
             {"iteration": i, "structural_mass_kg": m, "worst_constraint": w}

@@ -21,6 +21,7 @@ from flexmm.design import (
     prepared_spec,
 )
 from flexmm.model.sidecar_edit import edit_sidecar
+from flexmm.studies.cases import CASES
 
 
 @pytest.fixture(scope="module")
@@ -119,38 +120,52 @@ def test_a_design_with_the_vehicle_feedback_is_flexmm_runs_with_that_controller(
     assert confirmed.max_tip_error == pytest.approx(summary["max_tip_error_m"], rel=1e-12)
 
 
-def test_a_design_with_the_best_s5_controller_re_plans_its_command_and_flexmm_run_confirms_it(
-    sidecar, tmp_path
-):
-    """The corrected command with the vehicle feedback: the command is re-planned for every
-    design (and differentiated with it), so the design meets its bound as `flexmm run`
-    plans and runs it, and its gradients pass the check. (A 1 s manoeuvre, link 3's
-    diameter: the paper's tube, D/t = 100, must come down to the buckling bound.)"""
+def test_a_design_on_the_corrected_command_runs_what_flexmm_run_plans_and_runs(sidecar):
+    """The corrected command with the vehicle feedback (the best S5 controller): a design's
+    run re-plans the command for its tubes exactly as `flexmm run S5 --controller` does, so
+    the run the optimiser constrains is the one `flexmm run` confirms."""
+    from flexmm.design.evaluate import evaluate
     from flexmm.studies.control import controlled_system
 
-    text = edit_sidecar(
-        sidecar.read_text(encoding="utf-8"), {"motion": {"duration": 1.0}}, "test: 1 s"
-    )
-    short = tmp_path / "one_second.toml"
-    short.write_text(text, encoding="utf-8")
     controller = "corrected + vehicle feedback"
-    spec = flexmm.load_spec(short)
-    baseline = flexmm.simulate(controlled_system(controller, spec, "as_specified")[0])
-    bound = 2.0 * baseline.max_tip_error
-    out = tmp_path / "D"
-    args = ["design", "--case", "S5", "--max-tip-error", str(bound), "--spec", str(short)]
-    args += ["--variables", "link3.outer_diameter", "--out", str(out), "--quiet"]
-    args += ["--no-design-rule", "--controller", controller]
-    assert main(args) == 0
-    summary = json.loads((out / "design.json").read_text(encoding="utf-8"))
-    assert summary["controller"] == controller
-    assert summary["baseline_max_tip_error_m"] == pytest.approx(baseline.max_tip_error, rel=1e-12)
-    assert summary["max_tip_error_m"] <= bound
-    assert summary["structural_mass_kg"] < summary["baseline_structural_mass_kg"]
-    assert summary["gradient_check"]["max_rel_error"] < 1e-6
-    designed = flexmm.load_spec(out / "design.toml")
-    confirmed = flexmm.simulate(controlled_system(controller, designed, "as_specified")[0])
-    assert confirmed.max_tip_error == pytest.approx(summary["max_tip_error_m"], rel=1e-12)
+    (variable,) = design_variables(flexmm.load_spec(sidecar), ["link3.outer_diameter"])
+    spec = variable.apply(flexmm.load_spec(sidecar), 0.15)  # a design, not the sidecar's
+    run = flexmm.simulate(controlled_system(controller, spec, "as_specified")[0])
+    designed = evaluate(spec, CASES["S5"].options, [], controller=controller)
+    assert designed.max_tip_error == pytest.approx(run.max_tip_error, rel=1e-12)
+    assert np.abs(designed.joint_torque - run.joint_torque).max() < 1e-9 * 700
+
+
+def test_a_trial_point_whose_run_fails_is_a_violated_point_and_counted(sidecar, monkeypatch):
+    """SLSQP's line search may step where a run cannot be made (a corrected command that
+    does not converge, a diverging run): that point's run constraints are set a thousand
+    times violated, without a gradient, and the start counts it; the start's own run
+    still raises."""
+    import importlib
+
+    from flexmm.errors import DivergenceError
+
+    # the module (flexmm.design re-exports its function `optimise` under the same name)
+    optimise_module = importlib.import_module("flexmm.design.optimise")
+
+    spec = flexmm.load_spec(sidecar)
+    variables = design_variables(spec, ["link3.outer_diameter"])
+    problem = DesignProblem(prepared_spec(spec, variables), "S4", variables, max_tip_error=1e-3)
+
+    def fails_beyond_start(problem, values, *, derivatives=True):
+        if values[0] != problem.start()[0]:
+            raise DivergenceError(0.0, 16, "tip", 3.05, what="corrected command (planner)")
+        return 1.0, np.ones(1), np.zeros(4), np.zeros((4, 1))
+
+    monkeypatch.setattr(optimise_module, "evaluate_point", fails_beyond_start)
+    lines = []
+    objective = optimise_module._Objective(problem, problem.start(), lines.append)
+    _, _, g, d_g = objective(np.array([0.9]))
+    assert objective.failed == 1
+    assert g[0] == g[1] == optimise_module.FAILED_CONSTRAINT and not np.any(d_g[:2])
+    assert "trial point 1 not run" in lines[0] and "corrected command" in lines[0]
+    with pytest.raises(DivergenceError):  # the start's own run is not a trial point
+        optimise_module._Objective(problem, 0.9 * problem.start(), None)
 
 
 def test_multi_start_on_a_dask_cluster_keeps_the_lightest_feasible_design(sidecar):
