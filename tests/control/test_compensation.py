@@ -85,7 +85,7 @@ def test_the_tip_target_stays_the_original_command(s5):
 
 def test_compensation_and_vehicle_feedback_cut_s5_tenfold(s5):
     """S5 (reported_errors): 104 mm uncompensated; the corrected command removes the slow
-    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (3.4 mm)."""
+    tilt and the sag, the fed-back rocking the rest: at least 10x, below 5 mm (3.7 mm)."""
     baseline, _, compensated, both, *_ = s5
     print(
         f"S5 max tip error: {1e3 * baseline.max_tip_error:.1f} mm, compensated command "
