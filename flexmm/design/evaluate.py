@@ -35,7 +35,7 @@ from flexmm.dynamics.sensitivity import (
     lowest_frequency_tangent,
     plant_tangent,
 )
-from flexmm.dynamics.system import RobotSystem, SystemOptions
+from flexmm.dynamics.system import RobotSystem, SystemOptions, spec_motion
 from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
 from flexmm.errors import DivergenceError, FlexmmWarning
 from flexmm.model.spec import RobotSpec
@@ -181,12 +181,6 @@ def check_controller(controller: str, case: str | None = None) -> None:
         raise ValueError(f"controller {controller!r} runs case S5 (as flexmm run), not {case}")
 
 
-def _reference(spec: RobotSpec) -> PointToPoint:
-    """The spec's A → B motion: the tip's target."""
-    m = spec.motion
-    return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
-
-
 def _variant(controller: str, options: SystemOptions) -> ControllerVariant:
     """The variant of a differentiated ``controller``; a corrected one on the suspension
     (its command is planned for S5)."""
@@ -215,7 +209,7 @@ def design_system(
         return build_system(spec, options, controller=factory)
     with warnings.catch_warnings():  # a corrected command may exceed the URDF's rate limit
         warnings.simplefilter("ignore")
-        return build_system(spec, options, command, controller=factory, reference=_reference(spec))
+        return build_system(spec, options, command, controller=factory, reference=spec_motion(spec))
 
 
 def evaluate(

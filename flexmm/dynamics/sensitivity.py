@@ -68,7 +68,7 @@ from flexmm.dynamics.nonlinear import nonlinear_forces
 from flexmm.dynamics.perturbation import PerturbationModel, TermHistory
 from flexmm.dynamics.simulate import result_from_configurations, static_equilibrium, term_history
 from flexmm.dynamics.suspension_design import SuspensionDesign
-from flexmm.dynamics.system import Plant, RobotSystem, command_pose, vehicle_motion
+from flexmm.dynamics.system import Plant, RobotSystem, vehicle_motion
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import DivergenceError, ModelError
 from flexmm.fem.tangent import COMPLEX_STEP, imag_part
@@ -286,11 +286,8 @@ def command_tangent(
         ModelError: a locked vehicle (the corrected command acts on the suspension: S5)."""
     if plant.locked:
         raise ModelError("a re-planned command's derivative is taken on the suspension (S5)")
-    assert plant.suspension_design is not None  # on the suspension
     spec, hardware, models = plant.spec, plant.hardware, plant.models
-    # the plant's own suspension design, at its design pose (a command's may move it)
-    pose = command_pose(spec, plant.trajectory, spec.suspension.design_pose)
-    designed = (pose, plant.suspension_design)
+    designed = plant.designed_suspension  # reused where a command keeps its design pose
     return NominalTangent(
         tuple(
             _plant_equations(plant, spec, hardware, models, replanned(offset * step), designed)

@@ -47,6 +47,7 @@ __all__ = [
     "close_loop",
     "command_pose",
     "commanded",
+    "spec_motion",
     "vehicle_motion",
 ]
 
@@ -182,6 +183,21 @@ class Plant:
         """Pose "A" or "B" (rad): the sidecar's, else the command's start or end."""
         return command_pose(self.spec, self.trajectory, name)
 
+    @property
+    def designed_suspension(self) -> tuple[np.ndarray, SuspensionDesign] | None:
+        """(the pose it was designed at, the suspension design), `vehicle_motion`'s
+        ``designed`` for another command of this plant (None when locked)."""
+        if self.suspension_design is None:
+            return None
+        return self.pose(self.spec.suspension.design_pose), self.suspension_design
+
+
+def spec_motion(spec: RobotSpec) -> PointToPoint:
+    """The spec's A → B motion (its poses, duration and profile): a plant's command unless
+    another is given, and a corrected command's tip target."""
+    m = spec.motion
+    return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
+
 
 def command_pose(spec: RobotSpec, trajectory: JointTrajectory, name: str) -> np.ndarray:
     """Pose "A" or "B" (rad) of ``spec`` commanded along ``trajectory``: the sidecar's, else
@@ -287,9 +303,7 @@ def build_plant(
     flexible = flexible_setup(spec, locked) if options.flexible else None
     models = rigid_models if flexible is None else flexible.models
     if trajectory is None:
-        m = spec.motion
-        start, end = tuple(spec.pose("A")), tuple(spec.pose("B"))
-        trajectory = PointToPoint(start, end, m.duration, m.profile)
+        trajectory = spec_motion(spec)
     return _commanded(
         spec, options, hardware, rigid_models, models, flexible, trajectory, reference
     )
@@ -303,10 +317,6 @@ def commanded(
     the flexible links' FE models and (at the same design pose) its suspension design
     reused: only the command's part is built again (joint-limit check, vehicle rest and
     path, equations). A planner's builds."""
-    designed = None
-    if plant.suspension_design is not None:
-        pose = command_pose(plant.spec, plant.trajectory, plant.spec.suspension.design_pose)
-        designed = (pose, plant.suspension_design)
     return _commanded(
         plant.spec,
         plant.options,
@@ -316,7 +326,7 @@ def commanded(
         plant.flexible,
         trajectory,
         reference,
-        designed,
+        plant.designed_suspension,
     )
 
 

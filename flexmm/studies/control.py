@@ -40,8 +40,9 @@ from flexmm.dynamics.system import (
     build_plant,
     close_loop,
     commanded,
+    spec_motion,
 )
-from flexmm.dynamics.trajectory import JointTrajectory, PointToPoint
+from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.model.corner_law import CornerLaw
 from flexmm.model.nonlinear_suspension import NonlinearCorners, corner_names
 from flexmm.model.spec import RobotSpec
@@ -202,12 +203,6 @@ def _s5_plant(spec: RobotSpec, trajectory: JointTrajectory, reference: JointTraj
         return build_plant(spec, _S5, trajectory, reference=reference)
 
 
-def _reference(spec: RobotSpec) -> PointToPoint:
-    """The spec's A → B motion: the tip's target."""
-    m = spec.motion
-    return PointToPoint(tuple(spec.pose("A")), tuple(spec.pose("B")), m.duration, m.profile)
-
-
 def _planning_build(
     spec: RobotSpec, reference: JointTrajectory
 ) -> Callable[[JointTrajectory], RobotSystem]:
@@ -233,7 +228,7 @@ def _s5(spec: RobotSpec, calibration: Calibration | str):
     """S5's spec under ``calibration``, its A → B command (the tip's target) and
     ``build(trajectory) -> RobotSystem`` (the sidecar's PD, for the planner)."""
     spec = calibrated_spec(spec, calibration)
-    reference = _reference(spec)
+    reference = spec_motion(spec)
     return spec, reference, _planning_build(spec, reference)
 
 
@@ -241,7 +236,7 @@ def planned_command(spec: RobotSpec, start: CompensatedCommand | None = None) ->
     """S5's corrected command for ``spec`` as it stands (no calibration applied), planned as
     `flexmm run S5 --controller 'corrected command'` plans it, from ``start`` (a plan for a
     nearby design, `flexmm.planner.compensated_command`) when given."""
-    reference = _reference(spec)
+    reference = spec_motion(spec)
     return compensated_command(_planning_build(spec, reference), reference, start=start)
 
 
