@@ -103,6 +103,8 @@ class Evaluation:
         times: (N,) s; tip_error: (N,) m; d_tip_error: (N, P).
         joint_torque: (N, J) N·m; d_joint_torque: (N, J, P); effort_limits: (J,).
         tube_lengths: {link: m}.
+        command: the command the run followed when it was given or planned (a corrected
+            one), None: the spec's A → B motion.
     """
 
     values: np.ndarray
@@ -115,6 +117,7 @@ class Evaluation:
     d_joint_torque: np.ndarray
     effort_limits: np.ndarray
     tube_lengths: dict[str, float]
+    command: JointTrajectory | None = None
 
     @property
     def max_tip_error(self) -> float:
@@ -268,6 +271,7 @@ def evaluate(
         d_joint_torque=d_torque,
         effort_limits=np.asarray(limits, dtype=float),
         tube_lengths=lengths,
+        command=command,
     )
 
 

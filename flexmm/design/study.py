@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from flexmm.design.evaluate import KS_RHO, Evaluation, design_system, evaluate
+from flexmm.design.evaluate import KS_RHO, Evaluation, design_system, evaluate, structural_mass
 from flexmm.design.optimise import (
     MAX_WALL_RATIO,
     SLENDERNESS_LIMIT,
@@ -189,7 +189,8 @@ def design_arm(
     design_spec = spec_at(problem, best.values)
     evaluation = evaluate(design_spec, problem.options, problem.variables, controller=controller)
     say("re-simulating the design and the baseline")
-    designed = design_system(design_spec, problem.options, controller)
+    # the command the evaluation ran (a corrected one planned for the design), not planned again
+    designed = design_system(design_spec, problem.options, controller, evaluation.command)
     simulated = simulate(designed, name=f"{case} design")
     # the step's share of the design's error: the same run at half the step
     step = designed.spec.simulation.step
@@ -198,7 +199,9 @@ def design_arm(
     baseline = simulate(
         design_system(baseline_spec, problem.options, controller), name=f"{case} baseline"
     )
-    baseline_mass = float(evaluate_point(problem, problem.start())[0])
+    # the mass alone: evaluate_point's, without its run and sensitivities
+    start = spec_at(problem, problem.start(), clamp=True)
+    baseline_mass = float(structural_mass(start, problem.variables)[0])
     rule_result, rule_note = None, "not asked"
     if rule:
         frequency = RULE_FACTOR * prepared.control.bandwidth
