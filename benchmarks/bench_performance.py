@@ -107,7 +107,7 @@ def main() -> None:
     blocks = list(stream().blocks())
     t_terms = _median(lambda: list(stream().blocks()), args.repeats)
     t_march = _median(
-        lambda: march(iter(blocks), x0, x0, lambda block: None, step, group=10), args.repeats
+        lambda: march(iter(blocks), x0, x0, lambda block: None, step), args.repeats
     )
 
     def whole():

@@ -26,12 +26,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import LinearTerms, TermHistory
 from flexmm.errors import DivergenceError
+
+if TYPE_CHECKING:  # the streaming engine's blocks (it imports this module)
+    from flexmm.dynamics.streaming import BlockTerms
 
 __all__ = ["Trajectory", "integrate_history", "integrate_newmark", "prescribed_reaction"]
 
@@ -197,7 +201,7 @@ def integrate_history(
 
 
 def prescribed_reaction(
-    terms: TermHistory,
+    terms: TermHistory | BlockTerms,
     x: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,
@@ -209,10 +213,11 @@ def prescribed_reaction(
     reaction = np.zeros_like(x)
     if fixed.any():
         rows = np.flatnonzero(fixed)
+        mass, damping, stiffness = terms.rows(rows)
         reaction[:, rows] = (
-            np.einsum("nij,nj->ni", terms.M[:, rows], a)
-            + np.einsum("nij,nj->ni", terms.C[:, rows], v)
-            + np.einsum("nij,nj->ni", terms.K[:, rows], x)
+            np.einsum("nij,nj->ni", mass, a)
+            + np.einsum("nij,nj->ni", damping, v)
+            + np.einsum("nij,nj->ni", stiffness, x)
             - terms.F[:, rows]
         )
         if forces is not None:

@@ -70,6 +70,10 @@ class TermHistory:
     gain_q: np.ndarray
     gain_v: np.ndarray
 
+    def rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows ``rows`` of M, C, K, (N, len(rows), n) each."""
+        return self.M[:, rows], self.C[:, rows], self.K[:, rows]
+
     def resampled(self, times: np.ndarray, breaks: tuple[float, ...] = ()) -> TermHistory:
         """The terms at ``times`` by C² cubic interpolation of these samples, piece by piece
         between ``breaks`` (where the command's derivatives jump, e.g. the end of the

@@ -40,6 +40,7 @@ from flexmm.dynamics.validity import (
     linearisation_validity,
 )
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
+from flexmm.model.batched_kinematics import FrameTranslations, integrate_many, supports
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
 
@@ -266,6 +267,8 @@ class _Outputs:
         self.data = self.model.createData()
         self.tip = models.tip_frame(locked)
         self.models, self.locked = models, locked
+        # the tip at every step of a block at once, where the model's joints allow
+        self.tips = FrameTranslations(self.model, self.tip) if supports(self.model) else None
         self.times = times
         n = len(times)
         # a copy: the command may be the trajectory's own (cached or broadcast) array, and
@@ -284,16 +287,21 @@ class _Outputs:
     def add(self, start: int, configurations: np.ndarray) -> None:
         """The outputs at steps start .. start + len(configurations) − 1."""
         model, data, tip = self.model, self.data, self.tip
-        q_ref = self.q_ref
-        for j, q in enumerate(configurations):
-            k = start + j
-            pin.forwardKinematics(model, data, q)
-            self.tip_actual[k] = pin.updateFramePlacement(model, data, tip).translation
-            # rigid forward kinematics of the (reference) command: elastic joints at rest
-            self.models.set_joints(self.locked, q_ref, self.q_target[k])
-            pin.forwardKinematics(model, data, q_ref)
-            self.tip_local_cmd[k] = pin.updateFramePlacement(model, data, tip).translation
         stop = start + len(configurations)
+        # rigid forward kinematics of the (reference) command: elastic joints at rest
+        commanded = np.tile(self.q_ref, (len(configurations), 1))
+        self.models.set_joints(self.locked, commanded, self.q_target[start:stop])
+        if self.tips is not None:
+            self.tip_actual[start:stop] = self.tips.translations(configurations)
+            self.tip_local_cmd[start:stop] = self.tips.translations(commanded)
+        else:
+            for j, (q, q_cmd) in enumerate(zip(configurations, commanded, strict=True)):
+                pin.forwardKinematics(model, data, q)
+                self.tip_actual[start + j] = pin.updateFramePlacement(model, data, tip).translation
+                pin.forwardKinematics(model, data, q_cmd)
+                self.tip_local_cmd[start + j] = pin.updateFramePlacement(
+                    model, data, tip
+                ).translation
         self.arm[start:stop] = self.models.joint_values(
             self.locked, configurations, near=self.q_cmd[start:stop]
         )
@@ -434,7 +442,6 @@ def simulate(
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
     sink = _RunSink(system, times, len(x0), newton=bool(nonlinear))
     tracker = ValidityTracker(system)
-    term_step = system.spec.simulation.term_step
     march(
         stream.blocks(),
         x0,
@@ -446,7 +453,6 @@ def simulate(
         progress=progress,
         total_steps=len(times) - 1,
         nonlinear=nonlinear,
-        group=max(1, round(term_step / step)),
         runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
     )
     if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
@@ -497,6 +503,7 @@ class _RunSink:
         # Newton iterations a step, only with nonlinear terms (``newton``): not in the result
         self.iterations = np.zeros(count if newton else 0, dtype=int)
         self.outputs = _Outputs(system, times)
+        self.batched = supports(self.pert.model)
 
     def __call__(self, block: Block) -> None:
         start = block.start
@@ -519,9 +526,12 @@ class _RunSink:
         nominal_q = self.system.nominal.configurations(terms.t)
         full = np.zeros((len(terms.t), pert.n_full))
         full[:, pert.kept] = block.x[:, : pert.size]
-        configurations = np.array(
-            [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(full))]
-        )
+        if self.batched:  # every joint covered (`batched_kinematics`)
+            configurations = integrate_many(model, nominal_q, full[:, : model.nv])
+        else:
+            configurations = np.array(
+                [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(full))]
+            )
         self.outputs.add(start, configurations)
 
 

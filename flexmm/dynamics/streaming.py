@@ -55,19 +55,19 @@ from flexmm.dynamics.integrator import (
     newton_step,
     prescribed_reaction,
 )
+from flexmm.dynamics.newmark_kernel import march_pieces
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
 from flexmm.errors import DivergenceError
 
-__all__ = ["DIRECT_MAX", "Block", "TermStream", "march"]
+__all__ = ["Block", "BlockTerms", "TermStream", "march"]
 
-#: Largest system solved by the batched per-step inverse; above it, the refined scheme.
-DIRECT_MAX = 48
 #: Iterations of the refined solve before a step is solved directly.
 MAX_REFINE = 40
 #: Elements of the column chunks of a spline fit (kept in cache).
 _CHUNK = 32768
 _FIELDS = ("M", "C", "K", "F", "feedforward", "gain_q", "gain_v")
+_VECTORS = ("F", "feedforward", "gain_q", "gain_v")  # fields interpolated at every step
 _T = TypeVar("_T")
 # (x, v, a) of the free coordinates; a block's (M, C, K, F) on them
 _State = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -88,13 +88,154 @@ class Block:
     """
 
     start: int
-    terms: TermHistory
+    terms: BlockTerms
     x: np.ndarray
     v: np.ndarray
     a: np.ndarray
     reaction: np.ndarray
     nonlinear_force: np.ndarray | None = None
     newton_iterations: np.ndarray | None = None
+
+
+class BlockTerms:
+    """The terms on a block of grid steps ``t``: F, the feed-forward and the gains at every
+    step; the matrices E = M + γh C + βh² K, C and K on the pieces between knots, as their
+    values and slopes at the knots (cubic Hermite form), every matrix transposed (the
+    compiled march's layout, `flexmm.dynamics.newmark_kernel.march_pieces`). Step k lies
+    on the piece from knot ``piece[k]`` to the next, where
+    X = w₀ X_i + w₁ X′_i + w₂ X_{i+1} + w₃ X′_{i+1} with w = ``weights[k]``; terms formed at
+    every step are a knot a step with w = (1, 0, 0, 0). `matrices` and `rows` evaluate M, C,
+    K at every step (M as E − γh C − βh² K).
+
+    Attributes:
+        t: (steps,) s. piece: (steps,) int. weights: (steps, 4).
+        matrices_at_knots: E, E′, C, C′, K, K′, (knots, n, n) each, transposed.
+        middle: (pieces, n, n) E at each piece's middle, transposed.
+        h: the step, s (E's γh and βh²).
+        F: (steps, n). feedforward: (steps, joints). gain_q, gain_v: (steps, joints, n).
+    """
+
+    def __init__(
+        self,
+        t: np.ndarray,
+        piece: np.ndarray,
+        weights: np.ndarray,
+        matrices_at_knots: tuple[np.ndarray, ...],
+        middle: np.ndarray,
+        h: float,
+        F: np.ndarray,
+        feedforward: np.ndarray,
+        gain_q: np.ndarray,
+        gain_v: np.ndarray,
+    ):
+        self.t, self.piece, self.weights = t, piece, weights
+        self.matrices_at_knots, self.middle, self.h = matrices_at_knots, middle, h
+        self.F, self.feedforward, self.gain_q, self.gain_v = F, feedforward, gain_q, gain_v
+
+    @classmethod
+    def at_steps(cls, terms: TermHistory, h: float) -> BlockTerms:
+        """Terms formed at every step: a knot a step."""
+        steps = len(terms.t)
+        gh, bh2, _, _ = _coefficients(h)
+        effective = terms.M + gh * terms.C
+        effective += bh2 * terms.K
+        transposed = [
+            np.ascontiguousarray(np.swapaxes(x, 1, 2)) for x in (effective, terms.C, terms.K)
+        ]
+        weights = np.zeros((steps, 4))
+        weights[:, 0] = 1.0
+        knots = tuple(x for matrix in transposed for x in (matrix, matrix))  # no slopes
+        return cls(
+            terms.t,
+            np.arange(steps, dtype=np.int64),
+            weights,
+            knots,
+            transposed[0],
+            h,
+            terms.F,
+            terms.feedforward,
+            terms.gain_q,
+            terms.gain_v,
+        )
+
+    def with_force(self, force: np.ndarray) -> BlockTerms:
+        """The same terms with F replaced (e.g. sensor noise added)."""
+        return BlockTerms(
+            self.t,
+            self.piece,
+            self.weights,
+            self.matrices_at_knots,
+            self.middle,
+            self.h,
+            force,
+            self.feedforward,
+            self.gain_q,
+            self.gain_v,
+        )
+
+    def _evaluate(self, index: int, rows: np.ndarray | slice, steps: slice) -> np.ndarray:
+        """Matrix ``index`` (0 E, 1 C, 2 K), its rows ``rows``, at the steps ``steps``:
+        (steps, len(rows), n)."""
+        values, slopes = self.matrices_at_knots[2 * index : 2 * index + 2]
+        piece, weights = self.piece[steps], self.weights[steps]
+        last = len(values) - 1
+        out: np.ndarray | None = None
+        for p, source in enumerate((values, slopes, values, slopes)):
+            weight = weights[:, p]
+            if not weight.any():
+                continue
+            knot = np.minimum(piece + p // 2, last)
+            # the storage is transposed: [knot, column, row]
+            term = weight[:, None, None] * source[knot][:, :, rows]
+            out = term if out is None else out + term
+        assert out is not None  # w₀ or w₂ is never zero on a whole block
+        return np.swapaxes(out, 1, 2)
+
+    def matrices(self, steps: slice = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """M, C, K (steps, n, n) at the steps ``steps``."""
+        return self._mass_damping_stiffness(slice(None), steps)
+
+    def rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows ``rows`` of M, C, K (steps, len(rows), n) at every step."""
+        return self._mass_damping_stiffness(rows, slice(None))
+
+    def _mass_damping_stiffness(
+        self, rows: np.ndarray | slice, steps: slice
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        gh, bh2, _, _ = _coefficients(self.h)
+        effective, damping, stiffness = (self._evaluate(i, rows, steps) for i in range(3))
+        mass = effective - gh * damping
+        mass -= bh2 * stiffness
+        return mass, damping, stiffness
+
+    def history(self) -> TermHistory:
+        """All the terms at every step."""
+        return TermHistory(
+            self.t, *self.matrices(), self.F, self.feedforward, self.gain_q, self.gain_v
+        )
+
+
+def _horner(pieces: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Σ_p X_p d^(D−1−p) at each step: ``pieces`` (pieces, D, ...), step k on ``piece[k]``
+    at d = ``offset[k]``; (steps, ...)."""
+    shape = (len(piece),) + (1,) * (pieces.ndim - 2)
+    d = offset.reshape(shape)
+    out = np.array(pieces[piece, 0])
+    for p in range(1, pieces.shape[1]):
+        out *= d
+        out += pieces[piece, p]
+    return out
+
+
+def _hermite(d: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """The cubic Hermite basis (N, 4) at d ∈ [0, width] of a piece of ``width``: weights of
+    the values and slopes at its two ends (y_i, y′_i, y_{i+1}, y′_{i+1})."""
+    t = d / width
+    t2, t3 = t * t, t * t * t
+    return np.stack(
+        [1 - 3 * t2 + 2 * t3, width * (t - 2 * t2 + t3), 3 * t2 - 2 * t3, width * (t3 - t2)],
+        axis=1,
+    )
 
 
 class TermStream:
@@ -141,13 +282,16 @@ class TermStream:
         # a block's terms, their interpolation and the solver's copies: ~4 instants' worth
         return int(max(16, min(4096, self.budget // (4 * self._sample_bytes()))))
 
-    def blocks(self) -> Iterator[tuple[int, TermHistory]]:
+    def blocks(self) -> Iterator[tuple[int, BlockTerms]]:
         """(first grid index, terms) of consecutive blocks covering the whole grid."""
         n = len(self.times)
         if self.term_step <= self.step:
             size = self._max_steps()
             for start in range(0, n, size):
-                yield start, self._noisy(start, self.history(self.times[start : start + size]))
+                terms = BlockTerms.at_steps(
+                    self.history(self.times[start : start + size]), self.step
+                )
+                yield start, self._noisy(start, terms)
             return
         t_end = self.times[-1]
         edges = [0.0, *([self.duration] if 0 < self.duration < t_end else []), t_end]
@@ -162,7 +306,7 @@ class TermStream:
                 stop = n
             yield from self._piece(knots, first, stop)
 
-    def _piece(self, knots: np.ndarray, first: int, stop: int) -> Iterator[tuple[int, TermHistory]]:
+    def _piece(self, knots: np.ndarray, first: int, stop: int) -> Iterator[tuple[int, BlockTerms]]:
         m = len(knots) - 1  # intervals
         per_sample = self._sample_bytes()
         # the samples, their stack and the spline's four coefficients: ~6 instants' worth
@@ -193,23 +337,19 @@ class TermStream:
             lo = first if i0 == 0 else int(np.searchsorted(self.times, knots[i0] - 1e-12))
             hi = stop if i1 == m else int(np.searchsorted(self.times, knots[i1] - 1e-12))
             hi = min(hi, stop)
-            interpolate = _Interpolant(buffer, (i0 - j0, i1 - j0))
+            interpolate = _Interpolant(buffer, self.step, (i0 - j0, i1 - j0))
             for start in range(lo, hi, max_steps):
                 end = min(start + max_steps, hi)
                 yield start, self._noisy(start, interpolate(self.times[start:end]))
             del interpolate  # before the next window's samples and spline: never two at once
 
-    def _noisy(self, start: int, terms: TermHistory) -> TermHistory:
+    def _noisy(self, start: int, terms: BlockTerms) -> BlockTerms:
         if self.noise is None:
             return terms
         noise = self.noise[start : start + len(terms.t)]
         force = np.array(terms.F)
         force[:, force.shape[1] - noise.shape[1] :] += noise
-        return TermHistory(terms.t, terms.M, terms.C, terms.K, force, *_rest(terms))
-
-
-def _rest(terms: TermHistory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return terms.feedforward, terms.gain_q, terms.gain_v
+        return terms.with_force(force)
 
 
 def _rows(history: TermHistory, rows: slice, *, copy: bool = False) -> TermHistory:
@@ -225,93 +365,106 @@ def _stack(rows: Sequence[TermHistory]) -> TermHistory:
 
 
 class _Interpolant:
-    """The C² cubic spline (not-a-knot) through a window of samples, all varying fields
-    fitted together (as `TermHistory.resampled` does for a piece); a field constant over
-    the window is broadcast. ``core`` (i0, i1): the intervals it is evaluated on (default
-    all), the others only shape the fit.
+    """The C² cubic spline (not-a-knot) through a window of samples (as
+    `TermHistory.resampled` does for a piece). ``core`` (i0, i1): the intervals it is
+    evaluated on (default all), the others only shape the fit; ``h``: the step (E's γh
+    and βh²).
 
-    It keeps the samples (views of the window) and the slopes at the core's knots, and forms
-    the four coefficients of an interval only for the block of steps that needs them
-    (`_evaluate`): the slopes are a quarter of the window's coefficients, and the
-    coefficients are elementwise in the slopes and samples, so the same to the bit."""
+    The matrices E = M + γh C + βh² K, C and K are kept as their values and slopes at the
+    core's knots (transposed, the compiled march's layout: `BlockTerms`), which the march
+    reads directly. The vectors and gains that vary over the window are fitted together,
+    their slopes kept, and their four coefficients formed only for the block of steps that
+    needs them (`__call__`); a vector constant over the window is broadcast."""
 
-    def __init__(self, samples: TermHistory, core: tuple[int, int] | None = None):
+    def __init__(self, samples: TermHistory, h: float, core: tuple[int, int] | None = None):
         self.count = len(samples.t)
+        self.h = float(h)
         i0, i1 = (0, self.count - 1) if core is None else core
         self.core = (i0, i1)
+        self.all_knots = np.asarray(samples.t, dtype=float)
+        self.knots = self.all_knots[i0 : i1 + 1]
+        gh, bh2, _, _ = _coefficients(self.h)
+        effective = samples.M + gh * samples.C
+        effective += bh2 * samples.K
+        self.matrices: list[np.ndarray] = []
+        for matrix in (effective, samples.C, samples.K):
+            transposed = np.ascontiguousarray(np.swapaxes(matrix, 1, 2))
+            flat = transposed.reshape(self.count, -1)
+            self.matrices += [
+                transposed[i0 : i1 + 1],
+                _knot_slopes(self.all_knots, flat, (i0, i1)).reshape(-1, *matrix.shape[1:]),
+            ]
+        del effective
         self.constant: dict[str, np.ndarray] = {}
         self.varying: list[str] = []
-        for name in _FIELDS:
+        for name in _VECTORS:
             values = getattr(samples, name)
             if np.all(values == values[:1]):
                 self.constant[name] = values[:1]
             else:
                 self.varying.append(name)
-        self.shapes = {name: getattr(samples, name).shape[1:] for name in _FIELDS}
-        self.all_knots = np.asarray(samples.t, dtype=float)
-        self.knots = self.all_knots[i0 : i1 + 1]
+        self.shapes = {name: getattr(samples, name).shape[1:] for name in _VECTORS}
         self.sizes = [int(np.prod(self.shapes[name])) for name in self.varying]
-        # each varying field's samples (count, size) and slopes at the core's knots
+        # each varying vector's samples (count, size) and slopes at the core's knots
         self.values = [
             getattr(samples, name).reshape(self.count, size)
             for name, size in zip(self.varying, self.sizes, strict=True)
         ]
-        self.slopes: list[np.ndarray] | None = None
-        self.coefficients: np.ndarray | None = None  # all of them: fewer than 4 samples
-        if not self.varying:
-            return
-        if self.count < 4:
-            self.coefficients = np.empty((i1 - i0, 4, sum(self.sizes)))
-            start = 0
-            for values, size in zip(self.values, self.sizes, strict=True):
-                part = self.coefficients[:, :, start : start + size]
-                not_a_knot_coefficients(self.all_knots, values, (i0, i1), out=part)
-                start += size
-        else:
-            self.slopes = [not_a_knot_slopes(self.all_knots, v, (i0, i1)) for v in self.values]
+        self.slopes = [_knot_slopes(self.all_knots, v, (i0, i1)) for v in self.values]
 
-    def __call__(self, times: np.ndarray) -> TermHistory:
+    def __call__(self, times: np.ndarray) -> BlockTerms:
+        """The terms on the sorted ``times`` (`BlockTerms`)."""
+        knots = self.knots
+        index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
+        first, last = int(index[0]), int(index[-1])
+        offset = times - knots[index]
+        widths = np.diff(knots)
+        weights = _hermite(offset, widths[index])
+        # the matrices at the block's knots first .. last + 1 (views)
+        at_knots = tuple(x[first : last + 2] for x in self.matrices)
+        e_values, e_slopes = at_knots[:2]
+        half = 0.5 * widths[first : last + 1, None, None]
+        middle = 0.5 * (e_values[:-1] + e_values[1:]) + 0.25 * half * (e_slopes[:-1] - e_slopes[1:])
         fields = {
             name: np.broadcast_to(value, (len(times), *self.shapes[name]))
             for name, value in self.constant.items()
         }
         if self.varying:
-            out = self._evaluate(times)
+            coef = np.empty((last + 1 - first, 4, sum(self.sizes)))
             start = 0
-            for name in self.varying:
-                size = int(np.prod(self.shapes[name]))
+            for values, slopes, size in zip(self.values, self.slopes, self.sizes, strict=True):
+                part = coef[:, :, start : start + size]
+                _cubic_pieces(
+                    self.all_knots, values, slopes[first : last + 2], self.core[0] + first, part
+                )
+                start += size
+            out = _horner(coef, index - first, offset)
+            start = 0
+            for name, size in zip(self.varying, self.sizes, strict=True):
                 fields[name] = out[:, start : start + size].reshape(len(times), *self.shapes[name])
                 start += size
-        return TermHistory(times, **fields)
+        return BlockTerms(
+            times,
+            (index - first).astype(np.int64),
+            weights,
+            at_knots,
+            middle,
+            self.h,
+            fields["F"],
+            fields["feedforward"],
+            fields["gain_q"],
+            fields["gain_v"],
+        )
 
-    def _pieces(self, a: int, b: int) -> np.ndarray:
-        """Coefficients (b − a, 4, columns) of the core's intervals a .. b − 1."""
-        if self.coefficients is not None:
-            return self.coefficients[a:b]
-        assert self.slopes is not None  # four samples or more (`__init__`)
-        i0 = self.core[0]
-        coef = np.empty((b - a, 4, sum(self.sizes)))
-        start = 0
-        for values, slopes, size in zip(self.values, self.slopes, self.sizes, strict=True):
-            part = coef[:, :, start : start + size]
-            _cubic_pieces(self.all_knots, values, slopes[a : b + 1], i0 + a, out=part)
-            start += size
-        return coef
 
-    def _evaluate(self, times: np.ndarray) -> np.ndarray:
-        """The spline's pieces c₀ d³ + c₁ d² + c₂ d + c₃ (d = t − t_i) at sorted ``times``,
-        one small product per interval for its steps."""
-        knots = self.knots
-        index = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, len(knots) - 2)
-        first = int(index[0])
-        coef = self._pieces(first, int(index[-1]) + 1)  # (intervals, 4, columns)
-        d = times - knots[index]
-        powers = np.stack([d**3, d**2, d, np.ones_like(d)], axis=1)
-        out = np.empty((len(times), coef.shape[2]))
-        bounds = np.flatnonzero(np.diff(index)) + 1
-        for lo, hi in itertools.pairwise([0, *bounds.tolist(), len(times)]):
-            np.matmul(powers[lo:hi], coef[index[lo] - first], out=out[lo:hi])
-        return out
+def _knot_slopes(x: np.ndarray, y: np.ndarray, knots: tuple[int, int]) -> np.ndarray:
+    """The spline's slopes (k1 − k0 + 1, columns) at the knots k0 .. k1: `not_a_knot_slopes`
+    from four samples, scipy's ``CubicSpline`` (a line or a parabola) below."""
+    k0, k1 = knots
+    if len(x) >= 4:
+        return not_a_knot_slopes(x, y, knots)
+    slopes: np.ndarray = CubicSpline(x, y, axis=0)(x[k0 : k1 + 1], 1)
+    return slopes
 
 
 def not_a_knot_coefficients(
@@ -337,6 +490,12 @@ def not_a_knot_coefficients(
     return _cubic_pieces(x, y, not_a_knot_slopes(x, y, (i0, i1)), i0, out)
 
 
+#: Most knots for which a spline's slopes are one product with the dense map W (s = W y,
+#: BLAS: ~20× faster than the banded solve on a window of 40 knots and 10^5 columns); the
+#: banded solve, O(m) a column instead of O(m²), above (measured: equal near 200).
+DENSE_SLOPES = 200
+
+
 def not_a_knot_slopes(
     x: np.ndarray, y: np.ndarray, knots: tuple[int, int] | None = None
 ) -> np.ndarray:
@@ -345,18 +504,67 @@ def not_a_knot_slopes(
     m ≥ 4. They solve the tridiagonal system of C² continuity (scipy's ``CubicSpline``, the
     same equations),
     dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
-    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}; the slopes
-    are linear in y, s = W y, W (m × m) solved once and applied as one product, a few
-    columns at a time (so that it stays in cache)."""
+    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}. The slopes
+    are linear in y, s = W y: up to `DENSE_SLOPES` knots W (m × m) is solved once and applied
+    as one product; above, one banded solve for all columns, a few columns at a time (kept
+    in cache)."""
     m = len(x)
     k0, k1 = (0, m - 1) if knots is None else knots
-    slopes = _slope_map(x)[k0 : k1 + 1]
+    if m <= DENSE_SLOPES:
+        slopes: np.ndarray = _slope_map(x)[k0 : k1 + 1] @ y
+        return slopes
+    band = _band(x)
+    dx = np.diff(x)
+    d0, d1 = x[2] - x[0], x[-1] - x[-3]
+    inv_dx = (1 / dx)[:, None]
     out = np.empty((k1 - k0 + 1, y.shape[1]))
     width = max(64, _CHUNK // m)
     for lo in range(0, y.shape[1], width):
         hi = min(lo + width, y.shape[1])
-        out[:, lo:hi] = slopes @ y[:, lo:hi]
+        chord = np.diff(y[:, lo:hi], axis=0)
+        chord *= inv_dx
+        rhs = np.empty((m, hi - lo))
+        rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
+        rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
+        rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
+        solved = scipy.linalg.solve_banded((1, 1), band, rhs, overwrite_b=True, check_finite=False)
+        out[:, lo:hi] = solved[k0 : k1 + 1]
     return out
+
+
+def _band(x: np.ndarray) -> np.ndarray:
+    """The not-a-knot slope system's matrix in banded storage (3, m)."""
+    m = len(x)
+    dx = np.diff(x)
+    band = np.zeros((3, m))
+    band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    band[0, 2:] = dx[:-1]
+    band[2, :-2] = dx[1:]
+    d0, d1 = x[2] - x[0], x[-1] - x[-3]
+    band[1, 0], band[0, 1] = dx[1], d0
+    band[1, -1], band[2, -2] = dx[-2], d1
+    return band
+
+
+def _slope_map(x: np.ndarray) -> np.ndarray:
+    """W (m × m): the not-a-knot spline's slopes at the knots x are W y (m ≥ 4)."""
+    m = len(x)
+    dx = np.diff(x)
+    band = _band(x)
+    d0, d1 = x[2] - x[0], x[-1] - x[-3]
+    # the right-hand side's map from y: chords δ_i = (y_{i+1} − y_i) / dx_i
+    chord = np.zeros((m - 1, m))
+    index = np.arange(m - 1)
+    chord[index, index + 1] = 1 / dx
+    chord[index, index] = -1 / dx
+    rhs = np.empty((m, m))
+    rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
+    rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
+    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
+    slopes: np.ndarray = scipy.linalg.solve_banded(
+        (1, 1), band, rhs, overwrite_b=True, check_finite=False
+    )
+    return slopes
 
 
 def _cubic_pieces(
@@ -387,34 +595,8 @@ def _cubic_pieces(
     return out
 
 
-def _slope_map(x: np.ndarray) -> np.ndarray:
-    """W (m × m): the not-a-knot spline's slopes at the knots x are W y (m ≥ 4)."""
-    m = len(x)
-    dx = np.diff(x)
-    band = np.zeros((3, m))
-    band[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
-    band[0, 2:] = dx[:-1]
-    band[2, :-2] = dx[1:]
-    d0, d1 = x[2] - x[0], x[-1] - x[-3]
-    band[1, 0], band[0, 1] = dx[1], d0
-    band[1, -1], band[2, -2] = dx[-2], d1
-    # the right-hand side's map from y: chords δ_i = (y_{i+1} − y_i) / dx_i
-    chord = np.zeros((m - 1, m))
-    index = np.arange(m - 1)
-    chord[index, index + 1] = 1 / dx
-    chord[index, index] = -1 / dx
-    rhs = np.empty((m, m))
-    rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
-    rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
-    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
-    slopes: np.ndarray = scipy.linalg.solve_banded(
-        (1, 1), band, rhs, overwrite_b=True, check_finite=False
-    )
-    return slopes
-
-
 def march(
-    blocks: Iterator[tuple[int, TermHistory]],
+    blocks: Iterator[tuple[int, BlockTerms | TermHistory]],
     x0: np.ndarray,
     v0: np.ndarray,
     sink: Callable[[Block], None],
@@ -429,16 +611,17 @@ def march(
     tol: float = 1e-10,
     max_iter: int = 30,
     solver: str = "auto",
-    group: int = 1,
     runaway: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
 ) -> None:
     """Integrate block by block with the fixed ``step`` h (module docstring), handing each
     integrated `Block` to ``sink``; the first block starts at t = 0 with
-    M(0) a₀ = F − C v₀ − K x₀ (+ Σ f).
+    M(0) a₀ = F − C v₀ − K x₀ (+ Σ f). ``blocks`` yields (first grid step, terms), the terms
+    as `BlockTerms` (`TermStream.blocks`) or a `TermHistory` at every step.
 
     Args:
-        solver: "direct", "refined" or "auto" (direct up to `DIRECT_MAX` free coordinates).
-        group: steps per term interval (the refined solver's factorisation interval).
+        solver: "refined" (`flexmm.dynamics.newmark_kernel`: E inverted once per term
+            interval, compiled), "direct" (E_k⁻¹ at every step, batched NumPy: the reference
+            it is tested against) or "auto" ("refined").
         total_steps: grid steps of the run, for ``progress``.
         runaway: ``runaway(start, times, x)`` on each integrated block before the absolute
             ``bound`` check: raises a `DivergenceError` for a state that is absurd relative
@@ -457,11 +640,13 @@ def march(
     free = np.flatnonzero(~fixed)
     nonlinear = tuple(nonlinear)
     if solver == "auto":
-        solver = "direct" if free.size <= DIRECT_MAX else "refined"
+        solver = "refined"
     if solver not in ("direct", "refined"):
         raise ValueError(f"solver must be 'direct', 'refined' or 'auto', got {solver!r}")
     state: _State | None = None  # (x, v, a) of the free coordinates at the last step
-    for start, terms in blocks:
+    before: np.ndarray | None = None  # the free accelerations a step before the last
+    for start, given in blocks:
+        terms = BlockTerms.at_steps(given, h) if isinstance(given, TermHistory) else given
         count = len(terms.t)
         x, v, a = np.zeros((count, n)), np.zeros((count, n)), np.zeros((count, n))
         forces: np.ndarray | None = None
@@ -470,13 +655,7 @@ def march(
             forces = np.zeros((count, n))
             iterations = np.zeros(count, dtype=int)
         if free.size:
-            if free.size == n:  # no copies
-                m, c, k, f = terms.M, terms.C, terms.K, terms.F
-            else:
-                m = terms.M[:, free[:, None], free]
-                c = terms.C[:, free[:, None], free]
-                k = terms.K[:, free[:, None], free]
-                f = terms.F[:, free]
+            f = terms.F if free.size == n else terms.F[:, free]
             first = 0
             if state is None:  # t = 0
                 xf, vf = x0[free], v0[free]
@@ -486,16 +665,18 @@ def march(
                     full_x[free], full_v[free] = xf, vf
                     total, _, _ = _sum_forces(nonlinear, 0, full_x, full_v)
                     forces[0] = total
-                inv0 = _inverse(m[:1], terms.t[:1])[0]  # the first block starts at 0
-                a0 = inv0 @ (f[0] + total[free] - c[0] @ vf - k[0] @ xf)
+                m0, c0, k0 = (_free(matrix[0], free) for matrix in terms.matrices(slice(0, 1)))
+                inv0 = _inverse(m0[None], terms.t[:1])[0]  # the first block starts at 0
+                a0 = inv0 @ (f[0] + total[free] - c0 @ vf - k0 @ xf)
                 x[0, free], v[0, free], a[0, free] = xf, vf, a0
                 state = (xf.copy(), vf.copy(), a0)
                 first = 1
             if first < count:
                 span = slice(first, count)
-                matrices = (m[span], c[span], k[span], f[span])
                 times = terms.t[span]
                 if forces is not None and iterations is not None:  # nonlinear terms
+                    mass, damping, stiffness = (_free(x, free) for x in terms.matrices(span))
+                    matrices = (mass, damping, stiffness, f[span])
                     xs, vs, accs, forces[span], iterations[span] = _newton(
                         matrices,
                         state,
@@ -508,24 +689,32 @@ def march(
                         (tol, max_iter, names),
                     )
                 elif solver == "direct":
+                    mass, damping, stiffness = (_free(x, free) for x in terms.matrices(span))
+                    matrices = (mass, damping, stiffness, f[span])
                     xs, vs, accs = _on_grid(start + first, _direct, matrices, state, times, h)
                 else:
-                    xs, vs, accs = _on_grid(
-                        start + first, _refined, matrices, state, times, h, max(1, int(group))
+                    xs, vs, accs, before = _on_grid(
+                        start, _refined, terms, free, f, first, state, before, h
                     )
                 x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
                 state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
-                del matrices, times
-            del m, c, k, f  # (copies of the free rows: the block's terms are dropped below)
+            del f  # (a copy of the free rows: the block's terms are dropped below)
             if runaway is not None:
                 runaway(start, terms.t, x)
             _on_grid(start, _check_divergence, x, v, terms.t, bound, names)
         reaction = prescribed_reaction(terms, x, v, a, fixed, forces)
         sink(Block(start, terms, x, v, a, reaction, forces, iterations))
         # this block's terms go before the next block is formed, not while it is
-        del terms
+        del terms, given
         if progress is not None and total_steps:
             progress(min(1.0, (start + count - 1) / total_steps))
+
+
+def _free(matrix: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The free rows and columns of ``matrix`` (..., n, n); itself when all are free."""
+    if free.size == matrix.shape[-1]:
+        return matrix
+    return matrix[..., free[:, None], free]
 
 
 def _inverses(effective: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -620,62 +809,76 @@ def _direct(
 
 
 def _refined(
-    matrices: _Matrices, state: _State, times: np.ndarray, h: float, group: int, sub: int = 64
-) -> _State:
-    """E inverted once per term interval (its middle step), each step's acceleration by
-    a ← a + E_j⁻¹ (r − E_k a) (module docstring), from the extrapolation 2a_{k−1} − a_{k−2}
-    of the previous steps' (a closer start: one to two iterations fewer)."""
-    m, c, k, f = matrices
-    gh, bh2, c1, c2 = _coefficients(h)
-    steps, nf = f.shape
-    effective = np.multiply(c, gh)  # E = M + γh C + βh² K, ``sub`` steps of scratch
-    scratch = np.empty((min(sub, steps), nf, nf))
-    for lo in range(0, steps, sub):
-        hi = min(lo + sub, steps)
-        effective[lo:hi] += m[lo:hi]
-        effective[lo:hi] += np.multiply(k[lo:hi], bh2, out=scratch[: hi - lo])
-    middle = np.arange(group // 2, steps, group)
-    if middle.size == 0:
-        middle = np.array([steps // 2])
+    terms: BlockTerms,
+    free: np.ndarray,
+    force: np.ndarray,
+    first: int,
+    state: _State,
+    before: np.ndarray | None,
+    h: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Steps ``first`` .. of the block by `flexmm.dynamics.newmark_kernel.march_pieces`: E
+    inverted (condition-checked) at the middle of every ``stride``-th piece, each step
+    iterated to the exact Newmark step; a step whose iteration does not converge is solved
+    directly. Returns x, v, a of those steps and the acceleration before the last. A
+    `DivergenceError` counts its step in the block.
+
+    An inverse costs ~n³ and a step's iteration ~20 n², so above n ≈ 8 steps a piece an
+    inverse serves several pieces (``stride`` = n // (8 × steps a piece)): the iteration
+    then starts a little farther from E_k, one iteration more at most (measured), for
+    fewer n³ inverses."""
+    e_y, e_s, c_y, c_s, k_y, k_s = (
+        np.ascontiguousarray(_free(x, free)) for x in terms.matrices_at_knots
+    )
+    at_knots = (e_y, e_s, c_y, c_s, k_y, k_s)
+    middle = _free(terms.middle, free)
+    steps, nf = force.shape
+    pieces = len(middle)
+    stride = max(1, nf // max(1, 8 * steps // max(1, pieces)))
+    owner = (np.arange(pieces) // stride).astype(np.int64)
+    centres = np.minimum(np.arange(0, pieces, stride) + stride // 2, pieces - 1)
+    # each centre piece's first step of the block (a failure is reported there)
+    starts = np.minimum(np.searchsorted(terms.piece, centres), steps - 1)
     try:
-        inverses = _inverses(effective[middle], times[middle])
-    except DivergenceError as error:  # its step among the middle steps, on the block
+        inverses = np.ascontiguousarray(_inverses(middle[centres], terms.t[starts]))
+    except DivergenceError as error:
+        step = int(starts[error.step])
         raise DivergenceError(
-            error.time, int(middle[error.step]), error.coordinate, error.norm, error.hint
+            float(terms.t[step]), step, error.coordinate, error.norm, error.hint
         ) from None
-    owner = np.minimum(np.arange(steps) // group, len(middle) - 1)
-    xs = np.empty((steps, nf))
-    vs = np.empty((steps, nf))
-    accs = np.empty((steps, nf))
-    x, v, a = (s.copy() for s in state)
-    before = a  # the acceleration a step earlier (none before the block: no extrapolation)
-    residual, delta = np.empty(nf), np.empty(nf)
-    with np.errstate(over="ignore", invalid="ignore"):
-        for j in range(steps):
-            x_pred = x + h * v + c1 * a
-            v_pred = v + c2 * a
-            r = f[j] - c[j] @ v_pred - k[j] @ x_pred
-            p = inverses[owner[j]]
-            e = effective[j]
-            guess = 2 * a - before
-            before = a
-            a = guess
-            tolerance = None
-            for _ in range(MAX_REFINE):
-                np.matmul(e, a, out=residual)
-                np.subtract(r, residual, out=residual)
-                np.matmul(p, residual, out=delta)
-                a += delta
-                if tolerance is None:
-                    tolerance = 1e-13 * np.abs(a).max()
-                if not np.abs(delta).max() > tolerance:
-                    break
-            else:
-                a = np.linalg.solve(e, r)
-            v = v_pred + gh * a
-            x = x_pred + bh2 * a
-            xs[j], vs[j], accs[j] = x, v, a
-    return xs, vs, accs
+    xs, vs, accs = (np.empty((steps, nf)) for _ in range(3))
+    x, v, a = state
+    # x, v, a of the last step and the acceleration before it (none at t = 0: a itself)
+    work = np.stack([x, v, a, a if before is None else before])
+    force = np.ascontiguousarray(force)
+    piece = np.ascontiguousarray(terms.piece, dtype=np.int64)
+    weights = np.ascontiguousarray(terms.weights, dtype=float)
+    gh, bh2, c1, c2 = _coefficients(h)
+    j = first
+    while True:
+        j = march_pieces(
+            at_knots, piece, weights, force, inverses, owner, work, h, j, MAX_REFINE,
+            (xs, vs, accs),
+        )  # fmt: skip
+        if j < 0:
+            break
+        # not converged (the terms change fast over this piece): this step solved directly
+        x, v, a = work[0], work[1], work[2]
+        x_pred = x + h * v + c1 * a
+        v_pred = v + c2 * a
+        mass, damping, stiffness = (
+            _free(matrix[0], free) for matrix in terms.matrices(slice(j, j + 1))
+        )
+        effective = mass + gh * damping + bh2 * stiffness
+        inverse = _on_grid(j, _inverses, effective[None], terms.t[j : j + 1])[0]
+        new = inverse @ (force[j] - damping @ v_pred - stiffness @ x_pred)
+        work[3] = a
+        work[2] = new
+        work[1] = v_pred + gh * new
+        work[0] = x_pred + bh2 * new
+        xs[j], vs[j], accs[j] = work[0], work[1], work[2]
+        j += 1
+    return xs[first:], vs[first:], accs[first:], work[3].copy()
 
 
 def _newton(

@@ -36,7 +36,7 @@ def _run(system, *, budget=24e6, solver="auto"):
         starts.append(block.start)
         x[block.start : block.start + len(block.terms.t)] = block.x
 
-    march(stream.blocks(), x0, np.zeros_like(x0), sink, step, solver=solver, group=10)
+    march(stream.blocks(), x0, np.zeros_like(x0), sink, step, solver=solver)
     return times, x, starts
 
 
@@ -101,6 +101,6 @@ def test_a_singular_system_matrix_is_reported_at_its_grid_step(solver):
             )
 
     with pytest.raises(DivergenceError) as info:
-        march(blocks(), np.zeros(n), np.zeros(n), lambda b: None, 1e-3, solver=solver, group=1)
+        march(blocks(), np.zeros(n), np.zeros(n), lambda b: None, 1e-3, solver=solver)
     assert info.value.step == 27
     assert info.value.time == pytest.approx(0.027)

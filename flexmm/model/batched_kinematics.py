@@ -1,0 +1,212 @@
+"""Pinocchio's configuration integration and a frame's forward kinematics over a stack of
+configurations at once (NumPy, vectorised over the stack): a run's outputs need them at
+every step, where one Pinocchio call a step costs ~10 µs of Python each.
+
+The joints URDF produces are covered: revolute (``JointModelRX/RY/RZ``,
+``JointModelRevoluteUnaligned``), continuous (``JointModelRUBX/RUBY/RUBZ``,
+``JointModelRevoluteUnboundedUnaligned``: q = (cos θ, sin θ)), prismatic (``JointModelPX/PY/PZ``,
+``JointModelPrismaticUnaligned``) and floating (``JointModelFreeFlyer``: q = (p, quaternion
+x, y, z, w), v = (linear, angular) in the joint's frame). `supports` tells whether a model
+has only these; the callers keep Pinocchio's own functions for any other.
+
+* `integrate_many` is ``pin.integrate``: q ⊕ v = q + v for a one-coordinate joint; a
+  continuous joint's (cos, sin) rotated by v; a floating joint M₁ = M₀ exp₆(v) (Pinocchio's
+  SE(3) integration), its quaternion q₀ ⊗ (sin(θ/2) ω/θ, cos(θ/2)) normalised.
+* `FrameTranslations` is ``pin.forwardKinematics`` + ``pin.updateFramePlacement(...)
+  .translation``: the frame's point carried from the frame to the world through each joint
+  of its chain, p ← t_i + R_i (t(q_i) + R(q_i) p) (``jointPlacement`` (R_i, t_i), the joint's
+  motion R(q_i), t(q_i)), from the frame down to the root.
+
+Both equal Pinocchio's to round-off (tested for every joint type on random placements).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["FrameTranslations", "integrate_many", "supports"]
+
+_AXES = ("X", "Y", "Z")
+_KINDS = {
+    **{f"JointModelR{a}": "revolute" for a in _AXES},
+    "JointModelRevoluteUnaligned": "revolute",
+    **{f"JointModelRUB{a}": "continuous" for a in _AXES},
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+    **{f"JointModelP{a}": "prismatic" for a in _AXES},
+    "JointModelPrismaticUnaligned": "prismatic",
+    "JointModelFreeFlyer": "floating",
+}
+# below this rotation angle (rad) exp's coefficients come from their Taylor series (to θ⁶:
+# truncation < 1e-17 at 0.01), above it from the closed forms (cancellation ≤ eps/θ² ≈ 2e-12
+# relative at 0.01, on a term that is itself θ² of the result)
+_SERIES_ANGLE = 1e-2
+
+
+@dataclass(frozen=True)
+class _Joint:
+    kind: str  # "revolute", "continuous", "prismatic" or "floating"
+    q: int  # first index in q
+    v: int  # first index in v
+    axis: np.ndarray  # (3,) unit axis (revolute, continuous, prismatic)
+    rotation: np.ndarray  # (3, 3) the joint's placement in its parent joint's frame
+    translation: np.ndarray  # (3,)
+
+
+def _kind(joint: pin.JointModel) -> str | None:
+    return _KINDS.get(joint.shortname())
+
+
+def _axis(model: pin.Model, index: int) -> np.ndarray:
+    """The unit axis of a one-coordinate joint, from its motion subspace S (linear, angular):
+    the angular part for a revolute joint, the linear part for a prismatic one."""
+    joint = model.joints[index]
+    data = joint.createData()
+    joint.calc(data, pin.neutral(model))
+    subspace = np.asarray(data.S, dtype=float).reshape(-1)
+    axis: np.ndarray = subspace[:3] if _kind(joint) == "prismatic" else subspace[3:]
+    unit: np.ndarray = axis / float(np.linalg.norm(axis))
+    return unit
+
+
+def supports(model: pin.Model) -> bool:
+    """True when every joint of ``model`` is one of the types this module covers."""
+    return all(_kind(joint) is not None for joint in list(model.joints)[1:])
+
+
+def _joints(model: pin.Model) -> list[_Joint]:
+    joints = []
+    for i, joint in enumerate(model.joints):
+        if i == 0:
+            continue
+        kind = _kind(joint)
+        if kind is None:
+            raise ValueError(f"joint '{model.names[i]}' ({joint.shortname()}) is not covered")
+        placement = model.jointPlacements[i]
+        joints.append(
+            _Joint(
+                kind,
+                joint.idx_q,
+                joint.idx_v,
+                np.zeros(3) if kind == "floating" else _axis(model, i),
+                np.array(placement.rotation),
+                np.array(placement.translation),
+            )
+        )
+    return joints
+
+
+def integrate_many(model: pin.Model, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``pin.integrate(model, q[k], v[k])`` for every k: (N, nq) ⊕ (N, nv) → (N, nq)."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    out = np.array(q)
+    for joint in _joints(model):
+        i, j = joint.q, joint.v
+        if joint.kind in ("revolute", "prismatic"):
+            out[:, i] = q[:, i] + v[:, j]
+        elif joint.kind == "continuous":
+            c, s = q[:, i], q[:, i + 1]
+            cv, sv = np.cos(v[:, j]), np.sin(v[:, j])
+            new_c, new_s = cv * c - sv * s, sv * c + cv * s
+            # Pinocchio's first-order renormalisation of (cos, sin)
+            scale = (3 - (new_c * new_c + new_s * new_s)) / 2
+            out[:, i], out[:, i + 1] = new_c * scale, new_s * scale
+        else:
+            out[:, i : i + 7] = _floating_integrate(q[:, i : i + 7], v[:, j : j + 6])
+    return out
+
+
+def _floating_integrate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M₀ exp₆(v) of floating-joint configurations (N, 7) and twists (N, 6) (linear, angular,
+    in the joint frame): p₁ = p₀ + R₀ V(ω) v_lin, V = I + a [ω]× + b [ω]×²,
+    a = (1 − cos θ)/θ², b = (θ − sin θ)/θ³; quaternion q₀ ⊗ exp(ω/2), normalised."""
+    linear, omega = v[:, :3], v[:, 3:]
+    theta = np.linalg.norm(omega, axis=1)
+    t2 = theta * theta
+    small = theta < _SERIES_ANGLE
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(safe)) / (safe * safe))
+    b = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (safe - np.sin(safe)) / safe**3)
+    cross = _cross(omega, linear)
+    moved = linear + a[:, None] * cross + b[:, None] * _cross(omega, cross)
+    out = np.empty_like(q)
+    out[:, :3] = q[:, :3] + rotate(q[:, 3:7], moved)
+    half = 0.5 * theta
+    # sin(θ/2)/θ → 1/2 − θ²/48 as θ → 0
+    sinc = np.where(small, 0.5 - t2 / 48 + t2 * t2 / 3840, np.sin(half) / safe)
+    step = np.concatenate([omega * sinc[:, None], np.cos(half)[:, None]], axis=1)
+    product = _quaternion_product(q[:, 3:7], step)
+    norm2 = np.einsum("ij,ij->i", product, product)
+    out[:, 3:7] = product * ((3 - norm2) / 2)[:, None]  # Pinocchio's first-order normalise
+    return out
+
+
+def _quaternion_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """p ⊗ q of quaternions (N, 4), (x, y, z, w)."""
+    pv, pw = p[:, :3], p[:, 3:]
+    qv, qw = q[:, :3], q[:, 3:]
+    vector = pw * qv + qw * pv + _cross(pv, qv)
+    scalar = pw * qw - np.einsum("ij,ij->i", pv, qv)[:, None]
+    return np.concatenate([vector, scalar], axis=1)
+
+
+def rotate(quaternions: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """R(q) p for quaternions (N, 4), (x, y, z, w), and vectors (N, 3), with R(q) the
+    rotation matrix of a unit quaternion (Eigen's ``toRotationMatrix``, unnormalised)."""
+    u, w = quaternions[:, :3], quaternions[:, 3:]
+    twice = 2 * _cross(u, vectors)
+    rotated: np.ndarray = vectors + w * twice + _cross(u, twice)
+    return rotated
+
+
+class FrameTranslations:
+    """World position of the frame ``frame`` (id) of ``model`` over stacks of
+    configurations (module docstring): ``translations(q)``, q (N, nq) → (N, 3), metres."""
+
+    def __init__(self, model: pin.Model, frame: int):
+        joints = _joints(model)
+        placement = model.frames[frame]
+        self.point = np.array(placement.placement.translation)
+        chain = []
+        joint = placement.parentJoint
+        while joint > 0:
+            chain.append(joints[joint - 1])
+            joint = model.parents[joint]
+        self.chain = chain  # frame to root
+
+    def translations(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        point = np.broadcast_to(self.point, (len(q), 3)).copy()
+        for joint in self.chain:
+            i = joint.q
+            if joint.kind == "revolute":
+                point = _rodrigues(joint.axis, np.cos(q[:, i]), np.sin(q[:, i]), point)
+            elif joint.kind == "continuous":
+                point = _rodrigues(joint.axis, q[:, i], q[:, i + 1], point)
+            elif joint.kind == "prismatic":
+                point += q[:, i, None] * joint.axis
+            else:
+                point = q[:, i : i + 3] + rotate(q[:, i + 3 : i + 7], point)
+            point = point @ joint.rotation.T
+            point += joint.translation
+        out: np.ndarray = point
+        return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of (N, 3) stacks (or one (3,) against a stack), without ``np.cross``'s
+    per-call overhead of axis handling."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _rodrigues(axis: np.ndarray, c: np.ndarray, s: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """R p for the rotation about the unit ``axis`` with cos, sin (N,): p c + (k × p) s +
+    k (k·p)(1 − c)."""
+    along = (p @ axis)[:, None] * axis
+    rotated: np.ndarray = p * c[:, None] + _cross(axis, p) * s[:, None] + along * (1 - c)[:, None]
+    return rotated
