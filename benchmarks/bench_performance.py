@@ -3,11 +3,12 @@ these machines are noisy). Not a timed test: it prints.
 
     python benchmarks/bench_performance.py [--repeats 5] [--sweep 100]
 
-1. S5 (23 coordinates; 2.5 s manoeuvre + 0.5 s settling) wall time, median of repeats, and
+1. S5 (31 coordinates; 2.5 s manoeuvre + 0.5 s settling) wall time, median of repeats, and
    real-time factor; the nonlinear ABA rigid reference of the same manoeuvre and the ratio.
 2. Cost split of one S5 run (streaming engine): the terms at the term samples and their
-   interpolation block by block, the Newmark march, the outputs; against the whole-history
-   engine it replaced (every step's terms held at once, then one batched solve).
+   spline window by window, the compiled Newmark march against the NumPy reference march
+   (every step's E inverted), the outputs; against the whole-history engine it replaced
+   (every step's terms held at once, then one batched solve).
 3. Scaling: wall time vs total coordinates (1, 10, 24 and 60 modes with 10-80 elements a
    link: 23 to ~200 coordinates), real-time factors and the fitted exponent.
 4. A sweep of S5 variants (suspension stiffness) on the default process pool.
@@ -109,6 +110,10 @@ def main() -> None:
     t_march = _median(
         lambda: march(iter(blocks), x0, x0, lambda block: None, step), args.repeats
     )
+    t_direct = _median(
+        lambda: march(iter(blocks), x0, x0, lambda block: None, step, solver="direct"),
+        args.repeats,
+    )
 
     def whole():
         history = term_history(s5, times, step)
@@ -117,10 +122,12 @@ def main() -> None:
     t_whole = _median(whole, args.repeats)
     print(f"2. cost split of one S5 run ({len(times) - 1} steps, streaming engine)")
     print(
-        f"   terms every {1e3 * s5.spec.simulation.term_step:g} ms, interpolated block by "
-        f"block      {t_terms:7.3f} s"
+        f"   terms every {1e3 * s5.spec.simulation.term_step:g} ms and their spline, window "
+        f"by window  {t_terms:7.3f} s"
     )
-    print(f"   Newmark march (batched inverses, one product a step) {t_march:7.3f} s")
+    print(f"   Newmark march (compiled, E inverted a term interval) {t_march:7.3f} s")
+    print(f"   Newmark march (NumPy, E_k inverted every step)       {t_direct:7.3f} s")
+    print(f"   ratio NumPy / compiled march                         {t_direct / t_march:7.1f}")
     print(
         f"   outputs (forward kinematics, torques, result)        "
         f"{max(t_s5 - t_terms - t_march, 0.0):7.3f} s"

@@ -2,9 +2,9 @@
 simulated time.
 
 The terms are formed at the term samples (every ``simulation.term_step``) a window at a
-time, interpolated to the steps of a block of the integration grid, the block integrated,
-its outputs handed to a sink, and the block dropped. Nothing of size "steps x n²" ever
-exists for the whole run.
+time, their spline formed, the steps of a block of the integration grid integrated on it,
+the block's outputs handed to a sink, and the block dropped. Nothing of size "steps x n²"
+ever exists, not even for a block: the march reads the matrices at the knots.
 
 Interpolation. The samples are those of `flexmm.dynamics.simulate` (a piece from the start
 to the end of the motion, one after it): each piece is interpolated by the C² cubic spline
@@ -13,7 +13,10 @@ around the intervals it serves, with ``pad`` samples beyond them on each side; a
 spline's dependence on a sample decays by 2 − √3 ≈ 0.268 a knot, so a window's spline
 differs from the spline through the whole piece by 0.268^pad (2e-6 for pad = 10) times the
 interpolation error itself (the two splines differ only through their end conditions, which
-both satisfy to that error), and is that spline when the window holds the whole piece.
+both satisfy to that error), and is that spline when the window holds the whole piece. The
+matrices E = M + γh C + βh² K, C and K are kept as their values and slopes at the knots
+(the spline's cubic Hermite form, `BlockTerms`); F, the feed-forward and the gains are
+evaluated at every step.
 
 Integration. Newmark's average-acceleration method (β = 1/4, γ = 1/2): each step solves
 
@@ -21,17 +24,17 @@ Integration. Newmark's average-acceleration method (β = 1/4, γ = 1/2): each st
     x̃ = x_k + h v_k + (1/2 − β) h² a_k,   ṽ = v_k + (1 − γ) h a_k,
     v_{k+1} = ṽ + γ h a_{k+1},   x_{k+1} = x̃ + β h² a_{k+1}.
 
-Two exactly equivalent ways of solving it:
+Two ways of solving it, equal to round-off (tested):
 
-* ``direct`` (small systems): E_k⁻¹ for every step of a block at once (batched, with a
-  condition check), and the step as one product with its transition matrix,
-  z_{k+1} = T_k z_k + b_k on z = (x, v, a);
-* ``refined`` (large systems, n above ``DIRECT_MAX``): E factored (inverted) once per term
-  interval, at its middle step E_j, and each step's acceleration found by the iteration
-  a ← a + E_j⁻¹ (r − E_k a) from the previous step's, to ‖Δa‖∞ ≤ 1e-13 ‖a‖∞ (E_k differs
-  from E_j by the change of the terms over half a term interval, so each iteration gains
-  one to two digits); a step that does not converge in ``MAX_REFINE`` iterations is solved
-  directly. Cost per step O(n²) instead of O(n³).
+* ``refined`` (the default): E inverted once per term interval (or per few intervals for
+  large systems), at an interval's middle, and each step's acceleration found by the
+  iteration a ← a + E_j⁻¹ (r − E_k a) to ‖Δa‖∞ ≤ 1e-13 ‖a‖∞, E_k and r evaluated at the
+  step from the knots, in a compiled loop (`flexmm.dynamics.newmark_kernel`). A step whose
+  iteration does not converge in ``MAX_REFINE`` iterations is solved directly. Cost per
+  step O(n²) instead of O(n³), and no matrix of every step formed;
+* ``direct`` (the reference it is tested against): E_k⁻¹ for every step of a block at once
+  (batched, with a condition check), and the step as one product with its transition
+  matrix, z_{k+1} = T_k z_k + b_k on z = (x, v, a).
 
 With nonlinear terms f(x, v) each step is Newton-iterated as in
 `flexmm.dynamics.integrator` (its module docstring), block by block.
@@ -40,6 +43,7 @@ With nonlinear terms f(x, v) each step is Newton-iterated as in
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
@@ -55,13 +59,20 @@ from flexmm.dynamics.integrator import (
     newton_step,
     prescribed_reaction,
 )
-from flexmm.dynamics.newmark_kernel import march_pieces
+from flexmm.dynamics.newmark_kernel import COMPILED, march_pieces
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
-from flexmm.errors import DivergenceError
+from flexmm.errors import DivergenceError, FlexmmWarning
 
 __all__ = ["Block", "BlockTerms", "TermStream", "march"]
 
+_STRIDE_DIVISOR = 4
+#: Bytes the NumPy solvers' matrices at every step may take (`_chunks`).
+_MATRIX_BYTES = 16e6
+_NOT_BUILT = (
+    "flexmm's compiled march (_flexmm_newmark) is not built: install flexmm with pip "
+    "(pip install -e . in a source tree), which compiles it"
+)
 #: Iterations of the refined solve before a step is solved directly.
 MAX_REFINE = 40
 #: Elements of the column chunks of a spline fit (kept in cache).
@@ -100,8 +111,8 @@ class Block:
 class BlockTerms:
     """The terms on a block of grid steps ``t``: F, the feed-forward and the gains at every
     step; the matrices E = M + γh C + βh² K, C and K on the pieces between knots, as their
-    values and slopes at the knots (cubic Hermite form), every matrix transposed (the
-    compiled march's layout, `flexmm.dynamics.newmark_kernel.march_pieces`). Step k lies
+    values and slopes at the knots (cubic Hermite form, which the compiled march reads:
+    `flexmm.dynamics.newmark_kernel`). Step k lies
     on the piece from knot ``piece[k]`` to the next, where
     X = w₀ X_i + w₁ X′_i + w₂ X_{i+1} + w₃ X′_{i+1} with w = ``weights[k]``; terms formed at
     every step are a knot a step with w = (1, 0, 0, 0). `matrices` and `rows` evaluate M, C,
@@ -109,8 +120,8 @@ class BlockTerms:
 
     Attributes:
         t: (steps,) s. piece: (steps,) int. weights: (steps, 4).
-        matrices_at_knots: E, E′, C, C′, K, K′, (knots, n, n) each, transposed.
-        middle: (pieces, n, n) E at each piece's middle, transposed.
+        matrices_at_knots: E, E′, C, C′, K, K′, (knots, n, n) each.
+        middle: (pieces, n, n) E at each piece's middle.
         h: the step, s (E's γh and βh²).
         F: (steps, n). feedforward: (steps, joints). gain_q, gain_v: (steps, joints, n).
     """
@@ -139,18 +150,16 @@ class BlockTerms:
         gh, bh2, _, _ = _coefficients(h)
         effective = terms.M + gh * terms.C
         effective += bh2 * terms.K
-        transposed = [
-            np.ascontiguousarray(np.swapaxes(x, 1, 2)) for x in (effective, terms.C, terms.K)
-        ]
+        matrices = [np.ascontiguousarray(x) for x in (effective, terms.C, terms.K)]
         weights = np.zeros((steps, 4))
         weights[:, 0] = 1.0
-        knots = tuple(x for matrix in transposed for x in (matrix, matrix))  # no slopes
+        knots = tuple(x for matrix in matrices for x in (matrix, matrix))  # (slopes unread)
         return cls(
             terms.t,
             np.arange(steps, dtype=np.int64),
             weights,
             knots,
-            transposed[0],
+            matrices[0],
             h,
             terms.F,
             terms.feedforward,
@@ -185,11 +194,10 @@ class BlockTerms:
             if not weight.any():
                 continue
             knot = np.minimum(piece + p // 2, last)
-            # the storage is transposed: [knot, column, row]
-            term = weight[:, None, None] * source[knot][:, :, rows]
+            term = weight[:, None, None] * source[knot][:, rows]
             out = term if out is None else out + term
         assert out is not None  # w₀ or w₂ is never zero on a whole block
-        return np.swapaxes(out, 1, 2)
+        return out
 
     def matrices(self, steps: slice = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """M, C, K (steps, n, n) at the steps ``steps``."""
@@ -278,15 +286,23 @@ class TermStream:
             self._per_sample = sum(getattr(first, f).nbytes for f in _FIELDS)
         return float(self._per_sample)
 
-    def _max_steps(self) -> int:
-        # a block's terms, their interpolation and the solver's copies: ~4 instants' worth
-        return int(max(16, min(4096, self.budget // (4 * self._sample_bytes()))))
+    def _max_steps(self, *, interpolated: bool) -> int:
+        """Steps a block: terms formed at every step hold every step's matrices (a block's
+        terms and the solver's copies: ~4 instants' worth); interpolated ones only the
+        vectors and gains at every step (the march's x, v, a and reactions beside them: ~8
+        vectors' worth), the matrices at the knots."""
+        if not interpolated:
+            per_step = 4 * self._sample_bytes()
+        else:
+            first = self.history(self.times[:1])
+            per_step = 8 * sum(getattr(first, f).nbytes for f in (*_VECTORS, "F", "F", "F"))
+        return int(max(16, min(4096, self.budget // per_step)))
 
     def blocks(self) -> Iterator[tuple[int, BlockTerms]]:
         """(first grid index, terms) of consecutive blocks covering the whole grid."""
         n = len(self.times)
         if self.term_step <= self.step:
-            size = self._max_steps()
+            size = self._max_steps(interpolated=False)
             for start in range(0, n, size):
                 terms = BlockTerms.at_steps(
                     self.history(self.times[start : start + size]), self.step
@@ -318,7 +334,7 @@ class TermStream:
         else:
             width = max(1, window - 2 * self.pad - 1)
             core = [(i, min(i + width, m)) for i in range(0, m, width)]
-        max_steps = self._max_steps()
+        max_steps = self._max_steps(interpolated=True)
         buffer: TermHistory | None = None
         b0 = 0  # the samples b0 .. b0 + len(buffer.t) − 1, kept for overlaps
         for i0, i1 in core:
@@ -371,7 +387,7 @@ class _Interpolant:
     and βh²).
 
     The matrices E = M + γh C + βh² K, C and K are kept as their values and slopes at the
-    core's knots (transposed, the compiled march's layout: `BlockTerms`), which the march
+    core's knots (`BlockTerms`), which the march
     reads directly. The vectors and gains that vary over the window are fitted together,
     their slopes kept, and their four coefficients formed only for the block of steps that
     needs them (`__call__`); a vector constant over the window is broadcast."""
@@ -384,14 +400,17 @@ class _Interpolant:
         self.all_knots = np.asarray(samples.t, dtype=float)
         self.knots = self.all_knots[i0 : i1 + 1]
         gh, bh2, _, _ = _coefficients(self.h)
-        effective = samples.M + gh * samples.C
+        # in C order, a sample's matrix contiguous (the terms come time-last from their
+        # assembly): the march reads them row by row
+        effective = np.multiply(samples.C, gh, order="C")
+        effective += samples.M
         effective += bh2 * samples.K
         self.matrices: list[np.ndarray] = []
-        for matrix in (effective, samples.C, samples.K):
-            transposed = np.ascontiguousarray(np.swapaxes(matrix, 1, 2))
-            flat = transposed.reshape(self.count, -1)
+        for given in (effective, samples.C, samples.K):
+            matrix = np.ascontiguousarray(given)
+            flat = matrix.reshape(self.count, -1)
             self.matrices += [
-                transposed[i0 : i1 + 1],
+                matrix[i0 : i1 + 1],
                 _knot_slopes(self.all_knots, flat, (i0, i1)).reshape(-1, *matrix.shape[1:]),
             ]
         del effective
@@ -621,7 +640,8 @@ def march(
     Args:
         solver: "refined" (`flexmm.dynamics.newmark_kernel`: E inverted once per term
             interval, compiled), "direct" (E_k⁻¹ at every step, batched NumPy: the reference
-            it is tested against) or "auto" ("refined").
+            it is tested against, 3-10× slower) or "auto" ("refined"; "direct", with a
+            warning, where the compiled loop was not built).
         total_steps: grid steps of the run, for ``progress``.
         runaway: ``runaway(start, times, x)`` on each integrated block before the absolute
             ``bound`` check: raises a `DivergenceError` for a state that is absurd relative
@@ -639,10 +659,13 @@ def march(
         fixed[np.asarray(prescribed, dtype=int)] = True
     free = np.flatnonzero(~fixed)
     nonlinear = tuple(nonlinear)
-    if solver == "auto":
-        solver = "refined"
-    if solver not in ("direct", "refined"):
+    if solver not in ("direct", "refined", "auto"):
         raise ValueError(f"solver must be 'direct', 'refined' or 'auto', got {solver!r}")
+    if solver != "direct" and not COMPILED:  # pragma: no cover - only an unbuilt tree
+        if solver == "refined":
+            raise ModuleNotFoundError(_NOT_BUILT)
+        warnings.warn(f"{_NOT_BUILT}; using the NumPy march", FlexmmWarning, stacklevel=2)
+    solver = "refined" if COMPILED and solver != "direct" else "direct"
     state: _State | None = None  # (x, v, a) of the free coordinates at the last step
     before: np.ndarray | None = None  # the free accelerations a step before the last
     for start, given in blocks:
@@ -672,26 +695,39 @@ def march(
                 state = (xf.copy(), vf.copy(), a0)
                 first = 1
             if first < count:
-                span = slice(first, count)
-                times = terms.t[span]
                 if forces is not None and iterations is not None:  # nonlinear terms
-                    mass, damping, stiffness = (_free(x, free) for x in terms.matrices(span))
-                    matrices = (mass, damping, stiffness, f[span])
-                    xs, vs, accs, forces[span], iterations[span] = _newton(
-                        matrices,
-                        state,
-                        free,
-                        n,
-                        nonlinear,
-                        times,
-                        start + first,
-                        h,
-                        (tol, max_iter, names),
-                    )
+                    xs, vs, accs = (np.empty((count - first, free.size)) for _ in range(3))
+                    for lo, hi in _chunks(first, count, free.size):
+                        part = slice(lo, hi)
+                        mass, damping, stiffness = (_free(x, free) for x in terms.matrices(part))
+                        done = slice(lo - first, hi - first)
+                        xs[done], vs[done], accs[done], forces[part], iterations[part] = _newton(
+                            (mass, damping, stiffness, f[part]),
+                            state,
+                            free,
+                            n,
+                            nonlinear,
+                            terms.t[part],
+                            start + lo,
+                            h,
+                            (tol, max_iter, names),
+                        )
+                        state = (xs[done][-1], vs[done][-1], accs[done][-1])
                 elif solver == "direct":
-                    mass, damping, stiffness = (_free(x, free) for x in terms.matrices(span))
-                    matrices = (mass, damping, stiffness, f[span])
-                    xs, vs, accs = _on_grid(start + first, _direct, matrices, state, times, h)
+                    xs, vs, accs = (np.empty((count - first, free.size)) for _ in range(3))
+                    for lo, hi in _chunks(first, count, free.size):
+                        part = slice(lo, hi)
+                        mass, damping, stiffness = (_free(x, free) for x in terms.matrices(part))
+                        done = slice(lo - first, hi - first)
+                        xs[done], vs[done], accs[done] = _on_grid(
+                            start + lo,
+                            _direct,
+                            (mass, damping, stiffness, f[part]),
+                            state,
+                            terms.t[part],
+                            h,
+                        )
+                        state = (xs[done][-1], vs[done][-1], accs[done][-1])
                 else:
                     xs, vs, accs, before = _on_grid(
                         start, _refined, terms, free, f, first, state, before, h
@@ -708,6 +744,14 @@ def march(
         del terms, given
         if progress is not None and total_steps:
             progress(min(1.0, (start + count - 1) / total_steps))
+
+
+def _chunks(first: int, count: int, size: int) -> Iterator[tuple[int, int]]:
+    """Spans of the steps first .. count − 1 whose three matrices at every step (and the
+    solver's copies of them) take at most `_MATRIX_BYTES`."""
+    rows = max(1, int(_MATRIX_BYTES // (6 * 8 * size * size)))
+    for lo in range(first, count, rows):
+        yield lo, min(lo + rows, count)
 
 
 def _free(matrix: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -834,8 +878,8 @@ def _refined(
     middle = _free(terms.middle, free)
     steps, nf = force.shape
     pieces = len(middle)
-    stride = max(1, nf // max(1, 8 * steps // max(1, pieces)))
-    owner = (np.arange(pieces) // stride).astype(np.int64)
+    stride = max(1, nf // max(1, _STRIDE_DIVISOR * steps // max(1, pieces)))
+    owner = (np.arange(pieces) // stride).astype(np.intp)
     centres = np.minimum(np.arange(0, pieces, stride) + stride // 2, pieces - 1)
     # each centre piece's first step of the block (a failure is reported there)
     starts = np.minimum(np.searchsorted(terms.piece, centres), steps - 1)
@@ -851,9 +895,10 @@ def _refined(
     # x, v, a of the last step and the acceleration before it (none at t = 0: a itself)
     work = np.stack([x, v, a, a if before is None else before])
     force = np.ascontiguousarray(force)
-    piece = np.ascontiguousarray(terms.piece, dtype=np.int64)
+    piece = np.ascontiguousarray(terms.piece, dtype=np.intp)
     weights = np.ascontiguousarray(terms.weights, dtype=float)
     gh, bh2, c1, c2 = _coefficients(h)
+    assert march_pieces is not None  # (`march` chose this solver only when it is built)
     j = first
     while True:
         j = march_pieces(

@@ -1,0 +1,183 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The compiled inner loop of flexmm's streaming Newmark march (Cython; the Python side and
+the method are in ``flexmm/dynamics/newmark_kernel.py``).
+
+A top-level extension module, so that a test run from the source tree (``python -m pytest``
+puts the tree first on ``sys.path``) still imports the compiled copy that ``pip install``
+built.
+"""
+
+from libc.math cimport fabs
+
+import numpy as np
+
+#: Relative size of the last correction at which a step's acceleration is taken as exact.
+TOLERANCE = 1e-13
+cdef double TOLERANCE_C = TOLERANCE
+
+
+cdef inline void _blend(
+    double* out,
+    const double* y0,
+    const double* s0,
+    const double* y1,
+    const double* s1,
+    const double[::1] w,
+    Py_ssize_t size,
+) noexcept nogil:
+    """out = w0 Y_i + w1 Y'_i + w2 Y_{i+1} + w3 Y'_{i+1} over ``size`` entries (a knot a
+    step, w = (1, 0, 0, 0): only Y_i read)."""
+    cdef Py_ssize_t k
+    cdef double w0 = w[0], w1 = w[1], w2 = w[2], w3 = w[3]
+    if w1 == 0.0 and w2 == 0.0 and w3 == 0.0:
+        for k in range(size):
+            out[k] = w0 * y0[k]
+        return
+    for k in range(size):
+        out[k] = w0 * y0[k] + w1 * s0[k] + w2 * y1[k] + w3 * s1[k]
+
+
+cdef inline double _dot(const double* a, const double* b, Py_ssize_t n) noexcept nogil:
+    """a . b with four running sums (independent chains the compiler can keep in one
+    vector register; their order is fixed by this code, so the same bits every run)."""
+    cdef double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0
+    cdef Py_ssize_t k = 0
+    while k + 4 <= n:
+        s0 += a[k] * b[k]
+        s1 += a[k + 1] * b[k + 1]
+        s2 += a[k + 2] * b[k + 2]
+        s3 += a[k + 3] * b[k + 3]
+        k += 4
+    while k < n:
+        s0 += a[k] * b[k]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+def march_pieces(
+    tuple matrices,
+    const Py_ssize_t[::1] piece,
+    const double[:, ::1] weights,
+    const double[:, ::1] force,
+    const double[:, :, ::1] inverses,
+    const Py_ssize_t[::1] owner,
+    double[:, ::1] state,
+    double h,
+    Py_ssize_t first,
+    Py_ssize_t max_iter,
+    tuple out,
+):
+    """Steps ``first`` .. of a block; see ``flexmm.dynamics.newmark_kernel.march_pieces``.
+    Returns -1 when the block is done, else the step whose iteration did not converge."""
+    cdef const double[:, :, ::1] e_y = matrices[0]
+    cdef const double[:, :, ::1] e_s = matrices[1]
+    cdef const double[:, :, ::1] c_y = matrices[2]
+    cdef const double[:, :, ::1] c_s = matrices[3]
+    cdef const double[:, :, ::1] k_y = matrices[4]
+    cdef const double[:, :, ::1] k_s = matrices[5]
+    cdef double[:, ::1] xs = out[0]
+    cdef double[:, ::1] vs = out[1]
+    cdef double[:, ::1] accs = out[2]
+    cdef Py_ssize_t steps = force.shape[0], n = force.shape[1]
+    cdef Py_ssize_t knots = e_y.shape[0]
+    # the shapes the loop relies on (it reads without bounds checks)
+    if (
+        state.shape[0] != 4 or state.shape[1] != n or piece.shape[0] != steps
+        or weights.shape[0] != steps or weights.shape[1] != 4
+        or xs.shape[0] != steps or vs.shape[0] != steps or accs.shape[0] != steps
+        or xs.shape[1] != n or vs.shape[1] != n or accs.shape[1] != n
+        or inverses.shape[1] != n or inverses.shape[2] != n
+    ):
+        raise ValueError("march_pieces: inconsistent shapes")
+    for matrix in matrices:
+        if matrix.shape != (knots, n, n):
+            raise ValueError("march_pieces: inconsistent matrices at the knots")
+    cdef Py_ssize_t j, q, p, col, row, it, i, knot
+    for j in range(first, steps):
+        i = piece[j]
+        if i < 0 or i >= knots or owner[i] < 0 or owner[i] >= inverses.shape[0]:
+            raise ValueError("march_pieces: a step's piece is out of range")
+        if i + 1 >= knots and (weights[j, 1] != 0.0 or weights[j, 2] != 0.0 or weights[j, 3] != 0.0):
+            raise ValueError("march_pieces: a step's piece has no next knot")
+    effective_array = np.empty((n, n))
+    work_array = np.empty((7, n))
+    cdef double[:, ::1] effective = effective_array
+    cdef double[:, ::1] work = work_array
+    cdef double[::1] xp = work[0], vp = work[1], rhs = work[2], trial = work[3]
+    cdef double[::1] residual = work[4], delta = work[5]
+    cdef double[::1] x = state[0], v = state[1], a = state[2], before = state[3]
+    cdef double gh = 0.5 * h, bh2 = 0.25 * h * h
+    cdef double c1 = 0.25 * h * h  # (1/2 - beta) h^2
+    cdef double c2 = 0.5 * h  # (1 - gamma) h
+    cdef double weight, change, largest, tolerance
+    cdef bint converged
+    cdef const double* damping
+    cdef const double* stiffness
+    cdef const double* inverse
+    cdef Py_ssize_t last
+    with nogil:
+        for j in range(first, steps):
+            i = piece[j]
+            last = i + 1 if i + 1 < knots else i  # (a knot a step: its next is not read)
+            _blend(
+                &effective[0, 0], &e_y[i, 0, 0], &e_s[i, 0, 0], &e_y[last, 0, 0],
+                &e_s[last, 0, 0], weights[j], n * n,
+            )
+            for q in range(n):
+                xp[q] = x[q] + h * v[q] + c1 * a[q]
+                vp[q] = v[q] + c2 * a[q]
+            # r = F - C v~ - K x~, C and K applied knot by knot (never formed)
+            for q in range(n):
+                rhs[q] = force[j, q]
+            for p in range(4):
+                weight = weights[j, p]
+                if weight == 0.0:
+                    continue
+                knot = i + p // 2
+                if p % 2 == 0:
+                    damping = &c_y[knot, 0, 0]
+                    stiffness = &k_y[knot, 0, 0]
+                else:
+                    damping = &c_s[knot, 0, 0]
+                    stiffness = &k_s[knot, 0, 0]
+                for row in range(n):
+                    rhs[row] -= weight * (
+                        _dot(damping + row * n, &vp[0], n) + _dot(stiffness + row * n, &xp[0], n)
+                    )
+            for q in range(n):
+                trial[q] = 2.0 * a[q] - before[q]
+            tolerance = -1.0
+            converged = False
+            for it in range(max_iter):
+                for row in range(n):
+                    residual[row] = rhs[row] - _dot(&effective[row, 0], &trial[0], n)
+                inverse = &inverses[owner[i], 0, 0]
+                for row in range(n):
+                    delta[row] = _dot(inverse + row * n, &residual[0], n)
+                largest = 0.0
+                change = 0.0
+                for row in range(n):
+                    trial[row] += delta[row]
+                    if fabs(delta[row]) > change:
+                        change = fabs(delta[row])
+                    if fabs(trial[row]) > largest:
+                        largest = fabs(trial[row])
+                if tolerance < 0.0:
+                    tolerance = TOLERANCE_C * largest
+                # NaN compares false: a diverging run goes on, and is located by the caller
+                if not change > tolerance:
+                    converged = True
+                    break
+            if not converged:
+                with gil:
+                    return j
+            for q in range(n):
+                before[q] = a[q]
+                a[q] = trial[q]
+                v[q] = vp[q] + gh * trial[q]
+                x[q] = xp[q] + bh2 * trial[q]
+                xs[j, q] = x[q]
+                vs[j, q] = v[q]
+                accs[j, q] = trial[q]
+    return -1
+
