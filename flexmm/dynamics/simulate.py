@@ -332,14 +332,15 @@ class _Outputs:
         the caller holds no other reference to them); this object is spent either way."""
         tip_actual, tip_local_cmd = self.tip_actual, self.tip_local_cmd
         n = len(self.times)
-        if self.origin is None:  # locked: the vehicle stays at its reference pose
-            tip_cmd = tip_local_cmd
-        else:
+        tip_cmd = tip_local_cmd  # carried by the vehicle's pose at t = 0, in place
+        if self.origin is not None:  # (locked: the vehicle stays at its reference pose)
             rotation, position = self.origin
-            tip_cmd = tip_local_cmd @ rotation.T
-            tip_cmd += position
+            for lo in range(0, n, _OUTPUT_ROWS):  # no temporaries of the whole history
+                rows = slice(lo, lo + _OUTPUT_ROWS)
+                tip_cmd[rows] = tip_cmd[rows] @ rotation.T
+                tip_cmd[rows] += position
         del tip_local_cmd
-        self.tip_local_cmd = np.zeros((0, 3))  # released
+        self.tip_local_cmd = np.zeros((0, 3))  # released (the result takes ``tip_cmd``)
         tip_error = np.empty(n)
         for lo in range(0, n, _OUTPUT_ROWS):  # no temporaries of the whole history
             rows = slice(lo, lo + _OUTPUT_ROWS)

@@ -194,7 +194,7 @@ class BlockTerms:
             if not weight.any():
                 continue
             knot = np.minimum(piece + p // 2, last)
-            term = weight[:, None, None] * source[knot][:, rows]
+            term = weight[:, None, None] * source[:, rows][knot]  # the rows at the knots first
             out = term if out is None else out + term
         assert out is not None  # w₀ or w₂ is never zero on a whole block
         return out
@@ -215,12 +215,6 @@ class BlockTerms:
         mass = effective - gh * damping
         mass -= bh2 * stiffness
         return mass, damping, stiffness
-
-    def history(self) -> TermHistory:
-        """All the terms at every step."""
-        return TermHistory(
-            self.t, *self.matrices(), self.F, self.feedforward, self.gain_q, self.gain_v
-        )
 
 
 def _horner(pieces: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -267,7 +261,7 @@ class TermStream:
         duration: float,
         *,
         noise: np.ndarray | None = None,
-        budget: float = 24e6,
+        budget: float = 12e6,
         pad: int = 10,
     ):
         self.history = history

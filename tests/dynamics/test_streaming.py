@@ -104,3 +104,46 @@ def test_a_singular_system_matrix_is_reported_at_its_grid_step(solver):
         march(blocks(), np.zeros(n), np.zeros(n), lambda b: None, 1e-3, solver=solver)
     assert info.value.step == 27
     assert info.value.time == pytest.approx(0.027)
+
+
+def test_the_compiled_march_is_built():
+    """CI must run the compiled loop, not the NumPy fallback (pip install builds it)."""
+    from flexmm.dynamics import newmark_kernel
+
+    assert newmark_kernel.COMPILED, "kernels/_flexmm_newmark.pyx was not built (pip install .)"
+
+
+def test_without_the_compiled_loop_the_march_warns_and_uses_numpy(s5, monkeypatch):
+    from flexmm.dynamics import streaming
+    from flexmm.errors import FlexmmWarning
+
+    _, reference, _ = _run(s5, solver="direct")
+    monkeypatch.setattr(streaming, "COMPILED", False)
+    with pytest.warns(FlexmmWarning, match="not built"):
+        _, fallback, _ = _run(s5)
+    assert np.array_equal(fallback, reference)
+    with pytest.raises(ModuleNotFoundError, match="pip install"):
+        _run(s5, solver="refined")
+
+
+def test_block_terms_are_the_terms_spline_at_every_step(s5):
+    """The knots' Hermite form (BlockTerms) evaluates to the not-a-knot spline through the
+    samples (scipy's CubicSpline, TermHistory.resampled) at every step of a block."""
+    step = s5.spec.simulation.step
+    times = np.arange(round(s5.t_end / step) + 1) * step
+    history = term_history(s5, times, step)
+    stream = TermStream(
+        s5.perturbation.history,
+        times,
+        s5.spec.simulation.term_step,
+        s5.trajectory.duration,
+        budget=200e3,  # windows shorter than the piece: the pads' effect is inside the bound
+    )
+    worst = 0.0
+    for start, terms in stream.blocks():
+        rows = slice(start, start + len(terms.t))
+        for ours, theirs in zip(terms.matrices(), (history.M, history.C, history.K), strict=True):
+            scale = np.abs(theirs[rows]).max()
+            worst = max(worst, np.abs(ours - theirs[rows]).max() / scale)
+        assert np.abs(terms.F - history.F[rows]).max() <= 1e-9 * np.abs(history.F).max()
+    assert worst < 1e-9
