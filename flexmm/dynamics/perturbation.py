@@ -35,6 +35,7 @@ from flexmm.dynamics.coordinates import CoordinateLayout
 from flexmm.dynamics.flexible import LinkKinematics, flexible_link_terms
 from flexmm.dynamics.flexible_setup import FlexibleAttachment, FlexibleSetup
 from flexmm.dynamics.nominal import NominalMotion
+from flexmm.model.batched_kinematics import JointFrameVectors, supports
 from flexmm.model.suspension import Suspension
 from flexmm.spatial import exponential_block_many
 
@@ -191,6 +192,9 @@ class PerturbationModel:
         model, data, kin = self.model, self.data, self._kin_data
         if other_model is not None:
             model, data, kin = other_model, other_model.createData(), other_model.createData()
+        # gravity in each flexible link's joint frame, for all instants at once where the
+        # joints allow (`batched_kinematics`; 7 µs an instant a link through ``kin.oMi``)
+        batched = supports(model)
         for k in range(count):
             dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
             mass[k, :nv, :nv] = dtau_da
@@ -202,17 +206,23 @@ class PerturbationModel:
             pin.computeForwardKinematicsDerivatives(model, kin, q[k], v[k], a[k])
             for item, store in zip(self.flexible, links, strict=True):
                 jid = item.joint_id
+                # (four new arrays: Pinocchio returns them by value)
                 v_dq, a_dq, a_dv, a_da = pin.getJointAccelerationDerivatives(
                     model, kin, jid, pin.LOCAL
                 )
-                store["jac"].append(a_da.copy())
-                store["vdq"].append(v_dq.copy())
-                store["adq"].append(a_dq.copy())
-                store["adv"].append(a_dv.copy())
+                store["jac"].append(a_da)
+                store["vdq"].append(v_dq)
+                store["adq"].append(a_dq)
+                store["adv"].append(a_dv)
                 store["tw"].append(kin.v[jid].vector.copy())
                 store["ac"].append(kin.a[jid].vector.copy())
-                store["g"].append(kin.oMi[jid].rotation.T @ self._gravity)
+                if not batched:
+                    store["g"].append(kin.oMi[jid].rotation.T @ self._gravity)
                 store["f"].append(-data.f[item.elastic_joint_id].vector.copy())
+        if batched:
+            for item, store in zip(self.flexible, links, strict=True):
+                frames = JointFrameVectors(model, item.joint_id)
+                store["g"] = list(frames.in_joint_frame(q, self._gravity))
         upper = np.triu(mass)
         mass = upper + np.triu(upper, 1).transpose(0, 2, 1)
         kinematics = [

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["FrameTranslations", "integrate_many", "supports"]
+__all__ = ["FrameTranslations", "JointFrameVectors", "integrate_many", "supports"]
 
 _AXES = ("X", "Y", "Z")
 _KINDS = {
@@ -193,6 +193,38 @@ class FrameTranslations:
             point = point @ joint.rotation.T
             point += joint.translation
         out: np.ndarray = point
+        return out
+
+
+class JointFrameVectors:
+    """A world-frame vector in the frame of joint ``joint`` (id) of ``model`` over stacks of
+    configurations: ``in_joint_frame(q, w)`` = R(q)ᵀ w, R the joint frame's world rotation
+    (Pinocchio's ``data.oMi[joint].rotation`` after forward kinematics), q (N, nq) →
+    (N, 3). The vector is carried from the world through each joint of the chain, root
+    first: w ← R(q_i)ᵀ R_iᵀ w."""
+
+    def __init__(self, model: pin.Model, joint: int):
+        joints = _joints(model)
+        chain = []
+        while joint > 0:
+            chain.append(joints[joint - 1])
+            joint = model.parents[joint]
+        self.chain = chain[::-1]  # root to joint
+
+    def in_joint_frame(self, q: np.ndarray, vector: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        w = np.broadcast_to(np.asarray(vector, dtype=float), (len(q), 3))
+        for joint in self.chain:
+            w = w @ joint.rotation  # R_iᵀ w, row by row
+            i = joint.q
+            if joint.kind == "revolute":
+                w = _rodrigues(joint.axis, np.cos(q[:, i]), -np.sin(q[:, i]), w)
+            elif joint.kind == "continuous":
+                w = _rodrigues(joint.axis, q[:, i], -q[:, i + 1], w)
+            elif joint.kind == "floating":
+                conjugate = q[:, i + 3 : i + 7] * np.array([-1.0, -1.0, -1.0, 1.0])
+                w = rotate(conjugate, w)
+        out: np.ndarray = np.array(w)
         return out
 
 

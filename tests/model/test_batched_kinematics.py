@@ -7,7 +7,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexmm.model.batched_kinematics import FrameTranslations, integrate_many, supports
+from flexmm.model.batched_kinematics import (
+    FrameTranslations,
+    JointFrameVectors,
+    integrate_many,
+    supports,
+)
 
 _TYPES = [
     pin.JointModelFreeFlyer,
@@ -93,3 +98,18 @@ def test_a_joint_type_it_does_not_cover_is_said():
     assert not supports(model)
     with pytest.raises(ValueError, match="ball"):
         integrate_many(model, pin.neutral(model)[None], np.zeros((1, 3)))
+
+
+def test_a_world_vector_in_a_joint_frame_is_pinocchios_rotation_transposed():
+    model, _ = _chain()
+    rng = np.random.default_rng(5)
+    qs, _ = _random(model, rng, 30)
+    gravity = np.array([0.3, -1.2, -9.81])
+    data = model.createData()
+    for joint in (1, 5, 9, model.njoints - 1):
+        ours = JointFrameVectors(model, joint).in_joint_frame(qs, gravity)
+        theirs = []
+        for q in qs:
+            pin.forwardKinematics(model, data, q)
+            theirs.append(data.oMi[joint].rotation.T @ gravity)
+        assert np.abs(ours - np.array(theirs)).max() < 1e-12
