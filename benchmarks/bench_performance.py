@@ -107,9 +107,7 @@ def main() -> None:
 
     blocks = list(stream().blocks())
     t_terms = _median(lambda: list(stream().blocks()), args.repeats)
-    t_march = _median(
-        lambda: march(iter(blocks), x0, x0, lambda block: None, step), args.repeats
-    )
+    t_march = _median(lambda: march(iter(blocks), x0, x0, lambda block: None, step), args.repeats)
     t_direct = _median(
         lambda: march(iter(blocks), x0, x0, lambda block: None, step, solver="direct"),
         args.repeats,

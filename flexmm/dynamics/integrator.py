@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -34,8 +34,16 @@ from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import LinearTerms, TermHistory
 from flexmm.errors import DivergenceError
 
-if TYPE_CHECKING:  # the streaming engine's blocks (it imports this module)
-    from flexmm.dynamics.streaming import BlockTerms
+
+class RowTerms(Protocol):
+    """Terms whose rows of M, C, K can be taken at every instant (`TermHistory`, the
+    streaming engine's `BlockTerms`)."""
+
+    @property
+    def F(self) -> np.ndarray: ...
+
+    def rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
 
 __all__ = ["Trajectory", "integrate_history", "integrate_newmark", "prescribed_reaction"]
 
@@ -201,7 +209,7 @@ def integrate_history(
 
 
 def prescribed_reaction(
-    terms: TermHistory | BlockTerms,
+    terms: RowTerms,
     x: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,

@@ -40,9 +40,7 @@ def _chain():
     parent = 0
     for k, make in enumerate(_TYPES):
         parent = model.addJoint(parent, make(), pin.SE3.Random(), f"j{k}")
-    frame = model.addFrame(
-        pin.Frame("tip", parent, 0, pin.SE3.Random(), pin.FrameType.OP_FRAME)
-    )
+    frame = model.addFrame(pin.Frame("tip", parent, 0, pin.SE3.Random(), pin.FrameType.OP_FRAME))
     return model, frame
 
 
@@ -73,9 +71,7 @@ def test_integrate_many_is_pinocchios_integrate():
         pin.forwardKinematics(model, data, b)
         for m1, m2 in zip(first, data.oMi, strict=True):
             assert np.abs(m1.homogeneous - m2.homogeneous).max() < 1e-12
-    one_coordinate = [
-        j.idx_q for j in list(model.joints)[1:] if j.nq == 1
-    ]
+    one_coordinate = [j.idx_q for j in list(model.joints)[1:] if j.nq == 1]
     assert np.abs(ours[:, one_coordinate] - theirs[:, one_coordinate]).max() < 1e-14
 
 
