@@ -40,7 +40,7 @@ from flexmm.dynamics.validity import (
     linearisation_validity,
 )
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
-from flexmm.model.batched_kinematics import FrameTranslations, integrate_many, supports
+from flexmm.model.batched_kinematics import FrameTranslations, Integrator, supports
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
 
@@ -504,7 +504,8 @@ class _RunSink:
         # Newton iterations a step, only with nonlinear terms (``newton``): not in the result
         self.iterations = np.zeros(count if newton else 0, dtype=int)
         self.outputs = _Outputs(system, times)
-        self.batched = supports(self.pert.model)
+        # q_nom(t) ⊕ x(t) at every step of a block at once, where the model's joints allow
+        self.integrator = Integrator(self.pert.model) if supports(self.pert.model) else None
 
     def __call__(self, block: Block) -> None:
         start = block.start
@@ -527,8 +528,8 @@ class _RunSink:
         nominal_q = self.system.nominal.configurations(terms.t)
         full = np.zeros((len(terms.t), pert.n_full))
         full[:, pert.kept] = block.x[:, : pert.size]
-        if self.batched:  # every joint covered (`batched_kinematics`)
-            configurations = integrate_many(model, nominal_q, full[:, : model.nv])
+        if self.integrator is not None:
+            configurations = self.integrator.integrate(nominal_q, full[:, : model.nv])
         else:
             configurations = np.array(
                 [pin.integrate(model, nominal_q[k], full[k, : model.nv]) for k in range(len(full))]

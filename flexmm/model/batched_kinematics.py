@@ -27,7 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["FrameTranslations", "JointFrameVectors", "integrate_many", "supports"]
+__all__ = [
+    "FrameTranslations",
+    "Integrator",
+    "JointFrameVectors",
+    "floating_integrate",
+    "integrate_many",
+    "supports",
+]
 
 _AXES = ("X", "Y", "Z")
 _KINDS = {
@@ -98,30 +105,42 @@ def _joints(model: pin.Model) -> list[_Joint]:
     return joints
 
 
+class Integrator:
+    """``pin.integrate(model, q[k], v[k])`` for every k (module docstring): ``integrate(q,
+    v)``, (N, nq) ⊕ (N, nv) → (N, nq); the model's joints read once."""
+
+    def __init__(self, model: pin.Model):
+        self.joints = _joints(model)
+
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        out = np.array(q)
+        for joint in self.joints:
+            i, j = joint.q, joint.v
+            if joint.kind in ("revolute", "prismatic"):
+                out[:, i] = q[:, i] + v[:, j]
+            elif joint.kind == "continuous":
+                c, s = q[:, i], q[:, i + 1]
+                cv, sv = np.cos(v[:, j]), np.sin(v[:, j])
+                new_c, new_s = cv * c - sv * s, sv * c + cv * s
+                # Pinocchio's first-order renormalisation of (cos, sin)
+                scale = (3 - (new_c * new_c + new_s * new_s)) / 2
+                out[:, i], out[:, i + 1] = new_c * scale, new_s * scale
+            else:
+                out[:, i : i + 7] = floating_integrate(q[:, i : i + 7], v[:, j : j + 6])
+        return out
+
+
 def integrate_many(model: pin.Model, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``pin.integrate(model, q[k], v[k])`` for every k: (N, nq) ⊕ (N, nv) → (N, nq)."""
-    q = np.asarray(q, dtype=float)
-    v = np.asarray(v, dtype=float)
-    out = np.array(q)
-    for joint in _joints(model):
-        i, j = joint.q, joint.v
-        if joint.kind in ("revolute", "prismatic"):
-            out[:, i] = q[:, i] + v[:, j]
-        elif joint.kind == "continuous":
-            c, s = q[:, i], q[:, i + 1]
-            cv, sv = np.cos(v[:, j]), np.sin(v[:, j])
-            new_c, new_s = cv * c - sv * s, sv * c + cv * s
-            # Pinocchio's first-order renormalisation of (cos, sin)
-            scale = (3 - (new_c * new_c + new_s * new_s)) / 2
-            out[:, i], out[:, i + 1] = new_c * scale, new_s * scale
-        else:
-            out[:, i : i + 7] = _floating_integrate(q[:, i : i + 7], v[:, j : j + 6])
-    return out
+    return Integrator(model).integrate(q, v)
 
 
-def _floating_integrate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """M₀ exp₆(v) of floating-joint configurations (N, 7) and twists (N, 6) (linear, angular,
-    in the joint frame): p₁ = p₀ + R₀ V(ω) v_lin, V = I + a [ω]× + b [ω]×²,
+def floating_integrate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M₀ exp₆(v) (``pin.integrate`` of a free-flyer; ``M₀ * pin.exp6(v)`` as (p, quaternion))
+    of floating-joint configurations (N, 7) and twists (N, 6) (linear, angular, in the joint
+    frame): p₁ = p₀ + R₀ V(ω) v_lin, V = I + a [ω]× + b [ω]×²,
     a = (1 − cos θ)/θ², b = (θ − sin θ)/θ³; quaternion q₀ ⊗ exp(ω/2), normalised."""
     linear, omega = v[:, :3], v[:, 3:]
     theta = np.linalg.norm(omega, axis=1)
