@@ -105,6 +105,16 @@ def _joints(model: pin.Model) -> list[_Joint]:
     return joints
 
 
+def _chain(model: pin.Model, joint: int) -> list[_Joint]:
+    """The joints from ``joint`` (id) down to the root, that joint first."""
+    joints = _joints(model)
+    chain = []
+    while joint > 0:
+        chain.append(joints[joint - 1])
+        joint = model.parents[joint]
+    return chain
+
+
 class Integrator:
     """``pin.integrate(model, q[k], v[k])`` for every k (module docstring): ``integrate(q,
     v)``, (N, nq) ⊕ (N, nv) → (N, nq); the model's joints read once."""
@@ -186,15 +196,9 @@ class FrameTranslations:
     configurations (module docstring): ``translations(q)``, q (N, nq) → (N, 3), metres."""
 
     def __init__(self, model: pin.Model, frame: int):
-        joints = _joints(model)
         placement = model.frames[frame]
         self.point = np.array(placement.placement.translation)
-        chain = []
-        joint = placement.parentJoint
-        while joint > 0:
-            chain.append(joints[joint - 1])
-            joint = model.parents[joint]
-        self.chain = chain  # frame to root
+        self.chain = _chain(model, placement.parentJoint)  # frame to root
 
     def translations(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -223,12 +227,7 @@ class JointFrameVectors:
     first: w ← R(q_i)ᵀ R_iᵀ w."""
 
     def __init__(self, model: pin.Model, joint: int):
-        joints = _joints(model)
-        chain = []
-        while joint > 0:
-            chain.append(joints[joint - 1])
-            joint = model.parents[joint]
-        self.chain = chain[::-1]  # root to joint
+        self.chain = _chain(model, joint)[::-1]  # root to joint
 
     def in_joint_frame(self, q: np.ndarray, vector: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
