@@ -154,6 +154,13 @@ class PerturbationModel:
         self.suspension = None if nominal.locked else suspension
         self.controller = controller
         self._gravity = np.array(self.model.gravity.linear)
+        # gravity in each flexible link's joint frame, for all instants at once, where the
+        # joints allow (`batched_kinematics`; 7 µs an instant a link through ``kin.oMi``)
+        self._link_frames = (
+            [JointFrameVectors(self.model, item.joint_id) for item in self.flexible]
+            if supports(self.model)
+            else None
+        )
         # velocity indices of the 6-DOF joints (vehicle, elastic joints)
         self._six_dof = [j.idx_v + np.arange(6) for j in self.model.joints[1:] if j.nv == 6]
 
@@ -192,9 +199,8 @@ class PerturbationModel:
         model, data, kin = self.model, self.data, self._kin_data
         if other_model is not None:
             model, data, kin = other_model, other_model.createData(), other_model.createData()
-        # gravity in each flexible link's joint frame, for all instants at once where the
-        # joints allow (`batched_kinematics`; 7 µs an instant a link through ``kin.oMi``)
-        batched = supports(model)
+        # (``other_model`` has the same joints: the same frames)
+        frames = self._link_frames
         for k in range(count):
             dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
             mass[k, :nv, :nv] = dtau_da
@@ -216,13 +222,12 @@ class PerturbationModel:
                 store["adv"].append(a_dv)
                 store["tw"].append(kin.v[jid].vector.copy())
                 store["ac"].append(kin.a[jid].vector.copy())
-                if not batched:
+                if frames is None:
                     store["g"].append(kin.oMi[jid].rotation.T @ self._gravity)
                 store["f"].append(-data.f[item.elastic_joint_id].vector.copy())
-        if batched:
-            for item, store in zip(self.flexible, links, strict=True):
-                frames = JointFrameVectors(model, item.joint_id)
-                store["g"] = list(frames.in_joint_frame(q, self._gravity))
+        if frames is not None:
+            for frame, store in zip(frames, links, strict=True):
+                store["g"] = list(frame.in_joint_frame(q, self._gravity))
         upper = np.triu(mass)
         mass = upper + np.triu(upper, 1).transpose(0, 2, 1)
         kinematics = [
