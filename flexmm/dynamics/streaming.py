@@ -66,6 +66,7 @@ from flexmm.errors import DivergenceError, FlexmmWarning
 
 __all__ = ["Block", "BlockTerms", "TermStream", "march"]
 
+#: Steps a piece × this = coordinates an inverse of E serves one piece for (`_refined`).
 _STRIDE_DIVISOR = 4
 #: Bytes the NumPy solvers' matrices at every step may take (`_chunks`).
 _MATRIX_BYTES = 16e6
@@ -203,6 +204,11 @@ class BlockTerms:
         """M, C, K (steps, n, n) at the steps ``steps``."""
         return self._mass_damping_stiffness(slice(None), steps)
 
+    def effective(self, steps: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """E, C, K (steps, n, n) at the steps ``steps``, as the march reads them."""
+        e, c, k = (self._evaluate(i, slice(None), steps) for i in range(3))
+        return e, c, k
+
     def rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rows ``rows`` of M, C, K (steps, len(rows), n) at every step."""
         return self._mass_damping_stiffness(rows, slice(None))
@@ -272,13 +278,17 @@ class TermStream:
         self.noise = noise
         self.budget = float(budget)
         self.pad = int(pad)
-        self._per_sample: float | None = None  # bytes of one instant's terms, known after the first
+        self._per_sample: dict[str, int] | None = None  # bytes of a field (`_field_bytes`)
 
-    def _sample_bytes(self) -> float:
+    def _field_bytes(self) -> dict[str, int]:
+        """Bytes of each field at one instant (that instant formed once)."""
         if self._per_sample is None:
             first = self.history(self.times[:1])
-            self._per_sample = sum(getattr(first, f).nbytes for f in _FIELDS)
-        return float(self._per_sample)
+            self._per_sample = {f: getattr(first, f).nbytes for f in _FIELDS}
+        return self._per_sample
+
+    def _sample_bytes(self) -> float:
+        return float(sum(self._field_bytes().values()))
 
     def _max_steps(self, *, interpolated: bool) -> int:
         """Steps a block: terms formed at every step hold every step's matrices (a block's
@@ -288,8 +298,8 @@ class TermStream:
         if not interpolated:
             per_step = 4 * self._sample_bytes()
         else:
-            first = self.history(self.times[:1])
-            per_step = 8 * sum(getattr(first, f).nbytes for f in (*_VECTORS, "F", "F", "F"))
+            size = self._field_bytes()
+            per_step = 8 * (sum(size[f] for f in _VECTORS) + 3 * size["F"])
         return int(max(16, min(4096, self.budget // per_step)))
 
     def blocks(self) -> Iterator[tuple[int, BlockTerms]]:
@@ -689,38 +699,30 @@ def march(
                 state = (xf.copy(), vf.copy(), a0)
                 first = 1
             if first < count:
-                if forces is not None and iterations is not None:  # nonlinear terms
+                if solver == "direct" or forces is not None:  # NumPy, matrices at steps
                     xs, vs, accs = (np.empty((count - first, free.size)) for _ in range(3))
                     for lo, hi in _chunks(first, count, free.size):
-                        part = slice(lo, hi)
+                        part, done = slice(lo, hi), slice(lo - first, hi - first)
                         mass, damping, stiffness = (_free(x, free) for x in terms.matrices(part))
-                        done = slice(lo - first, hi - first)
-                        xs[done], vs[done], accs[done], forces[part], iterations[part] = _newton(
-                            (mass, damping, stiffness, f[part]),
-                            state,
-                            free,
-                            n,
-                            nonlinear,
-                            terms.t[part],
-                            start + lo,
-                            h,
-                            (tol, max_iter, names),
-                        )
-                        state = (xs[done][-1], vs[done][-1], accs[done][-1])
-                elif solver == "direct":
-                    xs, vs, accs = (np.empty((count - first, free.size)) for _ in range(3))
-                    for lo, hi in _chunks(first, count, free.size):
-                        part = slice(lo, hi)
-                        mass, damping, stiffness = (_free(x, free) for x in terms.matrices(part))
-                        done = slice(lo - first, hi - first)
-                        xs[done], vs[done], accs[done] = _on_grid(
-                            start + lo,
-                            _direct,
-                            (mass, damping, stiffness, f[part]),
-                            state,
-                            terms.t[part],
-                            h,
-                        )
+                        matrices = (mass, damping, stiffness, f[part])
+                        if forces is not None and iterations is not None:  # nonlinear terms
+                            xs[done], vs[done], accs[done], forces[part], iterations[part] = (
+                                _newton(
+                                    matrices,
+                                    state,
+                                    free,
+                                    n,
+                                    nonlinear,
+                                    terms.t[part],
+                                    start + lo,
+                                    h,
+                                    (tol, max_iter, names),
+                                )
+                            )
+                        else:
+                            xs[done], vs[done], accs[done] = _on_grid(
+                                start + lo, _direct, matrices, state, terms.t[part], h
+                            )
                         state = (xs[done][-1], vs[done][-1], accs[done][-1])
                 else:
                     xs, vs, accs, before = _on_grid(
@@ -861,10 +863,12 @@ def _refined(
     directly. Returns x, v, a of those steps and the acceleration before the last. A
     `DivergenceError` counts its step in the block.
 
-    An inverse costs ~n³ and a step's iteration ~20 n², so above n ≈ 8 steps a piece an
-    inverse serves several pieces (``stride`` = n // (8 × steps a piece)): the iteration
-    then starts a little farther from E_k, one iteration more at most (measured), for
-    fewer n³ inverses."""
+    An inverse costs ~n³ and a step's iteration ~20 n², so from n = 2 × `_STRIDE_DIVISOR` ×
+    steps a piece (80 coordinates at 10 steps a piece) an inverse serves several pieces
+    (``stride`` = n // (`_STRIDE_DIVISOR` × steps a piece)): the iteration then starts a
+    little farther from E_k, for fewer n³ inverses (the march alone, measured: 1.11 s with
+    stride 5 at 208 coordinates against 1.29 s with stride 1; 0.21 against 0.25 s at 99,
+    stride 2 against 1)."""
     e_y, e_s, c_y, c_s, k_y, k_s = (
         np.ascontiguousarray(_free(x, free)) for x in terms.matrices_at_knots
     )
@@ -905,10 +909,9 @@ def _refined(
         x, v, a = work[0], work[1], work[2]
         x_pred = x + h * v + c1 * a
         v_pred = v + c2 * a
-        mass, damping, stiffness = (
-            _free(matrix[0], free) for matrix in terms.matrices(slice(j, j + 1))
+        effective, damping, stiffness = (
+            _free(matrix[0], free) for matrix in terms.effective(slice(j, j + 1))
         )
-        effective = mass + gh * damping + bh2 * stiffness
         inverse = _on_grid(j, _inverses, effective[None], terms.t[j : j + 1])[0]
         new = inverse @ (force[j] - damping @ v_pred - stiffness @ x_pred)
         work[3] = a
