@@ -62,3 +62,25 @@ def test_step_outside_the_manoeuvre_is_refused(s1_system):
         simulate(s1_system, step=0.0)
     with pytest.raises(ValueError, match="step"):
         simulate(s1_system, step=100.0)
+
+
+def test_the_batched_kinematics_give_the_per_step_pinocchio_run(monkeypatch):
+    """A model with a joint type `flexmm.model.batched_kinematics` does not cover keeps
+    Pinocchio's per-step calls (gravity in the links' frames, q_nom ⊕ x, the tip's forward
+    kinematics): the same run as the batched path, to round-off."""
+    from flexmm.dynamics import perturbation
+    from flexmm.dynamics import simulate as simulate_module
+    from flexmm.studies.cases import case_system
+
+    batched = simulate(case_system("S5"))
+    monkeypatch.setattr(perturbation, "supports", lambda model: False)
+    monkeypatch.setattr(simulate_module, "supports", lambda model: False)
+    system = case_system("S5")
+    assert system.perturbation._link_frames is None  # the per-instant path
+    per_step = simulate(system)
+    for name in ("tip_error", "tip_position", "q", "vehicle_pose", "joint_torque"):
+        ours, theirs = getattr(batched, name), getattr(per_step, name)
+        assert np.abs(ours - theirs).max() <= 1e-12 * np.abs(theirs).max(), name
+    coordinates = per_step.extra["coordinates"]
+    scale = np.abs(coordinates).max()
+    assert np.abs(batched.extra["coordinates"] - coordinates).max() <= 1e-12 * scale
