@@ -265,8 +265,15 @@ class PerturbationModel:
         self, mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray, force: np.ndarray
     ) -> LinearTerms:
         k = self.kept
-        sel = (slice(None), k[:, None], k)
-        return LinearTerms(mass[sel], damping[sel], stiffness[sel], force[:, k])
+
+        def rows_columns(matrix: np.ndarray) -> np.ndarray:
+            # (``take`` twice keeps a sample's matrix contiguous: an index pair puts the
+            # instants last in memory, and every later pass over the stack then strides)
+            return matrix.take(k, axis=1).take(k, axis=2)
+
+        return LinearTerms(
+            rows_columns(mass), rows_columns(damping), rows_columns(stiffness), force[:, k]
+        )
 
     @staticmethod
     def _first(terms: LinearTerms) -> LinearTerms:
