@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "cross_many",
     "exp6_right_jacobian",
     "exp6_right_jacobian_many",
     "exponential_block_many",
@@ -18,6 +19,14 @@ __all__ = [
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix: skew(a) @ b = a × b."""
     return skew_many(np.asarray(v, dtype=float))
+
+
+def cross_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over stacks (..., 3) (broadcast), the formula ``np.cross`` evaluates (the same
+    bits) without its per-call axis handling (~10 µs: it dominated small stacks)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def skew_many(v: np.ndarray) -> np.ndarray:

@@ -54,12 +54,52 @@ cdef inline double _dot(const double* a, const double* b, Py_ssize_t n) noexcept
     return (s0 + s1) + (s2 + s3)
 
 
+cdef inline double _dot_single(const float* a, const float* b, Py_ssize_t n) noexcept nogil:
+    """a . b in single precision with eight running sums (one AVX register), in a fixed
+    order; for the preconditioner's product, whose rounding only slows the iteration."""
+    cdef float s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0
+    cdef Py_ssize_t k = 0
+    while k + 8 <= n:
+        s0 += a[k] * b[k]
+        s1 += a[k + 1] * b[k + 1]
+        s2 += a[k + 2] * b[k + 2]
+        s3 += a[k + 3] * b[k + 3]
+        s4 += a[k + 4] * b[k + 4]
+        s5 += a[k + 5] * b[k + 5]
+        s6 += a[k + 6] * b[k + 6]
+        s7 += a[k + 7] * b[k + 7]
+        k += 8
+    while k < n:
+        s0 += a[k] * b[k]
+        k += 1
+    return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
+
+cdef inline double _row_dot(
+    const double* row,
+    const double* x,
+    const Py_ssize_t[:, ::1] segments,
+    Py_ssize_t s0,
+    Py_ssize_t s1,
+) noexcept nogil:
+    """Σ over the row's segments s0 .. s1 − 1 of row[c0:c1] . x[c0:c1] (the entries outside
+    them are zero at every knot: never read), segment by segment in order."""
+    cdef double total = 0.0
+    cdef Py_ssize_t s, c0
+    for s in range(s0, s1):
+        c0 = segments[s, 0]
+        total += _dot(row + c0, x + c0, segments[s, 1] - c0)
+    return total
+
+
 def march_pieces(
     tuple matrices,
+    const Py_ssize_t[::1] row_start,
+    const Py_ssize_t[:, ::1] segments,
     const Py_ssize_t[::1] piece,
     const double[:, ::1] weights,
     const double[:, ::1] force,
-    const double[:, :, ::1] inverses,
+    const float[:, :, ::1] inverses,
     const Py_ssize_t[::1] owner,
     double[:, ::1] state,
     double h,
@@ -92,7 +132,15 @@ def march_pieces(
     for matrix in matrices:
         if matrix.shape != (knots, n, n):
             raise ValueError("march_pieces: inconsistent matrices at the knots")
-    cdef Py_ssize_t j, q, p, col, row, it, i, knot
+    cdef Py_ssize_t j, q, p, col, row, it, i, knot, s, off
+    if row_start.shape[0] != n + 1 or row_start[0] != 0 or row_start[n] != segments.shape[0]:
+        raise ValueError("march_pieces: inconsistent row segments")
+    for row in range(n):
+        if row_start[row + 1] < row_start[row]:
+            raise ValueError("march_pieces: inconsistent row segments")
+    for s in range(segments.shape[0]):
+        if segments.shape[1] != 2 or segments[s, 0] < 0 or segments[s, 1] <= segments[s, 0] or segments[s, 1] > n:
+            raise ValueError("march_pieces: a row segment is out of range")
     for j in range(first, steps):
         i = piece[j]
         if i < 0 or i >= knots or owner[i] < 0 or owner[i] >= inverses.shape[0]:
@@ -113,16 +161,22 @@ def march_pieces(
     cdef bint converged
     cdef const double* damping
     cdef const double* stiffness
-    cdef const double* inverse
+    cdef const float* inverse
+    single_array = np.empty(n, dtype=np.float32)
+    cdef float[::1] single = single_array
     cdef Py_ssize_t last
     with nogil:
         for j in range(first, steps):
             i = piece[j]
             last = i + 1 if i + 1 < knots else i  # (a knot a step: its next is not read)
-            _blend(
-                &effective[0, 0], &e_y[i, 0, 0], &e_s[i, 0, 0], &e_y[last, 0, 0],
-                &e_s[last, 0, 0], weights[j], n * n,
-            )
+            for row in range(n):
+                for s in range(row_start[row], row_start[row + 1]):
+                    off = row * n + segments[s, 0]
+                    _blend(
+                        &effective[0, 0] + off, &e_y[i, 0, 0] + off, &e_s[i, 0, 0] + off,
+                        &e_y[last, 0, 0] + off, &e_s[last, 0, 0] + off, weights[j],
+                        segments[s, 1] - segments[s, 0],
+                    )
             for q in range(n):
                 xp[q] = x[q] + h * v[q] + c1 * a[q]
                 vp[q] = v[q] + c2 * a[q]
@@ -142,7 +196,8 @@ def march_pieces(
                     stiffness = &k_s[knot, 0, 0]
                 for row in range(n):
                     rhs[row] -= weight * (
-                        _dot(damping + row * n, &vp[0], n) + _dot(stiffness + row * n, &xp[0], n)
+                        _row_dot(damping + row * n, &vp[0], segments, row_start[row], row_start[row + 1])
+                        + _row_dot(stiffness + row * n, &xp[0], segments, row_start[row], row_start[row + 1])
                     )
             for q in range(n):
                 trial[q] = 2.0 * a[q] - before[q]
@@ -150,10 +205,14 @@ def march_pieces(
             converged = False
             for it in range(max_iter):
                 for row in range(n):
-                    residual[row] = rhs[row] - _dot(&effective[row, 0], &trial[0], n)
+                    residual[row] = rhs[row] - _row_dot(
+                        &effective[row, 0], &trial[0], segments, row_start[row], row_start[row + 1]
+                    )
                 inverse = &inverses[owner[i], 0, 0]
                 for row in range(n):
-                    delta[row] = _dot(inverse + row * n, &residual[0], n)
+                    single[row] = <float>residual[row]
+                for row in range(n):
+                    delta[row] = _dot_single(inverse + row * n, &single[0], n)
                 largest = 0.0
                 change = 0.0
                 for row in range(n):

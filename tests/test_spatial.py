@@ -58,3 +58,11 @@ def test_continuous_where_the_series_hands_over():
     below = exp6_right_jacobian(xi * (0.25 - 1e-12))
     above = exp6_right_jacobian(xi * (0.25 + 1e-12))
     np.testing.assert_allclose(below, above, atol=1e-12)
+
+
+def test_cross_many_is_numpys_cross_bit_for_bit():
+    from flexmm.spatial import cross_many
+
+    rng = np.random.default_rng(2)
+    a, b = rng.standard_normal((5, 4, 3)), rng.standard_normal((4, 3))
+    assert np.array_equal(cross_many(a, b), np.cross(a, b))

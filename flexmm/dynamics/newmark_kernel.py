@@ -31,6 +31,11 @@ Inputs, each C-contiguous float64 unless said (the compiled loop checks their sh
 * ``matrices``: E, E′, C, C′, K, K′, (knots, n, n) each: the values and slopes at the
   knots (rows contiguous: each inner loop is a dot product over a row, with four running
   sums in a fixed order, so the same bits every run);
+* ``row_start`` (n + 1,) and ``segments`` (count, 2) intp (`row_segments`): row i's
+  entries that may be non-zero lie in the column spans segments[s] = (c₀, c₁),
+  s = row_start[i] .. row_start[i + 1] − 1, in every matrix at every knot; only those are
+  read (a refined arm's links couple only through the rigid coordinates: 44 % of the
+  entries at 208 coordinates);
 * ``piece`` (steps,) intp and ``weights`` (steps, 4): step k lies on the piece from knot
   i = piece[k] to i + 1, where X = w₀ X_i + w₁ X′_i + w₂ X_{i+1} + w₃ X′_{i+1} (the cubic
   Hermite basis; a zero weight's knot is not read);
@@ -50,7 +55,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-__all__ = ["COMPILED", "march_pieces"]
+import numpy as np
+
+__all__ = ["COMPILED", "march_pieces", "row_segments"]
+
+#: Zeros between two non-zero spans of a row up to which they are read as one span: a
+#: cache line of float64 (reading it costs no more than a span's start).
+GAP = 8
 
 march_pieces: Callable[..., int] | None
 try:
@@ -62,3 +73,28 @@ else:
 
 #: Whether the compiled loop is installed.
 COMPILED = march_pieces is not None
+
+
+def row_segments(nonzero: np.ndarray, gap: int = GAP) -> tuple[np.ndarray, np.ndarray]:
+    """(row_start, segments) of the boolean pattern ``nonzero`` (n, n): each row's runs of
+    possibly non-zero columns [c₀, c₁), runs at most ``gap`` zeros apart joined; a row
+    with none gets one column (the loop reads at least one entry a row: a zero)."""
+    nonzero = np.asarray(nonzero, dtype=bool)
+    n = nonzero.shape[0]
+    if nonzero.shape != (n, n):
+        raise ValueError(f"row_segments: a square pattern is needed, got {nonzero.shape}")
+    padded = np.zeros((n, n + 2), dtype=np.int8)
+    padded[:, 1:-1] = nonzero
+    padded[~nonzero.any(axis=1), 1] = 1  # (an empty row: its first column)
+    edges = np.diff(padded, axis=1)
+    rows, starts = np.nonzero(edges == 1)  # row by row, in order: the runs' starts ...
+    _, ends = np.nonzero(edges == -1)  # ... and their ends, run for run
+    # a run joins the one before it when in the same row at most ``gap`` zeros after it
+    joined = np.zeros(len(rows), dtype=bool)
+    joined[1:] = (rows[1:] == rows[:-1]) & (starts[1:] - ends[:-1] <= gap)
+    first = ~joined
+    last = np.append(first[1:], True)
+    segments = np.stack([starts[first], ends[last]], axis=1).astype(np.intp)
+    row_start = np.zeros(n + 1, dtype=np.intp)
+    np.cumsum(np.bincount(rows[first], minlength=n), out=row_start[1:])
+    return row_start, segments

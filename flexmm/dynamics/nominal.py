@@ -157,6 +157,22 @@ class NominalMotion:
         self.arm_v = models.arm_v(locked)
         self._base = models.configuration(locked, np.zeros(models.n_joints), vehicle_pose)
         self.vehicle_path = None if locked else vehicle_path
+        # the vehicle path at the last times asked (`_path_many`)
+        self._last_path: tuple[object, np.ndarray, tuple[np.ndarray, ...]] | None = None
+
+    def _path_many(self, times: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``vehicle_path.many(times)``, read-only, kept for the same times once more: the
+        terms ask it twice at the same instants (`states`, `vehicle_motion`), at ~20 µs an
+        instant."""
+        assert self.vehicle_path is not None
+        last = self._last_path
+        if last is not None and last[0] is self.vehicle_path and np.array_equal(last[1], times):
+            return last[2]
+        out = tuple(self.vehicle_path.many(times))
+        for array in out:
+            array.setflags(write=False)
+        self._last_path = (self.vehicle_path, times.copy(), out)
+        return out
 
     @property
     def nv(self) -> int:
@@ -191,7 +207,7 @@ class NominalMotion:
         v[:, self.arm_v] = cmd_qd
         a[:, self.arm_v] = cmd_qdd
         if self.vehicle_path is not None:
-            q[:, :7], v[:, :6], a[:, :6] = self.vehicle_path.many(times)
+            q[:, :7], v[:, :6], a[:, :6] = self._path_many(times)
         return q, v, a
 
     def vehicle_placement(self, t: float = 0.0) -> pin.SE3:
@@ -212,7 +228,7 @@ class NominalMotion:
                 np.broadcast_to(placement.translation, (count, 3)),
                 np.zeros((count, 6)),
             )
-        poses, twists, _ = self.vehicle_path.many(np.asarray(times, dtype=float))
+        poses, twists, _ = self._path_many(np.asarray(times, dtype=float))
         rotations = np.array([pin.XYZQUATToSE3(p).rotation for p in poses])
         return rotations, poses[:, :3], twists
 

@@ -202,14 +202,16 @@ class PerturbationModel:
         # (``other_model`` has the same joints: the same frames)
         frames = self._link_frames
         for k in range(count):
-            dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
+            # (on ``kin``: its forward pass leaves the joints' twists, accelerations and
+            # their derivatives as computeForwardKinematicsDerivatives does, the same bits,
+            # tested; ``data`` then holds RNEA's own forces, in the joints' frames)
+            dtau_dq, dtau_dv, dtau_da = pin.computeRNEADerivatives(model, kin, q[k], v[k], a[k])
             mass[k, :nv, :nv] = dtau_da
             damping[k, :nv, :nv] = dtau_dv
             stiffness[k, :nv, :nv] = dtau_dq
             force[k, :nv] = -pin.rnea(model, data, q[k], v[k], a[k])
             if not self.flexible:
                 continue
-            pin.computeForwardKinematicsDerivatives(model, kin, q[k], v[k], a[k])
             for item, store in zip(self.flexible, links, strict=True):
                 jid = item.joint_id
                 # (four new arrays: Pinocchio returns them by value)
@@ -228,8 +230,10 @@ class PerturbationModel:
         if frames is not None:
             for frame, store in zip(frames, links, strict=True):
                 store["g"] = list(frame.in_joint_frame(q, self._gravity))
-        upper = np.triu(mass)
-        mass = upper + np.triu(upper, 1).transpose(0, 2, 1)
+        # Pinocchio fills the upper triangle of ∂τ/∂a (the mass matrix) only
+        rigid = mass[:, :nv, :nv]
+        upper = np.triu(rigid)
+        rigid[...] = upper + np.triu(upper, 1).transpose(0, 2, 1)
         kinematics = [
             LinkKinematics(
                 jacobian=np.array(st["jac"]),
@@ -265,6 +269,8 @@ class PerturbationModel:
         self, mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray, force: np.ndarray
     ) -> LinearTerms:
         k = self.kept
+        if len(k) == self.n_full and np.array_equal(k, np.arange(self.n_full)):
+            return LinearTerms(mass, damping, stiffness, force)
 
         def rows_columns(matrix: np.ndarray) -> np.ndarray:
             # (``take`` twice keeps a sample's matrix contiguous: an index pair puts the
@@ -341,7 +347,10 @@ class PerturbationModel:
         # the wrenches on the 6-DOF joints: rigid bodies and suspension (the flexible links'
         # terms are already linearised in their own vector-space coordinates η)
         self._exponential_coordinates(stiffness, rigid_force + f_susp)
-        terms = self._select(mass, damping + c_susp, stiffness + k_susp, force)
+        # (the suspension acts on the vehicle's six coordinates only)
+        damping[:, :6, :6] += c_susp[:, :6, :6]
+        stiffness[:, :6, :6] += k_susp[:, :6, :6]
+        terms = self._select(mass, damping, stiffness, force)
         stiffness, damping, force = terms.K, terms.C, terms.F
         nj = len(self.layout.joints)
         feedforward = np.zeros((len(times), nj))

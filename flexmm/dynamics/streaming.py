@@ -59,7 +59,7 @@ from flexmm.dynamics.integrator import (
     newton_step,
     prescribed_reaction,
 )
-from flexmm.dynamics.newmark_kernel import COMPILED, march_pieces
+from flexmm.dynamics.newmark_kernel import COMPILED, march_pieces, row_segments
 from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
 from flexmm.errors import DivergenceError, FlexmmWarning
@@ -125,6 +125,8 @@ class BlockTerms:
         middle: (pieces, n, n) E at each piece's middle.
         h: the step, s (E's γh and βh²).
         F: (steps, n). feedforward: (steps, joints). gain_q, gain_v: (steps, joints, n).
+        nonzero: (n, n) bool: the entries that may be non-zero in any matrix at any knot
+            (the march reads only those), or None: all.
     """
 
     def __init__(
@@ -139,8 +141,10 @@ class BlockTerms:
         feedforward: np.ndarray,
         gain_q: np.ndarray,
         gain_v: np.ndarray,
+        nonzero: np.ndarray | None = None,
     ):
         self.t, self.piece, self.weights = t, piece, weights
+        self.nonzero = nonzero
         self.matrices_at_knots, self.middle, self.h = matrices_at_knots, middle, h
         self.F, self.feedforward, self.gain_q, self.gain_v = F, feedforward, gain_q, gain_v
 
@@ -152,6 +156,7 @@ class BlockTerms:
         effective = terms.M + gh * terms.C
         effective += bh2 * terms.K
         matrices = [np.ascontiguousarray(x) for x in (effective, terms.C, terms.K)]
+        nonzero = _nonzero((terms.M, terms.C, terms.K))
         weights = np.zeros((steps, 4))
         weights[:, 0] = 1.0
         knots = tuple(x for matrix in matrices for x in (matrix, matrix))  # (slopes unread)
@@ -166,6 +171,7 @@ class BlockTerms:
             terms.feedforward,
             terms.gain_q,
             terms.gain_v,
+            nonzero,
         )
 
     def with_force(self, force: np.ndarray) -> BlockTerms:
@@ -181,6 +187,7 @@ class BlockTerms:
             self.feedforward,
             self.gain_q,
             self.gain_v,
+            self.nonzero,
         )
 
     def _evaluate(self, index: int, rows: np.ndarray | slice, steps: slice) -> np.ndarray:
@@ -221,6 +228,16 @@ class BlockTerms:
         mass = effective - gh * damping
         mass -= bh2 * stiffness
         return mass, damping, stiffness
+
+
+def _nonzero(matrices: Sequence[np.ndarray]) -> np.ndarray:
+    """(n, n) bool: the entries non-zero in any of the stacks ``matrices`` (..., n, n) at any
+    sample. A spline's values and slopes are linear in its samples, so an entry zero at
+    every sample is zero in them too (and NaN counts as non-zero)."""
+    out = np.zeros(matrices[0].shape[-2:], dtype=bool)
+    for matrix in matrices:
+        out |= (matrix != 0).reshape(-1, *out.shape).any(axis=0)
+    return out
 
 
 def _horner(pieces: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -404,6 +421,7 @@ class _Interpolant:
         self.all_knots = np.asarray(samples.t, dtype=float)
         self.knots = self.all_knots[i0 : i1 + 1]
         gh, bh2, _, _ = _coefficients(self.h)
+        self.nonzero = _nonzero((samples.M, samples.C, samples.K))
         # in C order, a sample's matrix contiguous (the terms come time-last from their
         # assembly): the march reads them row by row
         effective = np.multiply(samples.C, gh, order="C")
@@ -477,6 +495,7 @@ class _Interpolant:
             fields["feedforward"],
             fields["gain_q"],
             fields["gain_v"],
+            self.nonzero,
         )
 
 
@@ -672,6 +691,8 @@ def march(
     solver = "refined" if COMPILED and solver != "direct" else "direct"
     state: _State | None = None  # (x, v, a) of the free coordinates at the last step
     before: np.ndarray | None = None  # the free accelerations a step before the last
+    # a window's pattern and its free rows' segments (`row_segments`), for its blocks
+    pattern: tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray]] | None = None
     for start, given in blocks:
         terms = BlockTerms.at_steps(given, h) if isinstance(given, TermHistory) else given
         count = len(terms.t)
@@ -725,8 +746,13 @@ def march(
                             )
                         state = (xs[done][-1], vs[done][-1], accs[done][-1])
                 else:
+                    if pattern is None or pattern[0] is not terms.nonzero:
+                        nonzero = terms.nonzero
+                        if nonzero is None:
+                            nonzero = np.ones((n, n), dtype=bool)
+                        pattern = (terms.nonzero, row_segments(_free(nonzero, free)))
                     xs, vs, accs, before = _on_grid(
-                        start, _refined, terms, free, f, first, state, before, h
+                        start, _refined, terms, free, f, first, state, before, h, pattern[1]
                     )
                 x[first:, free], v[first:, free], a[first:, free] = xs, vs, accs
                 state = (xs[-1].copy(), vs[-1].copy(), accs[-1].copy())
@@ -856,8 +882,10 @@ def _refined(
     state: _State,
     before: np.ndarray | None,
     h: float,
+    segments: tuple[np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Steps ``first`` .. of the block by `flexmm.dynamics.newmark_kernel.march_pieces`: E
+    """Steps ``first`` .. of the block by `flexmm.dynamics.newmark_kernel.march_pieces`
+    (``segments``: its (row_start, segments) on the free coordinates): E
     inverted (condition-checked) at the middle of every ``stride``-th piece, each step
     iterated to the exact Newmark step; a step whose iteration does not converge is solved
     directly. Returns x, v, a of those steps and the acceleration before the last. A
@@ -882,7 +910,11 @@ def _refined(
     # each centre piece's first step of the block (a failure is reported there)
     starts = np.minimum(np.searchsorted(terms.piece, centres), steps - 1)
     try:
-        inverses = np.ascontiguousarray(_inverses(middle[centres], terms.t[starts]))
+        # single precision: P only preconditions the iteration, whose fixed point is the
+        # exact step (half the bytes of its product, the step's largest read)
+        inverses = np.ascontiguousarray(
+            _inverses(middle[centres], terms.t[starts]), dtype=np.float32
+        )
     except DivergenceError as error:
         step = int(starts[error.step])
         raise DivergenceError(
@@ -897,11 +929,12 @@ def _refined(
     weights = np.ascontiguousarray(terms.weights, dtype=float)
     gh, bh2, c1, c2 = _coefficients(h)
     assert march_pieces is not None  # (`march` chose this solver only when it is built)
+    row_start, spans = segments
     j = first
     while True:
         j = march_pieces(
-            at_knots, piece, weights, force, inverses, owner, work, h, j, MAX_REFINE,
-            (xs, vs, accs),
+            at_knots, row_start, spans, piece, weights, force, inverses, owner, work, h, j,
+            MAX_REFINE, (xs, vs, accs),
         )  # fmt: skip
         if j < 0:
             break

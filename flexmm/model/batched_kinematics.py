@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from flexmm.spatial import cross_many
+
 __all__ = [
     "FrameTranslations",
     "Integrator",
@@ -159,8 +161,8 @@ def floating_integrate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     safe = np.where(small, 1.0, theta)
     a = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(safe)) / (safe * safe))
     b = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (safe - np.sin(safe)) / safe**3)
-    cross = _cross(omega, linear)
-    moved = linear + a[:, None] * cross + b[:, None] * _cross(omega, cross)
+    cross = cross_many(omega, linear)
+    moved = linear + a[:, None] * cross + b[:, None] * cross_many(omega, cross)
     out = np.empty_like(q)
     out[:, :3] = q[:, :3] + rotate(q[:, 3:7], moved)
     half = 0.5 * theta
@@ -177,7 +179,7 @@ def _quaternion_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """p ⊗ q of quaternions (N, 4), (x, y, z, w)."""
     pv, pw = p[:, :3], p[:, 3:]
     qv, qw = q[:, :3], q[:, 3:]
-    vector = pw * qv + qw * pv + _cross(pv, qv)
+    vector = pw * qv + qw * pv + cross_many(pv, qv)
     scalar = pw * qw - np.einsum("ij,ij->i", pv, qv)[:, None]
     return np.concatenate([vector, scalar], axis=1)
 
@@ -186,8 +188,8 @@ def rotate(quaternions: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """R(q) p for quaternions (N, 4), (x, y, z, w), and vectors (N, 3), with R(q) the
     rotation matrix of a unit quaternion (Eigen's ``toRotationMatrix``, unnormalised)."""
     u, w = quaternions[:, :3], quaternions[:, 3:]
-    twice = 2 * _cross(u, vectors)
-    rotated: np.ndarray = vectors + w * twice + _cross(u, twice)
+    twice = 2 * cross_many(u, vectors)
+    rotated: np.ndarray = vectors + w * twice + cross_many(u, twice)
     return rotated
 
 
@@ -246,17 +248,11 @@ class JointFrameVectors:
         return out
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b of (N, 3) stacks (or one (3,) against a stack), without ``np.cross``'s
-    per-call overhead of axis handling."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _rodrigues(axis: np.ndarray, c: np.ndarray, s: np.ndarray, p: np.ndarray) -> np.ndarray:
     """R p for the rotation about the unit ``axis`` with cos, sin (N,): p c + (k × p) s +
     k (k·p)(1 − c)."""
     along = (p @ axis)[:, None] * axis
-    rotated: np.ndarray = p * c[:, None] + _cross(axis, p) * s[:, None] + along * (1 - c)[:, None]
+    rotated: np.ndarray = (
+        p * c[:, None] + cross_many(axis, p) * s[:, None] + along * (1 - c)[:, None]
+    )
     return rotated

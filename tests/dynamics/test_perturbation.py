@@ -107,3 +107,31 @@ def test_controller_adds_gains_in_the_joint_rows(s1_system):
     kp, kd = s1_system.controller.kp, s1_system.controller.kd
     np.testing.assert_allclose(np.diag(with_ctrl.K - rigid.K), kp)
     np.testing.assert_allclose(np.diag(with_ctrl.C - rigid.C), kd)
+
+
+def test_the_vehicle_path_kept_for_the_terms_is_read_only_and_follows_its_path(
+    suspension_system,
+):
+    """`NominalMotion` keeps the path at the last instants asked (the terms ask twice): a
+    caller cannot change it in place, and another path is not answered from it."""
+    import copy
+
+    nominal = copy.copy(suspension_system.nominal)
+    times = np.linspace(0.0, 2.0, 7)
+    *_, twists = nominal.vehicle_motion(times)
+    with pytest.raises(ValueError, match="read-only"):
+        twists[0, 0] = 1.0
+    _, v, _ = nominal.states(times)
+    np.testing.assert_array_equal(v[:, :6], twists)
+
+    class Faster:  # the same path at twice the pace
+        def __init__(self, path):
+            self.path = path
+
+        def many(self, t):
+            poses, twist, accel = self.path.many(2 * t)
+            return poses, 2 * twist, 4 * accel
+
+    nominal.vehicle_path = Faster(nominal.vehicle_path)
+    *_, faster = nominal.vehicle_motion(times)
+    np.testing.assert_allclose(faster, 2 * suspension_system.nominal.vehicle_motion(2 * times)[2])

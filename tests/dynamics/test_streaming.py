@@ -147,3 +147,112 @@ def test_block_terms_are_the_terms_spline_at_every_step(s5):
             worst = max(worst, np.abs(ours - theirs[rows]).max() / scale)
         assert np.abs(terms.F - history.F[rows]).max() <= 1e-9 * np.abs(history.F).max()
     assert worst < 1e-9
+
+
+@pytest.fixture(scope="module")
+def refined_arm():
+    """The paper's arm refined (15 modes, 16 elements a link; 72 coordinates): its links
+    couple only through the rigid coordinates, so most entries of M, C, K are zero at every
+    instant."""
+    import dataclasses
+
+    from flexmm.control.system import build_system
+    from flexmm.dynamics.system import SystemOptions
+    from flexmm.model.paper_arm import paper_spec_path
+    from flexmm.model.spec import load_spec
+    from flexmm.studies.cases import calibrated_spec
+
+    spec = calibrated_spec(load_spec(paper_spec_path()), "reported_errors")
+    flexible = tuple(dataclasses.replace(f, normal_modes=15, elements=16) for f in spec.flexible)
+    spec = dataclasses.replace(spec, flexible=flexible)
+    return build_system(spec, SystemOptions(locked=False, flexible=True))
+
+
+def test_the_refined_solve_reading_only_the_non_zero_entries_equals_the_direct_one(
+    refined_arm,
+):
+    from flexmm.dynamics.streaming import _nonzero
+
+    history = refined_arm.perturbation.history(np.linspace(0.0, refined_arm.t_end, 30))
+    assert _nonzero((history.M, history.C, history.K)).mean() < 0.75  # the skips are tested
+    _, direct, _ = _run(refined_arm, solver="direct")
+    _, refined, _ = _run(refined_arm, solver="refined")
+    assert np.abs(refined - direct).max() / np.abs(direct).max() < 1e-10
+
+
+def test_an_entry_non_zero_at_one_sample_of_a_window_is_read():
+    """The pattern is the union over every sample of the window (a pad sample's entry
+    shapes the slopes at the core's knots), not over the knots a block reads."""
+    from flexmm.dynamics.perturbation import TermHistory
+    from flexmm.dynamics.streaming import _Interpolant
+
+    count, n = 12, 3
+    t = np.linspace(0.0, 1.0, count)
+    mass = np.broadcast_to(np.eye(n), (count, n, n)).copy()
+    zero = np.zeros((count, n, n))
+    mass[0, 0, 2] = 1e-3  # at the first (pad) sample only
+    samples = TermHistory(
+        t,
+        mass,
+        zero,
+        zero,
+        np.zeros((count, n)),
+        np.zeros((count, 1)),
+        *[np.zeros((count, 1, n))] * 2,
+    )
+    spline = _Interpolant(samples, 1e-3, core=(4, 8))
+    assert spline.nonzero[0, 2] and not spline.nonzero[0, 1]
+    e_slopes = spline.matrices[1]
+    assert np.abs(e_slopes[:, 0, 2]).max() > 0  # (the core's slopes do carry it)
+
+
+def test_row_segments_are_each_rows_non_zero_runs_joined_across_short_gaps():
+    from flexmm.dynamics.newmark_kernel import row_segments
+
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        n = int(rng.integers(1, 30))
+        pattern = rng.random((n, n)) < rng.random()
+        gap = int(rng.integers(0, 5))
+        row_start, segments = row_segments(pattern, gap)
+        assert row_start[0] == 0 and row_start[-1] == len(segments)
+        for i in range(n):
+            spans = segments[row_start[i] : row_start[i + 1]]
+            covered = np.zeros(n, dtype=bool)
+            for c0, c1 in spans:
+                covered[c0:c1] = True
+            assert len(spans) >= 1
+            assert np.all(covered[pattern[i]])  # every non-zero entry is read
+            assert np.all(spans[1:, 0] - spans[:-1, 1] > gap)  # runs farther apart
+            for c0, c1 in spans:  # each span starts and ends on a non-zero (or is a zero)
+                if pattern[i].any():
+                    assert pattern[i, c0] and pattern[i, c1 - 1]
+
+
+def test_the_compiled_loop_refuses_segments_out_of_range():
+    from flexmm.dynamics.newmark_kernel import march_pieces
+
+    n, knots, steps = 2, 2, 3
+    matrices = tuple(np.ones((knots, n, n)) for _ in range(6))
+    args = (
+        np.zeros(steps, dtype=np.intp),
+        np.tile([1.0, 0, 0, 0], (steps, 1)),
+        np.zeros((steps, n)),
+        np.ones((1, n, n), dtype=np.float32),
+        np.zeros(1, dtype=np.intp),
+        np.zeros((4, n)),
+        1e-3,
+        0,
+        10,
+        tuple(np.zeros((steps, n)) for _ in range(3)),
+    )
+    row_start = np.array([0, 1, 2], dtype=np.intp)
+    with pytest.raises(ValueError, match="segment"):
+        march_pieces(matrices, row_start, np.array([[0, 3], [0, 2]], dtype=np.intp), *args)
+    with pytest.raises(ValueError, match="segments"):
+        march_pieces(
+            matrices,
+            np.array([0, 2, 1], dtype=np.intp),
+            np.array([[0, 2], [0, 2]], dtype=np.intp),
+            *args,
+        )
