@@ -539,34 +539,21 @@ def flexible_link_terms(
         force = np.zeros((count, n), dtype=kind)
     else:
         mass, damping, stiffness, force = out
-    # each matrix's terms on the link's own rows and columns (the first nv, then η) formed
-    # in one local block by slices, then added at once through flat indices (ten indexed
-    # updates of the whole stack cost more than the terms)
-    m = nv + ne
-    local = np.zeros((3, count, m, m), dtype=np.result_type(mass, gamma, link.mass_full))
-    rows = (slice(None), slice(0, nv), slice(nv, m))  # the rigid rows' η columns
-    columns = (slice(None), slice(nv, m), slice(0, nv))  # the elastic rows' first nv columns
-    block = (slice(None), slice(nv, m), slice(nv, m))
-    l_mass, l_damping, l_stiffness = local
+    block = (slice(None), eta[:, None], eta)
+    rows = (slice(None), slice(0, nv), eta)  # the rigid rows' η columns
+    columns = (slice(None), eta, slice(0, nv))  # the elastic rows' first nv columns
     # rigid rows: Jᵀ w, w = Γ η̈ + (h_η + V×*Γ) η̇ + (ḣ_η + V×* h_η + gravity) η
-    l_mass[rows] = jac_t @ gamma
-    l_damping[rows] = jac_t @ (h_eta + cross @ gamma)
-    l_stiffness[rows] = jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
+    mass[rows] += jac_t @ gamma
+    damping[rows] += jac_t @ (h_eta + cross @ gamma)
+    stiffness[rows] += jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
     # elastic rows: d/dt ∂L/∂η̇ − ∂L/∂η
-    l_mass[columns] = gamma.T @ jac
-    l_mass[block] = link.mass
-    l_damping[columns] = gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
-    l_damping[block] = gyro - gyro.transpose(0, 2, 1) + link.damping
-    l_stiffness[columns] = (
+    mass[columns] += gamma.T @ jac
+    mass[block] += link.mass
+    damping[columns] += gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
+    damping[block] += gyro - gyro.transpose(0, 2, 1) + link.damping
+    stiffness[columns] += (
         gamma.T @ a_dq - h_eta.transpose(0, 2, 1) @ v_dq - gamma[:3].T @ g_skew @ jac[:, 3:]
     )
-    l_stiffness[block] = link.stiffness + geometric - centrifugal + gyro_dot
-    own = np.concatenate([np.arange(nv), eta])
-    flat = (own[:, None] * n + own).ravel()
-    for total, part in zip((mass, damping, stiffness), local, strict=True):
-        if total.flags.c_contiguous:
-            total.reshape(count, n * n)[:, flat] += part.reshape(count, m * m)
-        else:  # (a reshape would be a copy)
-            total[:, own[:, None], own] += part
+    stiffness[block] += link.stiffness + geometric - centrifugal + gyro_dot
     force[:, eta] += -accel @ gamma + np.einsum("tke,tk->te", h_omega, twist) + g @ gamma[:3]
     return mass, damping, stiffness, force

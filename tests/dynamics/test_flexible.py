@@ -322,25 +322,6 @@ def test_B_dot_and_B_ddot_of_material_points_equal_finite_differences(t, flexibl
         np.testing.assert_allclose(b_ddot, (plus - 2 * b + minus) / h**2, atol=1e-4)
 
 
-def test_link_terms_added_to_strided_arrays_equal_the_terms_on_their_own(flexible_s4):
-    """`flexible_link_terms` adds into ``out`` through flat indices where the stacks are
-    contiguous, by index pairs where they are not: the same numbers either way."""
-    from flexmm.dynamics.flexible import flexible_link_terms
-
-    pert = flexible_s4.perturbation
-    times = np.linspace(0.0, 2.0, 5)
-    *_, kinematics = pert._rigid_many(flexible_s4.nominal.states(times))
-    item, n = pert.flexible[1], pert.n_full
-    alone = flexible_link_terms(item.link, kinematics[1], item.eta, n)
-    strided = tuple(np.zeros((n, n, len(times))).transpose(2, 0, 1) for _ in range(3))
-    strided += (np.zeros((len(times), n)),)
-    assert not strided[0].flags.c_contiguous
-    added = flexible_link_terms(item.link, kinematics[1], item.eta, n, out=strided)
-    for ours, theirs in zip(added, alone, strict=True):
-        assert np.array_equal(ours, theirs)
-    assert np.abs(alone[0]).max() > 0
-
-
 def test_rnea_derivatives_leave_the_kinematics_derivatives_of_the_forward_pass(flexible_s4):
     """The link terms read each joint's twist, acceleration and their derivatives from the
     data of computeRNEADerivatives (`PerturbationModel._rigid_many`): they are those of
