@@ -293,25 +293,27 @@ class PerturbationModel:
     def _suspension_many(
         self, times: np.ndarray, static: bool = False
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        count, n = len(times), self.n_full
-        stiffness = np.zeros((count, n, n))
-        damping = np.zeros((count, n, n))
-        force = np.zeros((count, n))
-        if self.suspension is None:
-            return stiffness, damping, force
+        """(K, C, F) of the suspension on the vehicle's six coordinates (the first six of
+        the full vector): (N, 6, 6), (N, 6, 6), (N, 6). Only with a suspension."""
+        assert self.suspension is not None
+        count = len(times)
         rotations, positions, twists = self.nominal.vehicle_motion(times)
         if static:
             twists = np.zeros_like(twists)
-        stiffness[:, :6, :6] = self.suspension.stiffness_many(rotations, positions)
-        damping[:, :6, :6] = self.suspension.damping
-        force[:, :6] = self.suspension.wrench_many(rotations, positions, twists)
+        stiffness = self.suspension.stiffness_many(rotations, positions)
+        damping = np.broadcast_to(self.suspension.damping, (count, 6, 6))
+        force = self.suspension.wrench_many(rotations, positions, twists)
         return stiffness, damping, force
 
     def suspension_terms(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K, C, F) of the suspension (full coordinates) at the nominal vehicle pose and
         twist at time t."""
-        stiffness, damping, force = self._suspension_many(np.array([t]))
-        return stiffness[0], damping[0], force[0]
+        n = self.n_full
+        stiffness, damping, force = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
+        if self.suspension is not None:
+            block_k, block_c, block_f = self._suspension_many(np.array([t]))
+            stiffness[:6, :6], damping[:6, :6], force[:6] = block_k[0], block_c[0], block_f[0]
+        return stiffness, damping, force
 
     def structural_terms(self, t: float) -> LinearTerms:
         """Rigid multibody and flexible-link terms (no suspension, no controller)."""
@@ -342,14 +344,16 @@ class PerturbationModel:
         if static:
             states = (states[0], np.zeros_like(states[1]), np.zeros_like(states[2]))
         mass, damping, stiffness, force, rigid_force = self._structural_many(states)
-        k_susp, c_susp, f_susp = self._suspension_many(times, static=static)
-        force += f_susp
+        if self.suspension is not None:
+            k_susp, c_susp, f_susp = self._suspension_many(times, static=static)
+            force[:, :6] += f_susp
+            rigid_force[:, :6] += f_susp
         # the wrenches on the 6-DOF joints: rigid bodies and suspension (the flexible links'
         # terms are already linearised in their own vector-space coordinates η)
-        self._exponential_coordinates(stiffness, rigid_force + f_susp)
-        # (the suspension acts on the vehicle's six coordinates only)
-        damping[:, :6, :6] += c_susp[:, :6, :6]
-        stiffness[:, :6, :6] += k_susp[:, :6, :6]
+        self._exponential_coordinates(stiffness, rigid_force)
+        if self.suspension is not None:
+            damping[:, :6, :6] += c_susp
+            stiffness[:, :6, :6] += k_susp
         terms = self._select(mass, damping, stiffness, force)
         stiffness, damping, force = terms.K, terms.C, terms.F
         nj = len(self.layout.joints)

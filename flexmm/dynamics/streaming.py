@@ -46,7 +46,7 @@ import itertools
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import scipy.linalg
@@ -122,7 +122,7 @@ class BlockTerms:
     Attributes:
         t: (steps,) s. piece: (steps,) int. weights: (steps, 4).
         matrices_at_knots: E, E′, C, C′, K, K′, (knots, n, n) each.
-        middle: (pieces, n, n) E at each piece's middle.
+        widths: (pieces,) the pieces' widths, s; None: a knot a step (`at_steps`).
         h: the step, s (E's γh and βh²).
         F: (steps, n). feedforward: (steps, joints). gain_q, gain_v: (steps, joints, n).
         nonzero: (n, n) bool: the entries that may be non-zero in any matrix at any knot
@@ -135,7 +135,7 @@ class BlockTerms:
         piece: np.ndarray,
         weights: np.ndarray,
         matrices_at_knots: tuple[np.ndarray, ...],
-        middle: np.ndarray,
+        widths: np.ndarray | None,
         h: float,
         F: np.ndarray,
         feedforward: np.ndarray,
@@ -145,7 +145,7 @@ class BlockTerms:
     ):
         self.t, self.piece, self.weights = t, piece, weights
         self.nonzero = nonzero
-        self.matrices_at_knots, self.middle, self.h = matrices_at_knots, middle, h
+        self.matrices_at_knots, self.widths, self.h = matrices_at_knots, widths, h
         self.F, self.feedforward, self.gain_q, self.gain_v = F, feedforward, gain_q, gain_v
 
     @classmethod
@@ -165,7 +165,7 @@ class BlockTerms:
             np.arange(steps, dtype=np.int64),
             weights,
             knots,
-            matrices[0],
+            None,
             h,
             terms.F,
             terms.feedforward,
@@ -181,13 +181,32 @@ class BlockTerms:
             self.piece,
             self.weights,
             self.matrices_at_knots,
-            self.middle,
+            self.widths,
             self.h,
             force,
             self.feedforward,
             self.gain_q,
             self.gain_v,
             self.nonzero,
+        )
+
+    @property
+    def pieces(self) -> int:
+        """The pieces between the knots (a knot a step: one a step)."""
+        knots = len(self.matrices_at_knots[0])
+        return knots if self.widths is None else knots - 1
+
+    def middle(self, pieces: np.ndarray) -> np.ndarray:
+        """E at the middle of the pieces ``pieces`` (len, n, n): the Hermite form at ½,
+        ½ (E_i + E_{i+1}) + w/8 (E′_i − E′_{i+1}) (a knot a step: E there)."""
+        values, slopes = self.matrices_at_knots[:2]
+        if self.widths is None:
+            return cast(np.ndarray, values[pieces])
+        quarter_half = 0.25 * (0.5 * self.widths[pieces, None, None])
+        return cast(
+            np.ndarray,
+            0.5 * (values[pieces] + values[pieces + 1])
+            + quarter_half * (slopes[pieces] - slopes[pieces + 1]),
         )
 
     def _evaluate(self, index: int, rows: np.ndarray | slice, steps: slice) -> np.ndarray:
@@ -463,9 +482,6 @@ class _Interpolant:
         weights = _hermite(offset, widths[index])
         # the matrices at the block's knots first .. last + 1 (views)
         at_knots = tuple(x[first : last + 2] for x in self.matrices)
-        e_values, e_slopes = at_knots[:2]
-        half = 0.5 * widths[first : last + 1, None, None]
-        middle = 0.5 * (e_values[:-1] + e_values[1:]) + 0.25 * half * (e_slopes[:-1] - e_slopes[1:])
         fields = {
             name: np.broadcast_to(value, (len(times), *self.shapes[name]))
             for name, value in self.constant.items()
@@ -489,7 +505,7 @@ class _Interpolant:
             (index - first).astype(np.int64),
             weights,
             at_knots,
-            middle,
+            widths[first : last + 1],
             self.h,
             fields["F"],
             fields["feedforward"],
@@ -901,9 +917,8 @@ def _refined(
         np.ascontiguousarray(_free(x, free)) for x in terms.matrices_at_knots
     )
     at_knots = (e_y, e_s, c_y, c_s, k_y, k_s)
-    middle = _free(terms.middle, free)
     steps, nf = force.shape
-    pieces = len(middle)
+    pieces = terms.pieces
     stride = max(1, nf // max(1, _STRIDE_DIVISOR * steps // max(1, pieces)))
     owner = (np.arange(pieces) // stride).astype(np.intp)
     centres = np.minimum(np.arange(0, pieces, stride) + stride // 2, pieces - 1)
@@ -913,7 +928,7 @@ def _refined(
         # single precision: P only preconditions the iteration, whose fixed point is the
         # exact step (half the bytes of its product, the step's largest read)
         inverses = np.ascontiguousarray(
-            _inverses(middle[centres], terms.t[starts]), dtype=np.float32
+            _inverses(_free(terms.middle(centres), free), terms.t[starts]), dtype=np.float32
         )
     except DivergenceError as error:
         step = int(starts[error.step])
