@@ -31,6 +31,7 @@ link clamped at its joint).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from dataclasses import dataclass, field
 from typing import Any, cast
 
@@ -482,6 +483,41 @@ def axial_forces(link: FlexibleLink, kin: LinkKinematics) -> np.ndarray:
     return cast(np.ndarray, nominal_nodal_load(link, kin) @ link.axial_map.T)
 
 
+def _runs(index: np.ndarray) -> list[tuple[slice, slice]]:
+    """The runs of consecutive entries of ``index`` (distinct): (their positions in
+    ``index``, the entries) as slices (a link's η: its interface block and its modes)."""
+    index = np.asarray(index)
+    breaks = [0, *(np.flatnonzero(np.diff(index) != 1) + 1).tolist(), len(index)]
+    return [
+        (slice(a, b), slice(int(index[a]), int(index[b - 1]) + 1))
+        for a, b in itertools.pairwise(breaks)
+        if b > a
+    ]
+
+
+#: Blocks of runs up to which `_add` updates by views (beyond, one indexed update).
+_MAX_BLOCKS = 16
+
+
+def _add(
+    total: np.ndarray,
+    rows: list[tuple[slice, slice]],
+    columns: list[tuple[slice, slice]],
+    values: np.ndarray,
+) -> None:
+    """total[:, R, C] += values (a stack (N, r, c) or one (r, c)) with R, C given as runs
+    (`_runs`): by views, block by block (an indexed update of the whole stack costs more
+    than the terms), or for many scattered runs by one indexed update."""
+    if len(rows) * len(columns) > _MAX_BLOCKS:
+        r = np.concatenate([np.arange(full.start, full.stop) for _, full in rows])
+        c = np.concatenate([np.arange(full.start, full.stop) for _, full in columns])
+        total[:, r[:, None], c] += values
+        return
+    for r_local, r_full in rows:
+        for c_local, c_full in columns:
+            total[:, r_full, c_full] += values[..., r_local, c_local]
+
+
 def flexible_link_terms(
     link: FlexibleLink,
     kin: LinkKinematics,
@@ -539,21 +575,27 @@ def flexible_link_terms(
         force = np.zeros((count, n), dtype=kind)
     else:
         mass, damping, stiffness, force = out
-    block = (slice(None), eta[:, None], eta)
-    rows = (slice(None), slice(0, nv), eta)  # the rigid rows' η columns
-    columns = (slice(None), eta, slice(0, nv))  # the elastic rows' first nv columns
+    own = _runs(eta)
+    rigid = [(slice(0, nv), slice(0, nv))]
     # rigid rows: Jᵀ w, w = Γ η̈ + (h_η + V×*Γ) η̇ + (ḣ_η + V×* h_η + gravity) η
-    mass[rows] += jac_t @ gamma
-    damping[rows] += jac_t @ (h_eta + cross @ gamma)
-    stiffness[rows] += jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench)
+    # (the rigid rows' η columns, then the elastic rows' first nv columns, then the η block,
+    # in that order where they share entries)
+    _add(mass, rigid, own, jac_t @ gamma)
+    _add(damping, rigid, own, jac_t @ (h_eta + cross @ gamma))
+    _add(stiffness, rigid, own, jac_t @ (h_eta_dot + cross @ h_eta + gravity_wrench))
     # elastic rows: d/dt ∂L/∂η̇ − ∂L/∂η
-    mass[columns] += gamma.T @ jac
-    mass[block] += link.mass
-    damping[columns] += gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac
-    damping[block] += gyro - gyro.transpose(0, 2, 1) + link.damping
-    stiffness[columns] += (
-        gamma.T @ a_dq - h_eta.transpose(0, 2, 1) @ v_dq - gamma[:3].T @ g_skew @ jac[:, 3:]
+    _add(mass, own, rigid, gamma.T @ jac)
+    _add(mass, own, own, link.mass)
+    _add(damping, own, rigid, gamma.T @ a_dv - h_eta.transpose(0, 2, 1) @ jac)
+    _add(damping, own, own, gyro - gyro.transpose(0, 2, 1) + link.damping)
+    _add(
+        stiffness,
+        own,
+        rigid,
+        gamma.T @ a_dq - h_eta.transpose(0, 2, 1) @ v_dq - gamma[:3].T @ g_skew @ jac[:, 3:],
     )
-    stiffness[block] += link.stiffness + geometric - centrifugal + gyro_dot
-    force[:, eta] += -accel @ gamma + np.einsum("tke,tk->te", h_omega, twist) + g @ gamma[:3]
+    _add(stiffness, own, own, link.stiffness + geometric - centrifugal + gyro_dot)
+    generalised = -accel @ gamma + np.einsum("tke,tk->te", h_omega, twist) + g @ gamma[:3]
+    for local, full in own:
+        force[:, full] += generalised[:, local]
     return mass, damping, stiffness, force

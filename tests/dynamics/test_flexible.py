@@ -343,3 +343,24 @@ def test_rnea_derivatives_leave_the_kinematics_derivatives_of_the_forward_pass(f
                 assert np.array_equal(x, y)
             assert np.array_equal(rnea.v[j].vector, kinematics.v[j].vector)
             assert np.array_equal(rnea.a[j].vector, kinematics.a[j].vector)
+
+
+@pytest.mark.parametrize("eta", [[1, 2, 3, 7, 8], [5, 4, 9], list(range(0, 40, 2))])
+def test_adding_by_runs_of_coordinates_equals_an_indexed_update(eta):
+    """`flexible_link_terms` adds its blocks run by run of η (views) or, for many scattered
+    runs, by one indexed update: both are total[:, R, C] += values."""
+    from flexmm.dynamics.flexible import _add, _runs
+
+    rng = np.random.default_rng(len(eta))
+    eta = np.array(eta)
+    rigid = np.arange(3)
+    total = rng.standard_normal((4, 41, 41))
+    expected = total.copy()
+    for rows, columns in ((rigid, eta), (eta, rigid), (eta, eta)):
+        values = rng.standard_normal((4, len(rows), len(columns)))
+        expected[:, rows[:, None], columns] += values
+        _add(total, _runs(rows), _runs(columns), values)
+    assert np.array_equal(total, expected)
+    starts = [0, *np.flatnonzero(np.diff(eta) != 1) + 1]
+    for (local, full), start in zip(_runs(eta), starts, strict=True):
+        assert local.start == start and np.array_equal(eta[local], np.arange(full.start, full.stop))
