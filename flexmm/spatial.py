@@ -11,6 +11,7 @@ __all__ = [
     "exp6_right_jacobian_many",
     "exponential_block_many",
     "force_cross_many",
+    "quaternion_rotations",
     "skew",
     "skew_many",
 ]
@@ -27,6 +28,23 @@ def cross_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def quaternion_rotations(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of quaternions (N, 4) in Pinocchio's order (x, y, z, w),
+    unnormalised as given: Eigen's ``Quaternion::toRotationMatrix``, term by term in its
+    order, so the same bits as ``pin.XYZQUATToSE3(q).rotation`` (tested) without a call
+    per row."""
+    x, y, z, w = (quaternions[:, k] for k in range(4))
+    tx, ty, tz = 2 * x, 2 * y, 2 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz = tx * x, ty * x, tz * x
+    tyy, tyz, tzz = ty * y, tz * y, tz * z
+    out = np.empty((len(quaternions), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = 1 - (tyy + tzz), txy - twz, txz + twy
+    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = txy + twz, 1 - (txx + tzz), tyz - twx
+    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = txz - twy, tyz + twx, 1 - (txx + tyy)
+    return out
 
 
 def skew_many(v: np.ndarray) -> np.ndarray:

@@ -66,3 +66,13 @@ def test_cross_many_is_numpys_cross_bit_for_bit():
     rng = np.random.default_rng(2)
     a, b = rng.standard_normal((5, 4, 3)), rng.standard_normal((4, 3))
     assert np.array_equal(cross_many(a, b), np.cross(a, b))
+
+
+def test_quaternion_rotations_are_pinocchios_bit_for_bit():
+    from flexmm.spatial import quaternion_rotations
+
+    rng = np.random.default_rng(6)
+    xyzquat = rng.standard_normal((200, 7))
+    xyzquat[:100, 3:] /= np.linalg.norm(xyzquat[:100, 3:], axis=1, keepdims=True)
+    theirs = np.array([pin.XYZQUATToSE3(q).rotation for q in xyzquat])
+    assert np.array_equal(quaternion_rotations(xyzquat[:, 3:]), theirs)

@@ -27,7 +27,7 @@ from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.model.robot import RobotModels
 from flexmm.model.suspension import Suspension
-from flexmm.spatial import exp6_right_jacobian_many
+from flexmm.spatial import exp6_right_jacobian_many, quaternion_rotations
 
 __all__ = ["NominalMotion"]
 
@@ -229,7 +229,7 @@ class NominalMotion:
                 np.zeros((count, 6)),
             )
         poses, twists, _ = self._path_many(np.asarray(times, dtype=float))
-        rotations = np.array([pin.XYZQUATToSE3(p).rotation for p in poses])
+        rotations = quaternion_rotations(poses[:, 3:])
         return rotations, poses[:, :3], twists
 
     def vehicle_twist(self, t: float) -> np.ndarray:
