@@ -192,15 +192,19 @@ class PerturbationModel:
         damping = np.zeros((count, n, n))
         stiffness = np.zeros((count, n, n))
         force = np.zeros((count, n))
-        links: list[dict[str, list[np.ndarray]]] = [
-            {name: [] for name in ("jac", "tw", "ac", "vdq", "adq", "adv", "g", "f")}
-            for _ in self.flexible
-        ]
         model, data, kin = self.model, self.data, self._kin_data
         if other_model is not None:
             model, data, kin = other_model, other_model.createData(), other_model.createData()
         # (``other_model`` has the same joints: the same frames)
         frames = self._link_frames
+        ids = [(item.joint_id, item.elastic_joint_id) for item in self.flexible]
+        links = len(ids)
+        # each flexible link's ∂V/∂q, ∂A/∂q, ∂A/∂q̇, J (link frame), twist, acceleration,
+        # interface wrench and gravity, instant by instant
+        derivatives = np.empty((4, links, count, 6, nv))
+        twists, accelerations, wrenches = (np.empty((links, count, 6)) for _ in range(3))
+        gravity = np.empty((links, count, 3))
+        velocity, acceleration, forces = kin.v, kin.a, data.f
         for k in range(count):
             # (on ``kin``: its forward pass leaves the joints' twists, accelerations and
             # their derivatives as computeForwardKinematicsDerivatives does, the same bits,
@@ -209,43 +213,37 @@ class PerturbationModel:
             mass[k, :nv, :nv] = dtau_da
             damping[k, :nv, :nv] = dtau_dv
             stiffness[k, :nv, :nv] = dtau_dq
-            force[k, :nv] = -pin.rnea(model, data, q[k], v[k], a[k])
-            if not self.flexible:
-                continue
-            for item, store in zip(self.flexible, links, strict=True):
-                jid = item.joint_id
-                # (four new arrays: Pinocchio returns them by value)
-                v_dq, a_dq, a_dv, a_da = pin.getJointAccelerationDerivatives(
+            force[k, :nv] = pin.rnea(model, data, q[k], v[k], a[k])
+            for link, (jid, elastic) in enumerate(ids):
+                derivatives[:, link, k] = pin.getJointAccelerationDerivatives(
                     model, kin, jid, pin.LOCAL
                 )
-                store["jac"].append(a_da)
-                store["vdq"].append(v_dq)
-                store["adq"].append(a_dq)
-                store["adv"].append(a_dv)
-                store["tw"].append(kin.v[jid].vector.copy())
-                store["ac"].append(kin.a[jid].vector.copy())
+                twists[link, k] = velocity[jid].vector
+                accelerations[link, k] = acceleration[jid].vector
                 if frames is None:
-                    store["g"].append(kin.oMi[jid].rotation.T @ self._gravity)
-                store["f"].append(-data.f[item.elastic_joint_id].vector.copy())
+                    gravity[link, k] = kin.oMi[jid].rotation.T @ self._gravity
+                wrenches[link, k] = forces[elastic].vector
+        np.negative(force, out=force)  # −τ of the nominal motion
+        np.negative(wrenches, out=wrenches)  # on the link, from the bodies beyond it
         if frames is not None:
-            for frame, store in zip(frames, links, strict=True):
-                store["g"] = list(frame.in_joint_frame(q, self._gravity))
+            for link, frame in enumerate(frames):
+                gravity[link] = frame.in_joint_frame(q, self._gravity)
         # Pinocchio fills the upper triangle of ∂τ/∂a (the mass matrix) only
         rigid = mass[:, :nv, :nv]
         upper = np.triu(rigid)
         rigid[...] = upper + np.triu(upper, 1).transpose(0, 2, 1)
         kinematics = [
             LinkKinematics(
-                jacobian=np.array(st["jac"]),
-                twist=np.array(st["tw"]),
-                acceleration=np.array(st["ac"]),
-                twist_dq=np.array(st["vdq"]),
-                accel_dq=np.array(st["adq"]),
-                accel_dv=np.array(st["adv"]),
-                gravity=np.array(st["g"]),
-                interface_wrench=np.array(st["f"]),
+                jacobian=derivatives[3, link],
+                twist=twists[link],
+                acceleration=accelerations[link],
+                twist_dq=derivatives[0, link],
+                accel_dq=derivatives[1, link],
+                accel_dv=derivatives[2, link],
+                gravity=gravity[link],
+                interface_wrench=wrenches[link],
             )
-            for st in links
+            for link in range(links)
         ]
         return mass, damping, stiffness, force, kinematics
 
