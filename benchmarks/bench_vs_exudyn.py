@@ -2,7 +2,10 @@
 test: it prints the difference of the two tip-deflection histories, both wall times and
 their ratio (``pip install -e .[bench]`` brings Exudyn).
 
-    python benchmarks/bench_vs_exudyn.py [--elements 8] [--modes 4] [--step 2.5e-3]
+    python benchmarks/bench_vs_exudyn.py [--elements 8] [--modes 4] [--step 2.5e-3] [--repeats 3]
+
+Each code's first run (its build and a simulation) is timed, then ``--repeats`` warm
+simulations of each, the two codes in turn, whose ratios are taken pair by pair.
 
 The problem (Kane, Ryan & Banerjee 1987; Wu & Haug 1988): a uniform beam, L = 8 m,
 EI = 566.7 N m², EA = 5.03e6 N, ρA = 0.2019 kg/m, clamped to a hub of zero radius in the
@@ -58,7 +61,9 @@ from flexmm.studies.spin_up import (
 ABSOLUTE_TOLERANCE = 1e-6  # N, Exudyn's Newton (below)
 
 
-def run_flexmm(elements: int, modes: int, step: float):
+def run_flexmm(elements: int, modes: int, step: float, repeats: int = 0):
+    """The first build and simulate, then ``repeats`` more simulations of the same system:
+    (t, deflection, build s, first simulate s, the repeats' simulate s, coordinates)."""
     from flexmm.dynamics.simulate import simulate
 
     with tempfile.TemporaryDirectory() as folder:
@@ -67,8 +72,13 @@ def run_flexmm(elements: int, modes: int, step: float):
         built = time.perf_counter()
         result = simulate(system)
         done = time.perf_counter()
+        again = []
+        for _ in range(repeats):
+            begin = time.perf_counter()
+            simulate(system)
+            again.append(time.perf_counter() - begin)
     deflection = tip_deflection(result)
-    return result.t, deflection, built - start, done - built, system.perturbation.size
+    return result.t, deflection, built - start, done - built, again, system.perturbation.size
 
 
 def run_exudyn(elements: int, step: float):
@@ -158,9 +168,20 @@ def main() -> None:
     parser.add_argument("--elements", type=int, default=8)
     parser.add_argument("--modes", type=int, default=4)
     parser.add_argument("--step", type=float, default=2.5e-3)
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="warm simulations of each code after its first, alternating (default 3)",
+    )
     args = parser.parse_args()
-    t_f, d_f, build_f, wall_f, n_f = run_flexmm(args.elements, args.modes, args.step)
+    t_f, d_f, build_f, wall_f, _, n_f = run_flexmm(args.elements, args.modes, args.step)
     t_e, d_e, build_e, wall_e, n_e = run_exudyn(args.elements, args.step)
+    # warm runs, the two codes in turn (the machine's speed drifts: a ratio per pair)
+    warm_f, warm_e = [], []
+    for _ in range(args.repeats):
+        warm_f += run_flexmm(args.elements, args.modes, args.step, repeats=1)[4]
+        warm_e.append(run_exudyn(args.elements, args.step)[3])
     d_e_on_f = np.interp(t_f, t_e, d_e)
     difference = np.abs(d_f - d_e_on_f)
     peak = np.abs(d_e).max()
@@ -179,12 +200,20 @@ def main() -> None:
         f"{1e3 * difference.max():.3f} mm ({100 * difference.max() / peak:.2f} % of the peak), "
         f"at 15 s {1e3 * np.interp(T_S, t_f, d_f):.2f} vs {1e3 * np.interp(T_S, t_e, d_e):.2f} mm"
     )
-    print(f"  flexmm   build {build_f:6.3f} s, simulate {wall_f:6.3f} s")
-    print(f"  Exudyn   build {build_e:6.3f} s, simulate {wall_e:6.3f} s")
+    print(f"  flexmm   build {build_f:6.3f} s, simulate {wall_f:6.3f} s (first run)")
+    print(f"  Exudyn   build {build_e:6.3f} s, simulate {wall_e:6.3f} s (first run)")
     print(
-        f"  ratio Exudyn / flexmm: simulate {wall_e / wall_f:5.2f}, "
+        f"  ratio Exudyn / flexmm, first runs: simulate {wall_e / wall_f:5.2f}, "
         f"build + simulate {(build_e + wall_e) / (build_f + wall_f):5.2f}"
     )
+    if warm_f:
+        pairs = np.array(warm_e) / np.array(warm_f)
+        print(
+            f"  warm runs ({args.repeats} pairs, alternating): flexmm simulate median "
+            f"{np.median(warm_f):6.3f} s, Exudyn {np.median(warm_e):6.3f} s; ratio "
+            f"Exudyn / flexmm median {np.median(pairs):5.2f} "
+            f"(pairs {pairs.min():5.2f}-{pairs.max():5.2f})"
+        )
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ the step from its piece's two knots, and C ṽ, K x̃ are applied knot by knot, 
 no matrix of every step is ever formed.
 
 Each step's acceleration is the fixed point of a ← a + P_i (r_k − E_k a), P_i = E⁻¹ at the
-middle of a piece (inverted and condition-checked by the caller), started from the
+middle of a piece (inverted and condition-checked by the caller; held, and applied, in
+single precision: it only preconditions the iteration, whose residual r_k − E_k a is formed
+in double precision, so the fixed point is the same, on half the bytes), started from the
 extrapolation 2a_{k−1} − a_{k−2} and iterated to ‖Δa‖∞ ≤ 1e-13 ‖a‖∞
 (``_flexmm_newmark.TOLERANCE``). E_k differs from P_i⁻¹ by the terms' change over half a
 term interval, so each iteration gains one to two digits and the result is the exact
@@ -40,8 +42,8 @@ Inputs, each C-contiguous float64 unless said (the compiled loop checks their sh
   i = piece[k] to i + 1, where X = w₀ X_i + w₁ X′_i + w₂ X_{i+1} + w₃ X′_{i+1} (the cubic
   Hermite basis; a zero weight's knot is not read);
 * ``force`` (steps, n): F at the steps;
-* ``inverses`` (m, n, n), ``owner`` (pieces,) intp: E⁻¹ at a few pieces' middles; piece
-  i iterates with inverses[owner[i]];
+* ``inverses`` (m, n, n) float32, ``owner`` (pieces,) intp: E⁻¹ at a few pieces' middles;
+  piece i iterates with inverses[owner[i]];
 * ``state`` (4, n): x, v, a of the last step done and the acceleration before it, advanced
   in place; ``h`` the step, ``first`` the first step to do, ``max_iter`` the iterations
   before a step is handed back;

@@ -223,7 +223,8 @@ class PerturbationModel:
                 if frames is None:
                     gravity[link, k] = kin.oMi[jid].rotation.T @ self._gravity
                 wrenches[link, k] = forces[elastic].vector
-        np.negative(force, out=force)  # −τ of the nominal motion
+        rigid_rows = force[:, :nv]
+        np.negative(rigid_rows, out=rigid_rows)  # −τ of the nominal motion
         np.negative(wrenches, out=wrenches)  # on the link, from the bodies beyond it
         if frames is not None:
             for link, frame in enumerate(frames):

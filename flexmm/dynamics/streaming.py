@@ -441,8 +441,8 @@ class _Interpolant:
         self.knots = self.all_knots[i0 : i1 + 1]
         gh, bh2, _, _ = _coefficients(self.h)
         self.nonzero = _nonzero((samples.M, samples.C, samples.K))
-        # in C order, a sample's matrix contiguous (the terms come time-last from their
-        # assembly): the march reads them row by row
+        # in C order, a sample's matrix contiguous (as `PerturbationModel.history` forms
+        # them; a caller's may not be): the march reads them row by row
         effective = np.multiply(samples.C, gh, order="C")
         effective += samples.M
         effective += bh2 * samples.K
