@@ -175,10 +175,13 @@ def _histories(
         for item, length in zip(pert.flexible, lengths, strict=True):
             link = item.link
             nodes = (full[:, item.eta] @ link.psi.T).reshape(steps, -1, 6)  # nodal displacements
-            rotations.append(np.linalg.norm(nodes[:, :, 3:], axis=2).max(axis=1))
-            deflections.append(
-                np.linalg.norm(nodes[:, :, :3], axis=2).max(axis=1) / max(length, 1e-300)
-            )
+            # the largest norm over the nodes as the root of the largest square: the bits of
+            # np.linalg.norm's (x² + y²) + z², its root taken once a step, not once a node
+            squares = nodes * nodes
+            turned = squares[:, :, 3] + squares[:, :, 4] + squares[:, :, 5]
+            moved = squares[:, :, 0] + squares[:, :, 1] + squares[:, :, 2]
+            rotations.append(np.sqrt(turned.max(axis=1)))
+            deflections.append(np.sqrt(moved.max(axis=1)) / max(length, 1e-300))
             link_names.append(link.name)
         labels = np.array(link_names, dtype=object)
         for key, values in (

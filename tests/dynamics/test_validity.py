@@ -59,6 +59,26 @@ def test_the_measures_are_the_largest_values_of_the_coordinates():
     }
 
 
+def test_the_elastic_measures_are_the_largest_nodal_norms_bit_for_bit():
+    """The links' elastic rotation and deflection measures are the largest norm of any FE
+    node's rotation (deflection over the link's length) over the run: np.linalg.norm's."""
+    from flexmm.dynamics.validity import _link_lengths
+
+    system = case_system("S5")
+    result = flexmm.simulate(system)
+    pert = system.perturbation
+    full = np.zeros((len(result.t), pert.n_full))
+    full[:, pert.kept] = result.extra["coordinates"][:, : pert.size]
+    report = linearisation_validity(system, result.t, result.extra["coordinates"])
+    rotation, deflection = [], []
+    for item, length in zip(pert.flexible, _link_lengths(system), strict=True):
+        nodes = (full[:, item.eta] @ item.link.psi.T).reshape(len(result.t), -1, 6)
+        rotation.append(np.linalg.norm(nodes[:, :, 3:], axis=2).max())
+        deflection.append(np.linalg.norm(nodes[:, :, :3], axis=2).max() / length)
+    assert report.measures["elastic_rotation_rad"].value == max(rotation) > 0
+    assert report.measures["deflection_over_length"].value == max(deflection) > 0
+
+
 def test_a_soft_arm_far_beyond_small_deflections_is_a_named_validity_error():
     """E = 1e8 Pa on the paper's tubes: today 2.26 m of tip error on a 1.5 m arm."""
     system = flexmm.build_system(_with_modulus(1e8), flexmm.SystemOptions(flexible=True))
