@@ -55,8 +55,8 @@ cdef inline double _dot(const double* a, const double* b, Py_ssize_t n) noexcept
 
 
 cdef inline double _dot_single(const float* a, const float* b, Py_ssize_t n) noexcept nogil:
-    """a . b in single precision with eight running sums (one AVX register), in a fixed
-    order; for the preconditioner's product, whose rounding only slows the iteration."""
+    """a . b in single precision with eight running sums in a fixed order; for the
+    preconditioner's product, whose rounding only slows the iteration."""
     cdef float s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0
     cdef Py_ssize_t k = 0
     while k + 8 <= n:
