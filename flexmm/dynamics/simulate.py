@@ -43,6 +43,7 @@ from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.batched_kinematics import FrameTranslations, Integrator, supports
 from flexmm.model.spec import MAX_STEPS
 from flexmm.results import SimulationResult
+from flexmm.spatial import quaternion_rotations
 
 __all__ = [
     "Progress",
@@ -210,19 +211,6 @@ def _controller_settings(controller: object) -> dict[str, Any]:
     return out
 
 
-def _rotations(quaternions: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of unit quaternions (N, 4), Pinocchio's (x, y, z, w)."""
-    x, y, z, w = quaternions.T
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=1,
-    )
-
-
 def _rotation_vectors(quaternions: np.ndarray) -> np.ndarray:
     """Rotation vectors (log₃, rad) of unit quaternions (N, 4), (x, y, z, w)."""
     q = quaternions * np.where(quaternions[:, 3:] < 0, -1.0, 1.0)  # w ≥ 0: angle ≤ π
@@ -310,7 +298,7 @@ class _Outputs:
             tip_vehicle = tip_local_cmd
         else:
             base = np.array(configurations[:, :7])  # position, quaternion (x, y, z, w)
-            rotations = _rotations(base[:, 3:7])
+            rotations = quaternion_rotations(base[:, 3:7])
             positions = base[:, :3]
             self.vehicle_pose[start:stop, :3] = positions
             self.vehicle_pose[start:stop, 3:] = _rotation_vectors(base[:, 3:7])
