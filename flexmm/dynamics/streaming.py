@@ -572,22 +572,30 @@ def not_a_knot_slopes(
         slopes: np.ndarray = _slope_map(x)[k0 : k1 + 1] @ y
         return slopes
     band = _band(x)
-    dx = np.diff(x)
-    d0, d1 = x[2] - x[0], x[-1] - x[-3]
-    inv_dx = (1 / dx)[:, None]
+    inv_dx = (1 / np.diff(x))[:, None]
     out = np.empty((k1 - k0 + 1, y.shape[1]))
     width = max(64, _CHUNK // m)
     for lo in range(0, y.shape[1], width):
         hi = min(lo + width, y.shape[1])
         chord = np.diff(y[:, lo:hi], axis=0)
         chord *= inv_dx
-        rhs = np.empty((m, hi - lo))
-        rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
-        rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
-        rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
+        rhs = _slope_rhs(x, chord)
         solved = scipy.linalg.solve_banded((1, 1), band, rhs, overwrite_b=True, check_finite=False)
         out[:, lo:hi] = solved[k0 : k1 + 1]
     return out
+
+
+def _slope_rhs(x: np.ndarray, chord: np.ndarray) -> np.ndarray:
+    """The not-a-knot slope system's right-hand side (m, columns) from the chord slopes
+    δ_i = (y_{i+1} − y_i) / dx_i (m − 1, columns): 3(dx_i δ_{i−1} + dx_{i−1} δ_i) inside, the
+    not-a-knot conditions' at the ends."""
+    dx = np.diff(x)
+    d0, d1 = x[2] - x[0], x[-1] - x[-3]
+    rhs = np.empty((len(x), chord.shape[1]))
+    rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
+    rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
+    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
+    return rhs
 
 
 def _band(x: np.ndarray) -> np.ndarray:
@@ -608,19 +616,13 @@ def _slope_map(x: np.ndarray) -> np.ndarray:
     """W (m × m): the not-a-knot spline's slopes at the knots x are W y (m ≥ 4)."""
     m = len(x)
     dx = np.diff(x)
-    band = _band(x)
-    d0, d1 = x[2] - x[0], x[-1] - x[-3]
     # the right-hand side's map from y: chords δ_i = (y_{i+1} − y_i) / dx_i
     chord = np.zeros((m - 1, m))
     index = np.arange(m - 1)
     chord[index, index + 1] = 1 / dx
     chord[index, index] = -1 / dx
-    rhs = np.empty((m, m))
-    rhs[1:-1] = 3 * (dx[1:, None] * chord[:-1] + dx[:-1, None] * chord[1:])
-    rhs[0] = ((dx[0] + 2 * d0) * dx[1] * chord[0] + dx[0] ** 2 * chord[1]) / d0
-    rhs[-1] = (dx[-1] ** 2 * chord[-2] + (2 * d1 + dx[-1]) * dx[-2] * chord[-1]) / d1
     slopes: np.ndarray = scipy.linalg.solve_banded(
-        (1, 1), band, rhs, overwrite_b=True, check_finite=False
+        (1, 1), _band(x), _slope_rhs(x, chord), overwrite_b=True, check_finite=False
     )
     return slopes
 
