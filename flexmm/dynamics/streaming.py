@@ -42,6 +42,7 @@ With nonlinear terms f(x, v) each step is Newton-iterated as in
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -109,6 +110,7 @@ class Block:
     newton_iterations: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
 class BlockTerms:
     """The terms on a block of grid steps ``t``: F, the feed-forward and the gains at every
     step; the matrices E = M + γh C + βh² K, C and K on the pieces between knots, as their
@@ -126,27 +128,20 @@ class BlockTerms:
         h: the step, s (E's γh and βh²).
         F: (steps, n). feedforward: (steps, joints). gain_q, gain_v: (steps, joints, n).
         nonzero: (n, n) bool: the entries that may be non-zero in any matrix at any knot
-            (the march reads only those), or None: all.
+            (the march reads only those).
     """
 
-    def __init__(
-        self,
-        t: np.ndarray,
-        piece: np.ndarray,
-        weights: np.ndarray,
-        matrices_at_knots: tuple[np.ndarray, ...],
-        widths: np.ndarray | None,
-        h: float,
-        F: np.ndarray,
-        feedforward: np.ndarray,
-        gain_q: np.ndarray,
-        gain_v: np.ndarray,
-        nonzero: np.ndarray | None = None,
-    ):
-        self.t, self.piece, self.weights = t, piece, weights
-        self.nonzero = nonzero
-        self.matrices_at_knots, self.widths, self.h = matrices_at_knots, widths, h
-        self.F, self.feedforward, self.gain_q, self.gain_v = F, feedforward, gain_q, gain_v
+    t: np.ndarray
+    piece: np.ndarray
+    weights: np.ndarray
+    matrices_at_knots: tuple[np.ndarray, ...]
+    widths: np.ndarray | None
+    h: float
+    F: np.ndarray
+    feedforward: np.ndarray
+    gain_q: np.ndarray
+    gain_v: np.ndarray
+    nonzero: np.ndarray
 
     @classmethod
     def at_steps(cls, terms: TermHistory, h: float) -> BlockTerms:
@@ -176,19 +171,7 @@ class BlockTerms:
 
     def with_force(self, force: np.ndarray) -> BlockTerms:
         """The same terms with F replaced (e.g. sensor noise added)."""
-        return BlockTerms(
-            self.t,
-            self.piece,
-            self.weights,
-            self.matrices_at_knots,
-            self.widths,
-            self.h,
-            force,
-            self.feedforward,
-            self.gain_q,
-            self.gain_v,
-            self.nonzero,
-        )
+        return dataclasses.replace(self, F=force)
 
     @property
     def pieces(self) -> int:
@@ -710,7 +693,7 @@ def march(
     state: _State | None = None  # (x, v, a) of the free coordinates at the last step
     before: np.ndarray | None = None  # the free accelerations a step before the last
     # a window's pattern and its free rows' segments (`row_segments`), for its blocks
-    pattern: tuple[np.ndarray | None, tuple[np.ndarray, np.ndarray]] | None = None
+    pattern: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
     for start, given in blocks:
         terms = BlockTerms.at_steps(given, h) if isinstance(given, TermHistory) else given
         count = len(terms.t)
@@ -765,10 +748,7 @@ def march(
                         state = (xs[done][-1], vs[done][-1], accs[done][-1])
                 else:
                     if pattern is None or pattern[0] is not terms.nonzero:
-                        nonzero = terms.nonzero
-                        if nonzero is None:
-                            nonzero = np.ones((n, n), dtype=bool)
-                        pattern = (terms.nonzero, row_segments(_free(nonzero, free)))
+                        pattern = (terms.nonzero, row_segments(_free(terms.nonzero, free)))
                     xs, vs, accs, before = _on_grid(
                         start, _refined, terms, free, f, first, state, before, h, pattern[1]
                     )
