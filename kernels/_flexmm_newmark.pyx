@@ -132,7 +132,7 @@ def march_pieces(
     for matrix in matrices:
         if matrix.shape != (knots, n, n):
             raise ValueError("march_pieces: inconsistent matrices at the knots")
-    cdef Py_ssize_t j, q, p, col, row, it, i, knot, s, off
+    cdef Py_ssize_t j, q, p, row, it, i, knot, s, off
     if row_start.shape[0] != n + 1 or row_start[0] != 0 or row_start[n] != segments.shape[0]:
         raise ValueError("march_pieces: inconsistent row segments")
     for row in range(n):
@@ -203,12 +203,12 @@ def march_pieces(
                 trial[q] = 2.0 * a[q] - before[q]
             tolerance = -1.0
             converged = False
+            inverse = &inverses[owner[i], 0, 0]
             for it in range(max_iter):
                 for row in range(n):
                     residual[row] = rhs[row] - _row_dot(
                         &effective[row, 0], &trial[0], segments, row_start[row], row_start[row + 1]
                     )
-                inverse = &inverses[owner[i], 0, 0]
                 for row in range(n):
                     single[row] = <float>residual[row]
                 for row in range(n):
