@@ -61,24 +61,11 @@ from flexmm.studies.spin_up import (
 ABSOLUTE_TOLERANCE = 1e-6  # N, Exudyn's Newton (below)
 
 
-def run_flexmm(elements: int, modes: int, step: float, repeats: int = 0):
-    """The first build and simulate, then ``repeats`` more simulations of the same system:
-    (t, deflection, build s, first simulate s, the repeats' simulate s, coordinates)."""
-    from flexmm.dynamics.simulate import simulate
-
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        system = spin_up_system(Path(folder), elements, modes, step)
-        built = time.perf_counter()
-        result = simulate(system)
-        done = time.perf_counter()
-        again = []
-        for _ in range(repeats):
-            begin = time.perf_counter()
-            simulate(system)
-            again.append(time.perf_counter() - begin)
-    deflection = tip_deflection(result)
-    return result.t, deflection, built - start, done - built, again, system.perturbation.size
+def timed(function, *args):
+    """(function(*args), wall seconds)."""
+    start = time.perf_counter()
+    out = function(*args)
+    return out, time.perf_counter() - start
 
 
 def run_exudyn(elements: int, step: float):
@@ -175,13 +162,19 @@ def main() -> None:
         help="warm simulations of each code after its first, alternating (default 3)",
     )
     args = parser.parse_args()
-    t_f, d_f, build_f, wall_f, _, n_f = run_flexmm(args.elements, args.modes, args.step)
-    t_e, d_e, build_e, wall_e, n_e = run_exudyn(args.elements, args.step)
-    # warm runs, the two codes in turn (the machine's speed drifts: a ratio per pair)
-    warm_f, warm_e = [], []
-    for _ in range(args.repeats):
-        warm_f += run_flexmm(args.elements, args.modes, args.step, repeats=1)[4]
-        warm_e.append(run_exudyn(args.elements, args.step)[3])
+    from flexmm.dynamics.simulate import simulate
+
+    with tempfile.TemporaryDirectory() as folder:
+        system, build_f = timed(spin_up_system, Path(folder), args.elements, args.modes, args.step)
+        result, wall_f = timed(simulate, system)
+        t_e, d_e, build_e, wall_e, n_e = run_exudyn(args.elements, args.step)
+        # warm runs of the same systems, the two codes in turn (the machine's speed drifts:
+        # a ratio per pair)
+        warm_f, warm_e = [], []
+        for _ in range(args.repeats):
+            warm_f.append(timed(simulate, system)[1])
+            warm_e.append(run_exudyn(args.elements, args.step)[3])
+    t_f, d_f, n_f = result.t, tip_deflection(result), system.perturbation.size
     d_e_on_f = np.interp(t_f, t_e, d_e)
     difference = np.abs(d_f - d_e_on_f)
     peak = np.abs(d_e).max()
