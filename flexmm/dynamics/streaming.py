@@ -65,6 +65,11 @@ from flexmm.dynamics.nonlinear import NonlinearForce
 from flexmm.dynamics.perturbation import TermHistory
 from flexmm.errors import DivergenceError, FlexmmWarning
 
+try:
+    from _flexmm_spline import not_a_knot_slopes as _compiled_slopes
+except ImportError:  # pragma: no cover - only an unbuilt source tree: the NumPy solve below
+    _compiled_slopes = None
+
 __all__ = ["Block", "BlockTerms", "TermStream", "march"]
 
 #: Steps a piece × this = coordinates an inverse of E serves one piece for (`_refined`).
@@ -531,9 +536,10 @@ def not_a_knot_coefficients(
     return _cubic_pieces(x, y, not_a_knot_slopes(x, y, (i0, i1)), i0, out)
 
 
-#: Most knots for which a spline's slopes are one product with the dense map W (s = W y,
-#: BLAS: ~20× faster than the banded solve on a window of 40 knots and 10^5 columns); the
-#: banded solve, O(m) a column instead of O(m²), above (measured: equal near 200).
+#: Most knots for which the NumPy fallback's slopes are one product with the dense map W
+#: (s = W y, BLAS: ~20× faster than the banded solve on a window of 40 knots and 10^5
+#: columns); the banded solve, O(m) a column instead of O(m²), above (measured: equal near
+#: 200).
 DENSE_SLOPES = 200
 
 
@@ -545,15 +551,31 @@ def not_a_knot_slopes(
     m ≥ 4. They solve the tridiagonal system of C² continuity (scipy's ``CubicSpline``, the
     same equations),
     dx_i s_{i−1} + 2(dx_{i−1} + dx_i) s_i + dx_{i−1} s_{i+1} = 3(dx_i δ_{i−1} + dx_{i−1} δ_i),
-    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}. The slopes
-    are linear in y, s = W y: up to `DENSE_SLOPES` knots W (m × m) is solved once and applied
-    as one product; above, one banded solve for all columns, a few columns at a time (kept
-    in cache)."""
+    δ the chord slopes, with a continuous third derivative at x_1 and x_{m−2}.
+
+    Solved by the compiled elimination (``kernels/_flexmm_spline.pyx``, built with the march:
+    O(m) a column, 1.3-12× faster than the NumPy solves, measured on windows of 18-1501
+    knots). Without it, NumPy: the slopes are linear in y, s = W y, so up to `DENSE_SLOPES`
+    knots W (m × m) is solved once and applied as one product; above, one banded solve for
+    all columns, a few columns at a time (kept in cache)."""
     m = len(x)
     k0, k1 = (0, m - 1) if knots is None else knots
+    if _compiled_slopes is not None:
+        out = np.empty((k1 - k0 + 1, y.shape[1]))
+        _compiled_slopes(
+            np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float), k0, k1, out
+        )
+        return out
     if m <= DENSE_SLOPES:
         slopes: np.ndarray = _slope_map(x)[k0 : k1 + 1] @ y
         return slopes
+    return _banded_slopes(x, y, (k0, k1))
+
+
+def _banded_slopes(x: np.ndarray, y: np.ndarray, knots: tuple[int, int]) -> np.ndarray:
+    """`not_a_knot_slopes` by scipy's banded solve (LAPACK), a few columns at a time."""
+    m = len(x)
+    k0, k1 = knots
     band = _band(x)
     inv_dx = (1 / np.diff(x))[:, None]
     out = np.empty((k1 - k0 + 1, y.shape[1]))
