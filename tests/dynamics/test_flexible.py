@@ -323,8 +323,8 @@ def test_B_dot_and_B_ddot_of_material_points_equal_finite_differences(t, flexibl
 
 
 def test_rnea_derivatives_leave_the_kinematics_derivatives_of_the_forward_pass(flexible_s4):
-    """The link terms read each joint's twist, acceleration and their derivatives from the
-    data of computeRNEADerivatives (`PerturbationModel._rigid_many`): they are those of
+    """The link terms read each joint's kinematics derivatives from the data of
+    computeRNEADerivatives (`PerturbationModel._rigid_many`): they are those of
     computeForwardKinematicsDerivatives, bit for bit, at random states."""
     pert = flexible_s4.perturbation
     model = pert.model
@@ -343,6 +343,34 @@ def test_rnea_derivatives_leave_the_kinematics_derivatives_of_the_forward_pass(f
                 assert np.array_equal(x, y)
             assert np.array_equal(rnea.v[j].vector, kinematics.v[j].vector)
             assert np.array_equal(rnea.a[j].vector, kinematics.a[j].vector)
+
+
+def test_the_links_twists_and_accelerations_are_the_jacobians_products(flexible_s4):
+    """`PerturbationModel._rigid_many` forms each link's twist as J v and its acceleration
+    as (∂V/∂q) v + J a, the time derivative of V = J v in the link frame: Pinocchio's own
+    twist and acceleration of the joint, to round-off, at random states."""
+    pert = flexible_s4.perturbation
+    model = pert.model
+    rng = np.random.default_rng(5)
+    count = 6
+    q = np.array(
+        [
+            pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+            for _ in range(count)
+        ]
+    )
+    v, a = rng.standard_normal((2, count, model.nv))
+    *_, kinematics = pert._rigid_many((q, v, a))
+    data = model.createData()
+    for k in range(count):
+        pin.forwardKinematics(model, data, q[k], v[k], a[k])
+        for item, link in zip(pert.flexible, kinematics, strict=True):
+            twist, acceleration = data.v[item.joint_id].vector, data.a[item.joint_id].vector
+            assert np.abs(link.twist[k] - twist).max() <= 1e-14 * np.abs(twist).max()
+            assert (
+                np.abs(link.acceleration[k] - acceleration).max()
+                <= 1e-14 * np.abs(acceleration).max()
+            )
 
 
 @pytest.mark.parametrize("eta", [[1, 2, 3, 7, 8], [5, 4, 9], list(range(0, 40, 2))])
