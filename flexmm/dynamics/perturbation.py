@@ -157,7 +157,7 @@ class PerturbationModel:
         # gravity in each flexible link's joint frame, for all instants at once, where the
         # joints allow (`batched_kinematics`; 7 µs an instant a link through ``kin.oMi``)
         self._link_frames = (
-            [JointFrameVectors(self.model, item.joint_id) for item in self.flexible]
+            JointFrameVectors(self.model, [item.joint_id for item in self.flexible])
             if supports(self.model)
             else None
         )
@@ -233,8 +233,7 @@ class PerturbationModel:
         np.negative(rigid_rows, out=rigid_rows)  # −τ of the nominal motion
         np.negative(wrenches, out=wrenches)  # on the link, from the bodies beyond it
         if frames is not None:
-            for link, frame in enumerate(frames):
-                gravity[link] = frame.in_joint_frame(q, self._gravity)
+            gravity[...] = frames.in_joint_frames(q, self._gravity)
         # Pinocchio fills the upper triangle of ∂τ/∂a (the mass matrix) only
         rigid = mass[:, :nv, :nv]
         upper = np.triu(rigid)

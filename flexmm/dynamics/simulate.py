@@ -421,6 +421,7 @@ def simulate(
         system.spec.simulation.term_step,
         system.trajectory.duration,
         noise=noise,
+        first=first,
     )
     if noise is not None:
         first = _with_noise(first, noise[:1])

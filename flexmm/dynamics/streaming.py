@@ -281,6 +281,8 @@ class TermStream:
         noise: (steps, s) forcing added to the last s rows of F (sensor noise), or None.
         budget: bytes a window of samples or a block of steps may take (about).
         pad: samples beyond a window's intervals on each side.
+        first: ``history(times[:1])`` if the caller has formed it (it sizes the windows;
+            otherwise formed here: a call's fixed cost is ~5 ms for S5).
     """
 
     def __init__(
@@ -293,6 +295,7 @@ class TermStream:
         noise: np.ndarray | None = None,
         budget: float = 12e6,
         pad: int = 10,
+        first: TermHistory | None = None,
     ):
         self.history = history
         self.times = np.asarray(times, dtype=float)
@@ -302,7 +305,10 @@ class TermStream:
         self.noise = noise
         self.budget = float(budget)
         self.pad = int(pad)
-        self._per_sample: dict[str, int] | None = None  # bytes of a field (`_field_bytes`)
+        # bytes of a field at one instant (`_field_bytes`)
+        self._per_sample: dict[str, int] | None = None
+        if first is not None:
+            self._per_sample = {f: getattr(first, f).nbytes for f in _FIELDS}
 
     def _field_bytes(self) -> dict[str, int]:
         """Bytes of each field at one instant (that instant formed once)."""

@@ -22,6 +22,7 @@ Both equal Pinocchio's to round-off (tested for every joint type on random place
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -222,20 +223,30 @@ class FrameTranslations:
 
 
 class JointFrameVectors:
-    """A world-frame vector in the frame of joint ``joint`` (id) of ``model`` over stacks of
-    configurations: ``in_joint_frame(q, w)`` = R(q)ᵀ w, R the joint frame's world rotation
-    (Pinocchio's ``data.oMi[joint].rotation`` after forward kinematics), q (N, nq) →
-    (N, 3). The vector is carried from the world through each joint of the chain, root
-    first: w ← R(q_i)ᵀ R_iᵀ w."""
+    """A world-frame vector in the frames of the joints ``joints`` (ids) of ``model`` over
+    stacks of configurations: ``in_joint_frames(q, w)`` = R_j(q)ᵀ w for each joint j, R_j
+    the joint frame's world rotation (Pinocchio's ``data.oMi[j].rotation`` after forward
+    kinematics), q (N, nq) → (joints, N, 3). The vector is carried from the world through
+    each joint of a chain, root first: w ← R(q_i)ᵀ R_iᵀ w; a joint the chains share is
+    passed once (an arm's links: 6 joint passes instead of 12 for the paper's three)."""
 
-    def __init__(self, model: pin.Model, joint: int):
-        self.chain = _chain(model, joint)[::-1]  # root to joint
+    def __init__(self, model: pin.Model, joints: Sequence[int]):
+        self.joints = [int(j) for j in joints]
+        every = _joints(model)
+        on_chains: set[int] = set()
+        for joint in self.joints:
+            while joint > 0 and joint not in on_chains:
+                on_chains.add(joint)
+                joint = model.parents[joint]
+        # a parent's id is below its children's (Pinocchio's depth-first order): ascending
+        # ids pass each chain root first
+        self.order = [(j, int(model.parents[j]), every[j - 1]) for j in sorted(on_chains)]
 
-    def in_joint_frame(self, q: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    def in_joint_frames(self, q: np.ndarray, vector: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        w = np.broadcast_to(np.asarray(vector, dtype=float), (len(q), 3))
-        for joint in self.chain:
-            w = w @ joint.rotation  # R_iᵀ w, row by row
+        at = {0: np.broadcast_to(np.asarray(vector, dtype=float), (len(q), 3))}
+        for index, parent, joint in self.order:
+            w = at[parent] @ joint.rotation  # R_iᵀ w, row by row
             i = joint.q
             if joint.kind == "revolute":
                 w = _rodrigues(joint.axis, np.cos(q[:, i]), -np.sin(q[:, i]), w)
@@ -244,8 +255,8 @@ class JointFrameVectors:
             elif joint.kind == "floating":
                 conjugate = q[:, i + 3 : i + 7] * np.array([-1.0, -1.0, -1.0, 1.0])
                 w = rotate(conjugate, w)
-        out: np.ndarray = np.array(w)
-        return out
+            at[index] = w
+        return np.array([at[j] for j in self.joints]).reshape(len(self.joints), len(q), 3)
 
 
 def _rodrigues(axis: np.ndarray, c: np.ndarray, s: np.ndarray, p: np.ndarray) -> np.ndarray:

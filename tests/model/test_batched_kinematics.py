@@ -102,10 +102,37 @@ def test_a_world_vector_in_a_joint_frame_is_pinocchios_rotation_transposed():
     qs, _ = _random(model, rng, 30)
     gravity = np.array([0.3, -1.2, -9.81])
     data = model.createData()
-    for joint in (1, 5, 9, model.njoints - 1):
-        ours = JointFrameVectors(model, joint).in_joint_frame(qs, gravity)
+    joints = (1, 5, 9, model.njoints - 1)  # on one chain: the passes they share made once
+    together = JointFrameVectors(model, joints).in_joint_frames(qs, gravity)
+    for joint, ours in zip(joints, together, strict=True):
         theirs = []
         for q in qs:
             pin.forwardKinematics(model, data, q)
             theirs.append(data.oMi[joint].rotation.T @ gravity)
         assert np.abs(ours - np.array(theirs)).max() < 1e-12
+        alone = JointFrameVectors(model, [joint]).in_joint_frames(qs, gravity)[0]
+        assert np.array_equal(alone, ours)
+
+
+def test_world_vectors_in_the_frames_of_two_branches_are_pinocchios():
+    """Joints on two branches of a tree (a shared trunk passed once)."""
+    model = pin.Model()
+    rng = np.random.default_rng(6)
+
+    def placement():
+        return pin.SE3(pin.exp3(rng.standard_normal(3)), rng.standard_normal(3))
+
+    trunk = model.addJoint(0, pin.JointModelFreeFlyer(), placement(), "trunk")
+    left = model.addJoint(trunk, pin.JointModelRZ(), placement(), "left")
+    left = model.addJoint(left, pin.JointModelRUBY(), placement(), "left_end")
+    right = model.addJoint(trunk, pin.JointModelRX(), placement(), "right")
+    qs = np.array(
+        [pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) for _ in range(7)]
+    )
+    gravity = np.array([0.0, 0.0, -9.81])
+    ours = JointFrameVectors(model, [right, left]).in_joint_frames(qs, gravity)
+    data = model.createData()
+    for k, q in enumerate(qs):
+        pin.forwardKinematics(model, data, q)
+        for out, joint in zip(ours, (right, left), strict=True):
+            assert np.abs(out[k] - data.oMi[joint].rotation.T @ gravity).max() < 1e-12
