@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 from flexmm.dynamics.controller import JointCommand
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
+from flexmm.model.batched_kinematics import eigen_quaternion_sign, floating_integrate
 from flexmm.model.robot import RobotModels
 from flexmm.model.suspension import Suspension
 from flexmm.spatial import exp6_right_jacobian_many, quaternion_rotations
@@ -61,6 +62,7 @@ class QuasiStaticVehiclePath:
         edges = [0.0, *([duration] if 0 < duration < t_end else []), t_end]
         q = vehicle_equilibrium(models, suspension, trajectory(0.0)[0])
         self._m0 = pin.XYZQUATToSE3(q[:7])
+        self._q0 = pin.SE3ToXYZQUAT(self._m0)
         pieces = []
         for lo, hi in itertools.pairwise(edges):
             # after the motion the command holds still, and so does the equilibrium
@@ -96,7 +98,11 @@ class QuasiStaticVehiclePath:
     def poses(self, times: np.ndarray) -> np.ndarray:
         """Poses (N, 7: xyz + quaternion) at every time."""
         xi = self._spline(np.clip(np.asarray(times, dtype=float), 0.0, self._t_end))
-        return np.array([pin.SE3ToXYZQUAT(self._m0 * pin.exp6(row)) for row in xi])
+        # M₀ exp₆(ξ) for every row at once (pin.SE3ToXYZQUAT(M₀ * pin.exp6(ξ)) a row was
+        # 5 µs), the quaternion's sign the one Eigen's matrix conversion gives
+        poses = floating_integrate(np.broadcast_to(self._q0, (len(xi), 7)), xi)
+        poses[:, 3:] *= eigen_quaternion_sign(poses[:, 3:])[:, None]
+        return poses
 
     def many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Poses (N, 7), twists (N, 6) and accelerations (N, 6) at every time."""

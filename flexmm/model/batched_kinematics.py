@@ -34,6 +34,7 @@ __all__ = [
     "FrameTranslations",
     "Integrator",
     "JointFrameVectors",
+    "eigen_quaternion_sign",
     "floating_integrate",
     "integrate_many",
     "supports",
@@ -174,6 +175,19 @@ def floating_integrate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     norm2 = np.einsum("ij,ij->i", product, product)
     out[:, 3:7] = product * ((3 - norm2) / 2)[:, None]  # Pinocchio's first-order normalise
     return out
+
+
+def eigen_quaternion_sign(quaternions: np.ndarray) -> np.ndarray:
+    """±1 (N,): the sign that makes each quaternion (N, 4), (x, y, z, w), the one Eigen's
+    rotation-matrix conversion returns for its rotation (``pin.SE3ToXYZQUAT``): w > 0
+    where the matrix's trace 4w² − 1 (unit q) is positive; else the component of the largest
+    diagonal entry, m_ii = 2(q_i² + w²) − 1, positive (ties to the first, as Eigen)."""
+    x2, y2, z2, w2 = (quaternions[:, k] ** 2 for k in range(4))
+    i = np.where(y2 > x2, 1, 0)
+    i = np.where(z2 > np.where(i == 1, y2, x2), 2, i)
+    rows = np.arange(len(quaternions))
+    lead = np.where(4 * w2 - (x2 + y2 + z2 + w2) > 0, quaternions[:, 3], quaternions[rows, i])
+    return np.where(lead < 0, -1.0, 1.0)
 
 
 def _quaternion_product(p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -87,6 +87,17 @@ def test_quasi_static_vehicle_path_has_consistent_rates(suspension_system):
     np.testing.assert_allclose(path(t)[2], accel, rtol=1e-3, atol=1e-7)
 
 
+def test_the_vehicle_poses_are_the_path_exponential_from_its_first_pose(suspension_system):
+    """Batched poses M₀ exp₆(ξ(t)) equal Pinocchio's, row by row, sign of the quaternion
+    included (as ``pin.SE3ToXYZQUAT`` gives it)."""
+    path = suspension_system.nominal.vehicle_path
+    times = np.linspace(-0.1, 3.2, 67)
+    xi = path._spline(np.clip(times, 0.0, path._t_end))
+    theirs = np.array([pin.SE3ToXYZQUAT(path._m0 * pin.exp6(row)) for row in xi])
+    ours = path.poses(times)
+    assert np.abs(ours - theirs).max() < 1e-14
+
+
 def test_quasi_static_path_is_in_equilibrium(suspension_system):
     """At each instant the nominal vehicle pose balances gravity with the springs."""
     nominal = suspension_system.nominal

@@ -10,6 +10,7 @@ import pytest
 from flexmm.model.batched_kinematics import (
     FrameTranslations,
     JointFrameVectors,
+    eigen_quaternion_sign,
     integrate_many,
     supports,
 )
@@ -136,3 +137,17 @@ def test_world_vectors_in_the_frames_of_two_branches_are_pinocchios():
         pin.forwardKinematics(model, data, q)
         for out, joint in zip(ours, (right, left), strict=True):
             assert np.abs(out[k] - data.oMi[joint].rotation.T @ gravity).max() < 1e-12
+
+
+def test_the_quaternion_sign_is_eigens_matrix_conversion():
+    """q times its sign is the quaternion ``pin.SE3ToXYZQUAT`` returns for q's rotation,
+    on rotations of every size (each branch of Eigen's conversion) and both signs."""
+    rng = np.random.default_rng(7)
+    quaternions = rng.standard_normal((4000, 4))
+    quaternions /= np.linalg.norm(quaternions, axis=1)[:, None]
+    ours = quaternions * eigen_quaternion_sign(quaternions)[:, None]
+    theirs = np.array(
+        [pin.SE3ToXYZQUAT(pin.XYZQUATToSE3(np.r_[0.0, 0.0, 0.0, q]))[3:] for q in quaternions]
+    )
+    assert np.abs(ours - theirs).max() < 1e-12
+    assert (quaternions[:, 3] < 0).any() and (4 * quaternions[:, 3] ** 2 - 1 < 0).any()
