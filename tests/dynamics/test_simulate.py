@@ -84,3 +84,25 @@ def test_the_batched_kinematics_give_the_per_step_pinocchio_run(monkeypatch):
     coordinates = per_step.extra["coordinates"]
     scale = np.abs(coordinates).max()
     assert np.abs(batched.extra["coordinates"] - coordinates).max() <= 1e-12 * scale
+
+
+def test_the_run_metadata_holds_the_spec_as_asdict_gives_it(s1_system):
+    """The metadata's spec is the spec's fields, recursively, as JSON values: what
+    ``dataclasses.asdict`` gives (converted to JSON types), without its deep copy."""
+    import dataclasses
+    import json
+
+    from flexmm.dynamics.simulate import run_metadata
+
+    def plain(value):
+        if isinstance(value, dict):
+            return {str(k): plain(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        return str(value) if hasattr(value, "__fspath__") else value
+
+    meta = run_metadata(s1_system, "perturbation", 2e-3)
+    expected = plain(dataclasses.asdict(s1_system.spec))
+    if s1_system.spec.model.urdf_text is not None:
+        expected["model"]["urdf_text"] = None
+    assert json.dumps(meta["spec"], sort_keys=True) == json.dumps(expected, sort_keys=True)
