@@ -92,6 +92,52 @@ cdef inline double _row_dot(
     return total
 
 
+cdef inline double _row_damping_stiffness(
+    const double* c0,
+    const double* c0s,
+    const double* c1,
+    const double* c1s,
+    const double* k0,
+    const double* k0s,
+    const double* k1,
+    const double* k1s,
+    const double* vp,
+    const double* xp,
+    const double[::1] w,
+    const Py_ssize_t[:, ::1] segments,
+    Py_ssize_t s0,
+    Py_ssize_t s1,
+) noexcept nogil:
+    """Σ_p w_p (C_p ṽ + K_p x̃) of one row (C_p, K_p the row's values and slopes at the
+    piece's two knots) over the row's segments, in one pass: each entry's eight terms
+    summed first, then into two running sums (even and odd entries) in a fixed order."""
+    cdef double w0 = w[0], w1 = w[1], w2 = w[2], w3 = w[3]
+    cdef double even = 0.0, odd = 0.0, v, x
+    cdef Py_ssize_t s, k, c1_
+    for s in range(s0, s1):
+        k = segments[s, 0]
+        c1_ = segments[s, 1]
+        while k + 2 <= c1_:
+            v = vp[k]
+            x = xp[k]
+            even += (
+                w0 * (c0[k] * v + k0[k] * x) + w1 * (c0s[k] * v + k0s[k] * x)
+            ) + (w2 * (c1[k] * v + k1[k] * x) + w3 * (c1s[k] * v + k1s[k] * x))
+            v = vp[k + 1]
+            x = xp[k + 1]
+            odd += (
+                w0 * (c0[k + 1] * v + k0[k + 1] * x) + w1 * (c0s[k + 1] * v + k0s[k + 1] * x)
+            ) + (w2 * (c1[k + 1] * v + k1[k + 1] * x) + w3 * (c1s[k + 1] * v + k1s[k + 1] * x))
+            k += 2
+        if k < c1_:
+            v = vp[k]
+            x = xp[k]
+            even += (
+                w0 * (c0[k] * v + k0[k] * x) + w1 * (c0s[k] * v + k0s[k] * x)
+            ) + (w2 * (c1[k] * v + k1[k] * x) + w3 * (c1s[k] * v + k1s[k] * x))
+    return even + odd
+
+
 def march_pieces(
     tuple matrices,
     const Py_ssize_t[::1] row_start,
@@ -132,7 +178,7 @@ def march_pieces(
     for matrix in matrices:
         if matrix.shape != (knots, n, n):
             raise ValueError("march_pieces: inconsistent matrices at the knots")
-    cdef Py_ssize_t j, q, p, row, it, i, knot, s, off
+    cdef Py_ssize_t j, q, row, it, i, s, off
     if row_start.shape[0] != n + 1 or row_start[0] != 0 or row_start[n] != segments.shape[0]:
         raise ValueError("march_pieces: inconsistent row segments")
     for row in range(n):
@@ -159,8 +205,6 @@ def march_pieces(
     cdef double c2 = 0.5 * h  # (1 - gamma) h
     cdef double weight, change, largest, tolerance
     cdef bint converged
-    cdef const double* damping
-    cdef const double* stiffness
     cdef const float* inverse
     single_array = np.empty(n, dtype=np.float32)
     cdef float[::1] single = single_array
@@ -180,24 +224,26 @@ def march_pieces(
             for q in range(n):
                 xp[q] = x[q] + h * v[q] + c1 * a[q]
                 vp[q] = v[q] + c2 * a[q]
-            # r = F - C v~ - K x~, C and K applied knot by knot (never formed)
+            # r = F - C v~ - K x~, C and K applied from their knots' rows (never formed)
             for q in range(n):
                 rhs[q] = force[j, q]
-            for p in range(4):
-                weight = weights[j, p]
-                if weight == 0.0:
-                    continue
-                knot = i + p // 2
-                if p % 2 == 0:
-                    damping = &c_y[knot, 0, 0]
-                    stiffness = &k_y[knot, 0, 0]
-                else:
-                    damping = &c_s[knot, 0, 0]
-                    stiffness = &k_s[knot, 0, 0]
+            if weights[j, 1] == 0.0 and weights[j, 2] == 0.0 and weights[j, 3] == 0.0:
+                # a knot a step: only its values (w0) are read
                 for row in range(n):
-                    rhs[row] -= weight * (
-                        _row_dot(damping + row * n, &vp[0], segments, row_start[row], row_start[row + 1])
-                        + _row_dot(stiffness + row * n, &xp[0], segments, row_start[row], row_start[row + 1])
+                    off = row * n
+                    rhs[row] -= weights[j, 0] * (
+                        _row_dot(&c_y[i, 0, 0] + off, &vp[0], segments, row_start[row], row_start[row + 1])
+                        + _row_dot(&k_y[i, 0, 0] + off, &xp[0], segments, row_start[row], row_start[row + 1])
+                    )
+            else:
+                for row in range(n):
+                    off = row * n
+                    rhs[row] -= _row_damping_stiffness(
+                        &c_y[i, 0, 0] + off, &c_s[i, 0, 0] + off,
+                        &c_y[last, 0, 0] + off, &c_s[last, 0, 0] + off,
+                        &k_y[i, 0, 0] + off, &k_s[i, 0, 0] + off,
+                        &k_y[last, 0, 0] + off, &k_s[last, 0, 0] + off,
+                        &vp[0], &xp[0], weights[j], segments, row_start[row], row_start[row + 1],
                     )
             for q in range(n):
                 trial[q] = 2.0 * a[q] - before[q]
