@@ -545,9 +545,9 @@ def _check_finite(label: str, array: np.ndarray) -> None:
 
 
 def _check_increasing(t: np.ndarray) -> None:
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        i = int(np.argmax(steps <= 0))
+    # a boolean of the history, not a float temporary (a 10-minute run: 0.3 MB, not 2.4)
+    if not np.all(t[1:] > t[:-1]):
+        i = int(np.argmax(~(t[1:] > t[:-1])))
         raise ResultsError(
             f"SimulationResult.t: expected strictly increasing times, got "
             f"t[{i + 1}] = {t[i + 1]!r} s after t[{i}] = {t[i]!r} s"
@@ -557,7 +557,11 @@ def _check_increasing(t: np.ndarray) -> None:
 def _check_tip_error(position: np.ndarray, position_cmd: np.ndarray, error: np.ndarray) -> None:
     # Catches the classic slips: an error stored in mm, or measured in the vehicle frame.
     eps = max(np.finfo(a.dtype).eps for a in (position, position_cmd, error))
-    scale = 1.0 + float(max(np.max(np.abs(position)), np.max(np.abs(position_cmd))))
+    scale = 1.0 + max(  # chunk by chunk: no |position| of the whole history (7 MB at 10 min)
+        float(np.max(np.abs(a[rows]), initial=0.0))
+        for a in (position, position_cmd)
+        for rows in _row_chunks(len(a))
+    )
     worst: tuple[float, int, Any] | None = None  # (deviation, sample, expected)
     for rows in _row_chunks(len(error)):  # no temporaries of the whole history
         expected = np.linalg.norm(
