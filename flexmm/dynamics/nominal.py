@@ -97,7 +97,9 @@ class QuasiStaticVehiclePath:
 
     def poses(self, times: np.ndarray) -> np.ndarray:
         """Poses (N, 7: xyz + quaternion) at every time."""
-        xi = self._spline(np.clip(np.asarray(times, dtype=float), 0.0, self._t_end))
+        return self._poses(self._spline(np.clip(np.asarray(times, dtype=float), 0.0, self._t_end)))
+
+    def _poses(self, xi: np.ndarray) -> np.ndarray:
         # M₀ exp₆(ξ) for every row at once (pin.SE3ToXYZQUAT(M₀ * pin.exp6(ξ)) a row was
         # 5 µs), the quaternion's sign the one Eigen's matrix conversion gives
         poses = floating_integrate(np.broadcast_to(self._q0, (len(xi), 7)), xi)
@@ -109,24 +111,24 @@ class QuasiStaticVehiclePath:
         times = np.asarray(times, dtype=float)
         clipped = np.clip(times, 0.0, self._t_end)
         xi = self._spline(clipped)
-        poses = self.poses(times)
+        poses = self._poses(xi)
         xid, xidd = self._spline(clipped, 1), self._spline(clipped, 2)
         d = self._delta
         xi_plus = self._spline(np.clip(clipped + d, 0.0, self._t_end))
         xi_minus = self._spline(np.clip(clipped - d, 0.0, self._t_end))
-        twists = np.zeros((len(times), 6))
-        accels = np.zeros((len(times), 6))
         # one batched call for the three stacks (the per-call cost dominates for one instant,
         # as the nonlinear reference asks at every RK4 stage)
         count = len(times)
         stacked = exp6_right_jacobian_many(np.concatenate([xi, xi_plus, xi_minus]))
         jac = stacked[:count]
         jac_rate = (stacked[count : 2 * count] - stacked[2 * count :]) / (2 * d)
-        for k in range(len(times)):
-            if times[k] < 0.0 or times[k] > self._t_end:
-                continue
-            twists[k] = jac[k] @ xid[k]
-            accels[k] = jac[k] @ xidd[k] + jac_rate[k] @ xid[k]
+        # V = J_r(ξ) ξ̇ and its rate J_r ξ̈ + J̇_r ξ̇, all instants at once (a product an
+        # instant was 3 µs); at rest before the start and after the end
+        twists = (jac @ xid[:, :, None])[:, :, 0]
+        accels = (jac @ xidd[:, :, None] + jac_rate @ xid[:, :, None])[:, :, 0]
+        outside = (times < 0.0) | (times > self._t_end)
+        twists[outside] = 0.0
+        accels[outside] = 0.0
         return poses, twists, accels
 
 

@@ -6,6 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from flexmm.spatial import exp6_right_jacobian_many
+
 TIMES = (0.0, 0.4, 1.1, 1.7, 2.3)
 
 
@@ -96,6 +98,28 @@ def test_the_vehicle_poses_are_the_path_exponential_from_its_first_pose(suspensi
     theirs = np.array([pin.SE3ToXYZQUAT(path._m0 * pin.exp6(row)) for row in xi])
     ours = path.poses(times)
     assert np.abs(ours - theirs).max() < 1e-14
+
+
+def test_the_vehicle_twists_are_the_right_jacobian_products_at_every_instant(suspension_system):
+    """Batched V = J_r(ξ) ξ̇ and V̇ = J_r ξ̈ + J̇_r ξ̇ equal the product instant by instant
+    (J̇_r by its central difference, as the path forms it), and the vehicle is at rest
+    before the start and after the end."""
+    path = suspension_system.nominal.vehicle_path
+    times = np.linspace(-0.1, 3.2, 67)
+    _, twists, accels = path.many(times)
+    d = path._delta
+    for k, t in enumerate(times):
+        if t < 0.0 or t > path._t_end:
+            assert not twists[k].any() and not accels[k].any()
+            continue
+        xi, xid, xidd = (path._spline(t, order) for order in (0, 1, 2))
+        jac = exp6_right_jacobian_many(xi[None])[0]
+        rate = exp6_right_jacobian_many(
+            np.array([path._spline(min(t + d, path._t_end)), path._spline(max(t - d, 0.0))])
+        )
+        jac_rate = (rate[0] - rate[1]) / (2 * d)
+        np.testing.assert_allclose(twists[k], jac @ xid, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(accels[k], jac @ xidd + jac_rate @ xid, rtol=0, atol=1e-13)
 
 
 def test_quasi_static_path_is_in_equilibrium(suspension_system):
