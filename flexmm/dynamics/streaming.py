@@ -188,13 +188,19 @@ class BlockTerms:
         """E at the middle of the pieces ``pieces`` (len, n, n): the Hermite form at ½,
         ½ (E_i + E_{i+1}) + w/8 (E′_i − E′_{i+1}) (a knot a step: E there)."""
         values, slopes = self.matrices_at_knots[:2]
+        pieces = np.asarray(pieces)
         if self.widths is None:
             return cast(np.ndarray, values[pieces])
-        quarter_half = 0.25 * (0.5 * self.widths[pieces, None, None])
+        here: np.ndarray | slice = pieces
+        after: np.ndarray | slice = pieces + 1
+        first, count = (int(pieces[0]), len(pieces)) if len(pieces) else (0, 0)
+        if count and np.array_equal(pieces, np.arange(first, first + count)):
+            # consecutive pieces (an inverse a piece): views, not four indexed copies
+            here, after = slice(first, first + count), slice(first + 1, first + 1 + count)
+        quarter_half = 0.25 * (0.5 * self.widths[here, None, None])
         return cast(
             np.ndarray,
-            0.5 * (values[pieces] + values[pieces + 1])
-            + quarter_half * (slopes[pieces] - slopes[pieces + 1]),
+            0.5 * (values[here] + values[after]) + quarter_half * (slopes[here] - slopes[after]),
         )
 
     def _evaluate(self, index: int, rows: np.ndarray | slice, steps: slice) -> np.ndarray:

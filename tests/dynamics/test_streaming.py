@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicHermiteSpline
 
 from flexmm.dynamics.integrator import integrate_history
 from flexmm.dynamics.simulate import simulate, static_equilibrium, term_history
@@ -161,6 +162,26 @@ def test_without_the_compiled_loop_the_march_warns_and_uses_numpy(s5, monkeypatc
     assert np.array_equal(fallback, reference)
     with pytest.raises(ModuleNotFoundError, match="pip install"):
         _run(s5, solver="refined")
+
+
+def test_e_at_the_middle_of_its_pieces_is_the_hermite_form_at_one_half(s5):
+    """`BlockTerms.middle`, whose E the preconditioner inverts, is the knots' cubic Hermite
+    interpolant at each piece's middle (scipy's CubicHermiteSpline), for consecutive pieces
+    (read as views), every third piece and pieces in any order (read by index)."""
+    step = s5.spec.simulation.step
+    times = np.arange(round(s5.t_end / step) + 1) * step
+    stream = TermStream(
+        s5.perturbation.history, times, s5.spec.simulation.term_step, s5.trajectory.duration
+    )
+    for _, terms in stream.blocks():
+        values, slopes = terms.matrices_at_knots[:2]
+        knots = np.concatenate([[0.0], np.cumsum(terms.widths)])
+        spline = CubicHermiteSpline(knots, values, slopes, axis=0)
+        pieces = terms.pieces
+        for chosen in (np.arange(pieces), np.arange(0, pieces, 3), np.arange(pieces)[::-1]):
+            theirs = spline(knots[chosen] + 0.5 * terms.widths[chosen])
+            ours = terms.middle(chosen)
+            assert np.abs(ours - theirs).max() <= 1e-12 * np.abs(theirs).max()
 
 
 def test_block_terms_are_the_terms_spline_at_every_step(s5):
