@@ -198,10 +198,14 @@ class BlockTerms:
             # consecutive pieces (an inverse a piece): views, not four indexed copies
             here, after = slice(first, first + count), slice(first + 1, first + 1 + count)
         quarter_half = 0.25 * (0.5 * self.widths[here, None, None])
-        return cast(
-            np.ndarray,
-            0.5 * (values[here] + values[after]) + quarter_half * (slopes[here] - slopes[after]),
-        )
+        # the same operations as 0.5 (E_i + E_{i+1}) + q (E'_i − E'_{i+1}), in place: two
+        # temporaries of the pieces' matrices, not five
+        out: np.ndarray = np.add(values[here], values[after])
+        out *= 0.5
+        change = np.subtract(slopes[here], slopes[after])
+        change *= quarter_half
+        out += change
+        return out
 
     def _evaluate(self, index: int, rows: np.ndarray | slice, steps: slice) -> np.ndarray:
         """Matrix ``index`` (0 E, 1 C, 2 K), its rows ``rows``, at the steps ``steps``:
