@@ -903,7 +903,12 @@ def _main(argv: list[str] | None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
-            return args.func(args)
+            try:
+                return args.func(args)
+            except Exception as exc:
+                if _caused_by_interrupt(exc):  # `main` answers it
+                    raise KeyboardInterrupt from exc
+                raise
         except ValidityError as exc:
             if args.debug:
                 raise
@@ -937,6 +942,20 @@ def _main(argv: list[str] | None) -> int:
                 file=sys.stderr,
             )
             return EXIT_INTERNAL
+
+
+def _caused_by_interrupt(error: BaseException) -> bool:
+    """Whether a Ctrl-C is among the causes of ``error``: an extension module whose
+    initialisation it cut short raises ``ImportError: initialization failed`` from it
+    (pybind11's, e.g. scipy.optimize's HiGHS during the heavy imports)."""
+    seen: set[int] = set()
+    cause: BaseException | None = error
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
 
 
 def run() -> None:

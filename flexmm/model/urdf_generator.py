@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 
 from flexmm.model.arm_description import ArmDescription, MassProperties
 from flexmm.model.dh import dh_fixed_part
+from flexmm.model.urdf_reader import load_yourdfpy
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -222,7 +223,8 @@ def _build_robot(arm: ArmDescription) -> yourdfpy.Robot:
 
 def arm_urdf_string(arm: ArmDescription) -> str:
     """The URDF text of ``arm`` (deterministic: the same description gives the same bytes)."""
-    import yourdfpy  # on first use (module docstring)
+    load_yourdfpy()  # on first use (module docstring)
+    import yourdfpy
 
     urdf = yourdfpy.URDF(robot=_build_robot(arm), build_scene_graph=False, load_meshes=False)
     # yourdfpy's write_xml_string drops its keyword arguments; pretty-print the tree here.

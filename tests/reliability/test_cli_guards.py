@@ -185,3 +185,35 @@ def test_a_ctrl_c_swallowed_by_a_finaliser_still_ends_the_run_with_130():
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr and "not interrupted" not in done.stderr
     assert done.stderr.strip().endswith("flexmm: interrupted")
+
+
+def test_an_error_a_ctrl_c_caused_ends_the_run_with_130(monkeypatch, capsys):
+    """A Ctrl-C inside an extension module's initialisation reaches the program as
+    ``ImportError: initialization failed`` raised from the KeyboardInterrupt (pybind11's
+    modules, e.g. scipy.optimize's HiGHS, during the heavy imports): interrupted, not an
+    internal error."""
+    import flexmm.cli as cli
+
+    def cut_short(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise ImportError("initialization failed") from interrupt
+
+    monkeypatch.setattr(cli, "_cmd_run", cut_short)
+    assert main(["run", "S5", "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "flexmm: interrupted"
+
+
+def test_an_error_with_no_ctrl_c_among_its_causes_is_still_an_internal_error(monkeypatch, capsys):
+    import flexmm.cli as cli
+
+    def broken(args):
+        try:
+            raise KeyError("x")
+        except KeyError as error:
+            raise ImportError("initialization failed") from error
+
+    monkeypatch.setattr(cli, "_cmd_run", broken)
+    assert main(["run", "S5", "--quiet"]) == 1
+    assert "internal error: ImportError" in capsys.readouterr().err
