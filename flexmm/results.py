@@ -546,8 +546,9 @@ def _check_finite(label: str, array: np.ndarray) -> None:
 
 def _check_increasing(t: np.ndarray) -> None:
     # a boolean of the history, not a float temporary (a 10-minute run: 0.3 MB, not 2.4)
-    if not np.all(t[1:] > t[:-1]):
-        i = int(np.argmax(~(t[1:] > t[:-1])))
+    rising = t[1:] > t[:-1]
+    if not rising.all():
+        i = int(np.argmin(rising))
         raise ResultsError(
             f"SimulationResult.t: expected strictly increasing times, got "
             f"t[{i + 1}] = {t[i + 1]!r} s after t[{i}] = {t[i]!r} s"

@@ -39,16 +39,17 @@ def load_yourdfpy() -> None:
     try:
         import yourdfpy  # noqa: F401  (the import is what is wanted)
     except Exception:
-        if _interrupt_swallowed_by_trimesh():
-            _forget_yourdfpy_and_trimesh()
-            raise KeyboardInterrupt from None
-        raise
-    if _interrupt_swallowed_by_trimesh():
-        _forget_yourdfpy_and_trimesh()
-        raise KeyboardInterrupt
+        if not _interrupt_swallowed_by_trimesh():
+            raise
+    else:
+        if not _interrupt_swallowed_by_trimesh():
+            return
+    for name in _yourdfpy_and_trimesh_modules():
+        del sys.modules[name]
+    raise KeyboardInterrupt
 
 
-def _trimesh_modules() -> list[str]:
+def _yourdfpy_and_trimesh_modules() -> list[str]:
     return [name for name in sys.modules if name.split(".")[0] in ("trimesh", "yourdfpy")]
 
 
@@ -58,7 +59,7 @@ def _interrupt_swallowed_by_trimesh() -> bool:
     wrapper = getattr(sys.modules.get("trimesh.exceptions"), "ExceptionWrapper", None)
     if wrapper is None:
         return False
-    for name in _trimesh_modules():
+    for name in _yourdfpy_and_trimesh_modules():
         for value in list(vars(sys.modules[name]).values()):
             # (the placeholder raises on any attribute: read its record past that)
             if type(value) is wrapper:
@@ -66,11 +67,6 @@ def _interrupt_swallowed_by_trimesh() -> bool:
                 if isinstance(kind, type) and issubclass(kind, KeyboardInterrupt):
                     return True
     return False
-
-
-def _forget_yourdfpy_and_trimesh() -> None:
-    for name in _trimesh_modules():
-        del sys.modules[name]
 
 
 def read_urdf(path: str | Path, text: str | None = None, *, warn: bool = True) -> yourdfpy.Robot:
