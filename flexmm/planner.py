@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from flexmm.dynamics.system import RobotSystem
 from flexmm.dynamics.trajectory import JointTrajectory
@@ -82,6 +81,9 @@ class CorrectedTrajectory(JointTrajectory):
         self.duration = reference.duration
         self.n_joints = reference.n_joints
         self._t1 = float(times[-1])
+        # imported where used: scipy.interpolate brings scipy.optimize (19.5 MB resident)
+        from scipy.interpolate import CubicSpline
+
         self._spline = CubicSpline(times, delta, axis=0, bc_type="clamped")
 
     def __call__(self, t: float):

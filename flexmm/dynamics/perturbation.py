@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline, interp1d
 
 from flexmm.dynamics.controller import Controller, SensorFeedback
 from flexmm.dynamics.coordinates import CoordinateLayout
@@ -95,6 +94,8 @@ class TermHistory:
         stacked = np.concatenate(
             [getattr(self, n).reshape(len(self.t), -1) for n in varying], axis=1
         )
+        from scipy.interpolate import CubicSpline, interp1d  # (scipy.optimize with it: 19.5 MB)
+
         out = np.empty((len(times), stacked.shape[1]))
         for lo, hi in itertools.pairwise(edges):
             inside = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)

@@ -70,7 +70,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
-import scipy.optimize
 from numpy.typing import ArrayLike
 
 from flexmm.dynamics.equilibrium import vehicle_equilibrium
@@ -236,6 +235,8 @@ def rigid_vehicle_modes(
 
 def _dominant(modes: np.ndarray, mass: np.ndarray) -> tuple[str, ...]:
     """The shape assignment (module docstring, 1): one coordinate per mode."""
+    import scipy.optimize  # (scipy.optimize, 17 MB resident: only where used)
+
     share = modes * (mass @ modes)  # kinetic-energy share, coordinate x mode
     coordinate, mode = scipy.optimize.linear_sum_assignment(share, maximize=True)
     names = [""] * modes.shape[1]

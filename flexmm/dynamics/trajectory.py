@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import CubicSpline
 
 from flexmm.errors import SpecError
 
@@ -148,6 +147,9 @@ class SampledTrajectory(JointTrajectory):
         self._t0, self._t1 = sample_times[0], sample_times[-1]
         self.duration = float(sample_times[-1])
         self.n_joints = angles.shape[1]
+        # imported where used: scipy.interpolate brings scipy.optimize (19.5 MB resident)
+        from scipy.interpolate import CubicSpline
+
         self._spline = CubicSpline(sample_times, angles, axis=0, bc_type="clamped")
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

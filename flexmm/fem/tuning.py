@@ -66,7 +66,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from flexmm.errors import FlexmmWarning, ModelError
 from flexmm.fem.beam import Beam
@@ -468,6 +467,8 @@ def _search_com_mass(
 
 def _best_of(function: Callable[[float], float], low: float, high: float) -> float:
     """Minimiser of a convex ``function`` on [low, high] (bounded Brent, ends included)."""
+    from scipy.optimize import minimize_scalar  # (scipy.optimize, 17 MB resident: only where used)
+
     result = minimize_scalar(
         function, bounds=(low, high), method="bounded", options={"xatol": 1e-12 * high}
     )
