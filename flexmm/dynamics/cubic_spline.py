@@ -80,7 +80,8 @@ class PiecewiseCubic:
             out = (3 * c[:, 0] * d + 2 * c[:, 1]) * d + c[:, 2]
         else:
             out = 6 * c[:, 0] * d + 2 * c[:, 1]
-        return out.reshape(*t.shape, c.shape[2])
+        shaped: np.ndarray = out.reshape(*t.shape, c.shape[2])
+        return shaped
 
 
 def knot_slopes(x: np.ndarray, y: np.ndarray, knots: tuple[int, int]) -> np.ndarray:
