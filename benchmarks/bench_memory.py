@@ -8,6 +8,12 @@ result takes them over without a copy). Run under /usr/bin/time -v for the peak 
 It also prints the peak after the imports and after building the system, and the size of
 the result's arrays, the three parts of the peak that are not the engine's working set.
 
+With ``--out FOLDER`` the run streams its outputs into that results folder as it goes
+(``simulate(system, out=...)``) instead of holding them, and the peak is then independent
+of simulated time:
+
+    /usr/bin/time -v python benchmarks/bench_memory.py --settle 597.5 --out /tmp/s5-10min
+
 Not a timed test: it prints.
 """
 
@@ -41,6 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--settle", type=float, default=597.5, help="settling time, s")
     parser.add_argument("--case", default="S5")
+    parser.add_argument("--out", help="results folder to stream the outputs into")
     args = parser.parse_args()
     spec = load_spec(paper_spec_path())
     spec = dataclasses.replace(spec, motion=dataclasses.replace(spec.motion, settle=args.settle))
@@ -48,10 +55,11 @@ def main() -> None:
     system = case_system(args.case, spec)
     built = time.perf_counter()
     built_peak = _peak_mb()
-    result = simulate(system)
+    result = simulate(system, out=args.out)
     done = time.perf_counter()
     peak = _peak_mb()
     outputs = sum(array.nbytes for array in result.arrays().values()) / 2**20
+    held = "on disk, memory-mapped" if args.out else "in memory"
     print(
         f"{args.case}, {system.t_end:g} s simulated, {len(result.t) - 1} steps: build "
         f"{built - start:.2f} s, simulate {done - built:.2f} s "
@@ -60,7 +68,7 @@ def main() -> None:
     )
     print(
         f"  peak RSS after the imports {IMPORTED:.0f} MB, after the build {built_peak:.0f} MB; "
-        f"the result's arrays {outputs:.0f} MB"
+        f"the result's arrays {outputs:.0f} MB ({held})"
     )
 
 

@@ -454,22 +454,31 @@ def _cmd_run(args) -> int:
         check_step(system, system.spec.simulation.step, f"{spec.file}: simulation.step")
     else:
         check_step(system, step, "--step")
-    progress = None if args.quiet else Progress(f"{case.name} perturbation")
-    results = {case.name: simulate(system, step=step, progress=progress, name=case.name)}
-    if args.reference:
-        # the reference is rigid: for a flexible case it is the same case with rigid links
-        rigid = (
-            system
-            if not case.flexible
-            else build_system(spec, dataclasses.replace(case.options, flexible=False))
-        )
-        progress = None if args.quiet else Progress(f"{case.name} nonlinear ABA")
-        results[f"{case.name} ABA"] = simulate_reference(
-            rigid, progress=progress, name=f"{case.name}-reference"
-        )
     with staged_folder(out) as stage:  # the case folder appears complete, or not at all
-        for label, result in results.items():
-            result.save(stage / label.replace(" ", "_"))
+        progress = None if args.quiet else Progress(f"{case.name} perturbation")
+        # streamed into its folder as it runs: a long run's outputs are not held in memory
+        results = {
+            case.name: simulate(
+                system,
+                step=step,
+                progress=progress,
+                name=case.name,
+                out=stage / case.name.replace(" ", "_"),
+            )
+        }
+        if args.reference:
+            # the reference is rigid: for a flexible case it is the same case with rigid links
+            rigid = (
+                system
+                if not case.flexible
+                else build_system(spec, dataclasses.replace(case.options, flexible=False))
+            )
+            progress = None if args.quiet else Progress(f"{case.name} nonlinear ABA")
+            label = f"{case.name} ABA"
+            results[label] = simulate_reference(
+                rigid, progress=progress, name=f"{case.name}-reference"
+            )
+            results[label].save(stage / label.replace(" ", "_"))
         figures = _figures(results, stage)
         if args.html:
             from flexmm.viz import save_playback_html

@@ -26,6 +26,7 @@ from typing import IO, Any
 __all__ = [
     "TEMP_SUFFIX",
     "fsync_directory",
+    "open_temporary",
     "remove_stale_temporaries",
     "staged_folder",
     "writable_folder",
@@ -59,11 +60,9 @@ def write_file_atomically(path: str | os.PathLike[str], write: Callable[[IO[byte
 
 def write_temporary(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
     """A complete, fsync'ed temporary file beside ``path`` holding what ``write`` wrote."""
-    descriptor, temp_name = tempfile.mkstemp(
-        dir=path.parent, prefix=_temp_prefix(path.name), suffix=TEMP_SUFFIX
-    )
+    temp_name, stream = open_temporary(path)
     try:
-        with os.fdopen(descriptor, "wb") as stream:
+        with stream:
             write(stream)
             stream.flush()
             os.fsync(stream.fileno())
@@ -73,6 +72,15 @@ def write_temporary(path: Path, write: Callable[[IO[bytes]], Any]) -> Path:
         Path(temp_name).unlink(missing_ok=True)
         raise
     return Path(temp_name)
+
+
+def open_temporary(path: Path) -> tuple[Path, IO[bytes]]:
+    """A new temporary file beside ``path``, open for writing, under the name that
+    `remove_stale_temporaries` knows (the caller closes and renames or deletes it)."""
+    descriptor, temp_name = tempfile.mkstemp(
+        dir=path.parent, prefix=_temp_prefix(path.name), suffix=TEMP_SUFFIX
+    )
+    return Path(temp_name), os.fdopen(descriptor, "wb")
 
 
 def remove_stale_temporaries(folder: Path, names: frozenset[str] | None = None) -> None:

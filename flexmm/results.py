@@ -21,11 +21,14 @@ A run's metadata records the sha256 of its sidecar and URDF (``spec_sha256``, ``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
 import os
 import re
+import shutil
+import struct
 import warnings
 import zipfile
 from collections.abc import Iterator, Mapping, Sequence
@@ -33,12 +36,17 @@ from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from flexmm.errors import FlexmmError, FlexmmWarning
-from flexmm.io import fsync_directory, remove_stale_temporaries, write_temporary
+from flexmm.io import (
+    fsync_directory,
+    open_temporary,
+    remove_stale_temporaries,
+    write_temporary,
+)
 
 __all__ = [
     "ARRAY_FIELDS",
@@ -48,6 +56,7 @@ __all__ = [
     "METADATA_FILE",
     "RESERVED_METADATA_KEYS",
     "RESULTS_FILE",
+    "ResultWriter",
     "ResultsError",
     "SimulationResult",
     "check_inputs",
@@ -89,6 +98,10 @@ _HASH_CHUNK = 1 << 20
 _CHECK_ROWS = 1 << 16
 # set by `SimulationResult._adopt`: the arrays are taken over, not copied
 _ADOPTING: ContextVar[bool] = ContextVar("flexmm_results_adopting", default=False)
+# set by `ResultWriter`: memory-mapped arrays it checked as they were written (not read again)
+_STREAMED: ContextVar[bool] = ContextVar("flexmm_results_streamed", default=False)
+# zip member dates of a streamed npz: fixed, so that its bytes depend on the arrays only
+_MEMBER_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 class ResultsError(FlexmmError, ValueError):
@@ -162,10 +175,14 @@ class SimulationResult:
                     f"SimulationResult.{name}: expected shape {symbolic} = {shape} "
                     f"(n = {n} samples, nj = {nj} joints), got {array.shape}"
                 )
-            _check_finite(f"SimulationResult.{name}", array)
+            if not _STREAMED.get():
+                _check_finite(f"SimulationResult.{name}", array)
             arrays[name] = array
-        _check_increasing(arrays["t"])
-        _check_tip_error(arrays["tip_position"], arrays["tip_position_cmd"], arrays["tip_error"])
+        if not _STREAMED.get():
+            _check_increasing(arrays["t"])
+            _check_tip_error(
+                arrays["tip_position"], arrays["tip_position_cmd"], arrays["tip_error"]
+            )
 
         for name, array in arrays.items():
             object.__setattr__(self, name, _read_only(array))
@@ -304,49 +321,22 @@ class SimulationResult:
         the new metadata does not name are deleted. Temporary files are fsync'ed before each
         rename, and the folder after it.
         """
-        folder = Path(folder)
-        if folder.exists() and not folder.is_dir():
-            raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
-        folder.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(folder)
-
+        folder = _results_folder(Path(folder))
         arrays: dict[str, Any] = self.arrays()  # (Any: savez's own keywords are not arrays)
         npz_temp = write_temporary(folder / RESULTS_FILE, lambda stream: np.savez(stream, **arrays))
-        try:
-            digest = _sha256_of_file(npz_temp)
-            name = f"results-{digest[:16]}.npz"
-            document = self.metadata_dict()
-            document.update(
-                format=FORMAT,
-                format_version=FORMAT_VERSION,
-                joint_names=list(self.joint_names),
-                extra_arrays=list(self.extra),
-                npz_file=name,
-                npz_sha256=digest,
-            )
-            text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
-            metadata_temp = write_temporary(
-                folder / METADATA_FILE, lambda stream: stream.write(text.encode())
-            )
-            try:
-                # a new name, or the same bytes under the same name: the committed npz stays
-                os.replace(npz_temp, folder / name)
-                fsync_directory(folder)
-                os.replace(metadata_temp, folder / METADATA_FILE)  # the commit
-            except BaseException:
-                metadata_temp.unlink(missing_ok=True)
-                raise
-        except BaseException:
-            # BaseException too: a Ctrl-C mid-save must not leave a stray temp file.
-            npz_temp.unlink(missing_ok=True)
-            raise
-        fsync_directory(folder)
-        for old in folder.iterdir():
-            if old.name != name and (
-                old.name == RESULTS_FILE or DATA_FILE_PATTERN.fullmatch(old.name)
-            ):
-                old.unlink(missing_ok=True)
+        _commit(folder, npz_temp, self._document())
         return folder
+
+    def _document(self) -> dict[str, Any]:
+        """metadata.json's content but for the data file's name and hash."""
+        document = self.metadata_dict()
+        document.update(
+            format=FORMAT,
+            format_version=FORMAT_VERSION,
+            joint_names=list(self.joint_names),
+            extra_arrays=list(self.extra),
+        )
+        return document
 
     @classmethod
     def load(
@@ -399,6 +389,301 @@ class SimulationResult:
             )
         except ResultsError as exc:
             raise ResultsError(f"{folder}: stored result is invalid: {exc}") from exc
+
+
+class ResultWriter:
+    """A results folder written as a run goes: memory that does not grow with its length.
+
+    `declare` names each array and the shape of its rows; `write` appends a block of
+    samples' rows to several arrays, checked as `SimulationResult` checks them (finite
+    values, increasing times, ``tip_error`` = |tip_position − tip_position_cmd| within the
+    block); `commit` writes the npz and ``metadata.json`` with the one commit point of
+    `SimulationResult.save` and returns the result, its arrays memory-mapped from the
+    committed npz (read-only; the pages a reader touches are the file's). Until the commit
+    the rows go to one temporary .npy file per array in the folder; a writer closed without
+    a commit (an error, an interrupt: use it as a context manager) deletes them and leaves
+    the folder as it was, a result already in it loadable.
+
+    The npz is the one `SimulationResult.save` writes (np.savez's layout: uncompressed
+    members ``<name>.npy``), its members' dates fixed so that the same arrays give the same
+    bytes and hence the same data-file name.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], samples: int):
+        if int(samples) < 1:
+            raise ResultsError(f"ResultWriter: expected at least one sample, got {samples}")
+        folder = Path(folder)
+        self._created = not folder.exists()
+        self.folder = _results_folder(folder)
+        self.samples = int(samples)
+        self._files: dict[str, _RowFile] = {}
+        self._last_time: float | None = None
+        self._closed = False
+        self._committed = False
+
+    def __enter__(self) -> ResultWriter:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def declare(self, name: str, row_shape: tuple[int, ...] = ()) -> None:
+        """An array of ``samples`` rows of shape ``row_shape`` (float64): a field of
+        `SimulationResult` (`ARRAY_FIELDS`) or an extra array (an identifier)."""
+        self._check_open()
+        if name not in ARRAY_FIELDS and not _EXTRA_NAME.fullmatch(name):
+            raise ResultsError(f"ResultWriter: name {name!r} is not an identifier")
+        if name in _SAVEZ_PARAMETERS:
+            raise ResultsError(f"ResultWriter: name {name!r} is reserved")
+        if name in self._files:
+            raise ResultsError(f"ResultWriter: array {name!r} is declared twice")
+        shape = (self.samples, *(int(size) for size in row_shape))
+        self._files[name] = _RowFile.create(self.folder, name, shape)
+
+    def write(self, start: int, **rows: np.ndarray) -> None:
+        """Rows start .. start + k − 1 of each named array (k the same for all), each array's
+        rows written in order; all of them checked before any is written."""
+        self._check_open()
+        checked = []
+        for name, value in rows.items():
+            file = self._files.get(name)
+            if file is None:
+                raise ResultsError(f"ResultWriter.write: array {name!r} was not declared")
+            checked.append((file, file.checked(name, start, value)))
+        if "tip_error" in rows:
+            missing = {"tip_position", "tip_position_cmd"}.difference(rows)
+            if missing:
+                raise ResultsError(
+                    f"ResultWriter.write: tip_error needs {sorted(missing)} in the same block"
+                )
+            _check_tip_error(rows["tip_position"], rows["tip_position_cmd"], rows["tip_error"])
+        if "t" in rows and len(rows["t"]):
+            t = np.asarray(rows["t"], dtype=np.float64)
+            before = self._last_time
+            joined = t if before is None else np.r_[before, t]
+            rising = joined[1:] > joined[:-1]
+            if not rising.all():
+                first = start - (before is not None)  # the sample joined[0] is
+                j = int(np.argmin(rising))
+                raise ResultsError(
+                    f"ResultWriter.write: expected strictly increasing times, got "
+                    f"t[{first + j + 1}] = {float(joined[j + 1])!r} s after t[{first + j}] = "
+                    f"{float(joined[j])!r} s"
+                )
+        for file, values in checked:
+            file.append(values)
+        if "t" in rows and len(rows["t"]):
+            self._last_time = float(rows["t"][-1])
+
+    def read(self, name: str) -> np.ndarray:
+        """The rows of ``name`` written so far, memory-mapped read-only."""
+        self._check_open()
+        if name not in self._files:
+            raise ResultsError(f"ResultWriter.read: array {name!r} was not declared")
+        return self._files[name].mapped()
+
+    def commit(
+        self, joint_names: Sequence[str], metadata: Mapping[str, Any] | None = None
+    ) -> SimulationResult:
+        """Write the npz and metadata.json (`SimulationResult.save`'s commit) and return the
+        result read from them, memory-mapped; the writer is closed."""
+        self._check_open()
+        missing = [name for name in ARRAY_FIELDS if name not in self._files]
+        if missing:
+            raise ResultsError(f"ResultWriter.commit: the arrays {missing} were not declared")
+        short = {n: f.rows for n, f in self._files.items() if f.rows != self.samples}
+        if short:
+            raise ResultsError(
+                f"ResultWriter.commit: expected {self.samples} rows of every array, got {short}"
+            )
+        names = [*ARRAY_FIELDS, *(name for name in self._files if name not in ARRAY_FIELDS)]
+        extra_names = names[len(ARRAY_FIELDS) :]
+        # the result's own checks of names, shapes and metadata, before anything is committed
+        with _streamed():
+            arrays = {name: self._files[name].mapped() for name in names}
+            draft = SimulationResult(
+                **{name: arrays[name] for name in ARRAY_FIELDS},
+                joint_names=tuple(joint_names),
+                extra={name: arrays[name] for name in extra_names},
+                metadata=dict(metadata or {}),
+            )
+        del arrays
+        for file in self._files.values():
+            file.finish()
+
+        def copy_members(stream: IO[bytes]) -> None:
+            with zipfile.ZipFile(stream, "w", zipfile.ZIP_STORED, allowZip64=True) as archive:
+                for name in names:
+                    member = zipfile.ZipInfo(f"{name}.npy", date_time=_MEMBER_DATE)
+                    with (
+                        archive.open(member, "w", force_zip64=True) as target,
+                        self._files[name].path.open("rb") as source,
+                    ):
+                        shutil.copyfileobj(source, target, _HASH_CHUNK)
+
+        npz_temp = write_temporary(self.folder / RESULTS_FILE, copy_members)
+        data = _commit(self.folder, npz_temp, draft._document())
+        self._committed = True
+        self.close()
+        mapped = _mapped_npz(data)
+        with _streamed():
+            return SimulationResult(
+                **{name: mapped[name] for name in ARRAY_FIELDS},
+                joint_names=draft.joint_names,
+                extra={name: mapped[name] for name in extra_names},
+                metadata=draft.metadata_dict(),
+            )
+
+    def close(self) -> None:
+        """Delete the temporary files (a committed writer has none left)."""
+        if self._closed:
+            return
+        self._closed = True
+        for file in self._files.values():
+            file.discard()
+        if self._created and not self._committed:
+            with contextlib.suppress(OSError):  # only if empty: nothing of anyone else's
+                self.folder.rmdir()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ResultsError(f"ResultWriter for {self.folder}: already committed or closed")
+
+
+@dataclass
+class _RowFile:
+    """One array's rows in a temporary .npy file: the header for its final shape, then the
+    rows appended in order."""
+
+    path: Path
+    stream: IO[bytes] | None
+    shape: tuple[int, ...]
+    header: int
+    rows: int = 0
+
+    @classmethod
+    def create(cls, folder: Path, name: str, shape: tuple[int, ...]) -> _RowFile:
+        temp, stream = open_temporary(folder / f"{name}.npy")
+        try:
+            header = {"descr": "<f8", "fortran_order": False, "shape": shape}
+            np.lib.format.write_array_header_1_0(stream, header)
+        except BaseException:
+            stream.close()
+            temp.unlink(missing_ok=True)
+            raise
+        return cls(temp, stream, shape, stream.tell())
+
+    def checked(self, name: str, start: int, value: np.ndarray) -> np.ndarray:
+        """``value`` as the rows from ``start``, float64, C order; checked to follow the
+        rows written, to fit the shape and to be finite."""
+        rows = np.ascontiguousarray(value, dtype="<f8")
+        if start != self.rows:
+            raise ResultsError(
+                f"ResultWriter.write: {name}: rows from {start}, expected from {self.rows}"
+            )
+        if rows.shape[1:] != self.shape[1:] or self.rows + len(rows) > self.shape[0]:
+            raise ResultsError(
+                f"ResultWriter.write: {name}: rows of shape {rows.shape} at {start} do not "
+                f"fit {self.shape}"
+            )
+        _check_finite(f"ResultWriter.write: {name} (rows from {start})", rows)
+        return rows
+
+    def append(self, rows: np.ndarray) -> None:
+        assert self.stream is not None
+        self.stream.write(rows.data)
+        self.rows += len(rows)
+
+    def mapped(self) -> np.ndarray:
+        shape = (self.rows, *self.shape[1:])
+        if self.stream is not None:
+            self.stream.flush()
+        if self.rows == 0 or 0 in shape:
+            return np.zeros(shape)
+        return np.memmap(self.path, dtype="<f8", mode="r", offset=self.header, shape=shape)
+
+    def finish(self) -> None:
+        if self.stream is not None:
+            self.stream.close()
+            self.stream = None
+
+    def discard(self) -> None:
+        self.finish()
+        self.path.unlink(missing_ok=True)
+
+
+def _mapped_npz(path: Path) -> dict[str, np.ndarray]:
+    """The members of an uncompressed npz as read-only memory maps (np.load reads an npz's
+    members into memory): each member's data starts after its zip local header (30 bytes,
+    the name and the extra field) and its .npy header."""
+    arrays = {}
+    with zipfile.ZipFile(path) as archive, path.open("rb") as stream:
+        for member in archive.infolist():
+            if member.compress_type != zipfile.ZIP_STORED:
+                raise ResultsError(f"{path}: member {member.filename} is compressed")
+            stream.seek(member.header_offset + 26)
+            name_size, extra_size = struct.unpack("<HH", stream.read(4))
+            stream.seek(member.header_offset + 30 + name_size + extra_size)
+            version = np.lib.format.read_magic(stream)
+            read_header = (
+                np.lib.format.read_array_header_1_0
+                if version == (1, 0)
+                else np.lib.format.read_array_header_2_0
+            )
+            shape, fortran, dtype = read_header(stream)
+            name = member.filename.removesuffix(".npy")
+            if 0 in shape:
+                arrays[name] = np.zeros(shape, dtype)
+            else:
+                arrays[name] = np.memmap(
+                    path,
+                    dtype=dtype,
+                    mode="r",
+                    offset=stream.tell(),
+                    shape=shape,
+                    order="F" if fortran else "C",
+                )
+    return arrays
+
+
+def _results_folder(folder: Path) -> Path:
+    """``folder`` created if needed, a killed save's leftovers removed."""
+    if folder.exists() and not folder.is_dir():
+        raise ResultsError(f"{folder}: cannot save results, path exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(folder)
+    return folder
+
+
+def _commit(folder: Path, npz_temp: Path, document: dict[str, Any]) -> Path:
+    """Commit the complete temporary npz with ``document`` (module docstring: the npz under
+    its content-addressed name, then metadata.json renamed onto its name, then the data
+    files it does not name deleted); returns the npz's path."""
+    try:
+        digest = _sha256_of_file(npz_temp)
+        name = f"results-{digest[:16]}.npz"
+        document = dict(document, npz_file=name, npz_sha256=digest)
+        text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
+        metadata_temp = write_temporary(
+            folder / METADATA_FILE, lambda stream: stream.write(text.encode())
+        )
+        try:
+            # a new name, or the same bytes under the same name: the committed npz stays
+            os.replace(npz_temp, folder / name)
+            fsync_directory(folder)
+            os.replace(metadata_temp, folder / METADATA_FILE)  # the commit
+        except BaseException:
+            metadata_temp.unlink(missing_ok=True)
+            raise
+    except BaseException:
+        # BaseException too: a Ctrl-C mid-save must not leave a stray temp file.
+        npz_temp.unlink(missing_ok=True)
+        raise
+    fsync_directory(folder)
+    for old in folder.iterdir():
+        if old.name != name and (old.name == RESULTS_FILE or DATA_FILE_PATTERN.fullmatch(old.name)):
+            old.unlink(missing_ok=True)
+    return folder / name
 
 
 def data_file(folder: str | os.PathLike[str]) -> Path:
@@ -508,7 +793,7 @@ def _validated_joint_names(names: object) -> tuple[str, ...]:
 
 
 def _owned_array(value: object) -> np.ndarray:
-    if _ADOPTING.get():  # `SimulationResult._adopt`: taken over
+    if _ADOPTING.get() or _STREAMED.get():  # taken over, or mapped read-only
         return np.asarray(value)
     return np.array(value)  # a copy: the caller's buffer must not alias the frozen result
 
@@ -584,6 +869,15 @@ def _check_tip_error(position: np.ndarray, position_cmd: np.ndarray, error: np.n
         )
 
 
+@contextlib.contextmanager
+def _streamed() -> Iterator[None]:
+    token = _STREAMED.set(True)
+    try:
+        yield
+    finally:
+        _STREAMED.reset(token)
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     # Return a view of a read-only base: unlike the base itself, a view can never be made
     # writeable again, so the frozen result stays immutable.
@@ -614,7 +908,8 @@ def _validated_extra(extra: object) -> Mapping[str, np.ndarray]:
                 f"SimulationResult.extra[{name!r}]: expected a numeric array, "
                 f"got dtype {array.dtype}"
             )
-        _check_finite(f"SimulationResult.extra[{name!r}]", array)
+        if not _STREAMED.get():
+            _check_finite(f"SimulationResult.extra[{name!r}]", array)
         validated[name] = _read_only(array)
     return MappingProxyType(validated)
 

@@ -97,6 +97,18 @@ def test_events_survive_save_and_load(runs, tmp_path):
     assert lift_off_events(SimulationResult.load(tmp_path / "s5l")) == lift_off_events(result)
 
 
+def test_a_lift_off_run_streamed_to_disk_records_its_corner_forces(runs, tmp_path):
+    """The contact record (a whole-run array the nonlinear term makes at the end) goes into
+    the streamed folder too; every array is the in-memory run's."""
+    held, _ = runs
+    streamed = simulate(case_system("S5L"), name=held.metadata["case"], out=tmp_path / "s5l")
+    assert "corner_normal_force" in streamed.extra
+    assert list(streamed.arrays()) == list(held.arrays())
+    for name, array in held.arrays().items():
+        assert np.array_equal(streamed.arrays()[name], array), name
+    assert lift_off_events(streamed) == lift_off_events(held)
+
+
 def test_cli_run_prints_the_lift_off(tmp_path, capsys):
     assert main(["run", "S5L", "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out

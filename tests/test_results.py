@@ -24,6 +24,7 @@ from flexmm.results import (
     RESERVED_METADATA_KEYS,
     RESULTS_FILE,
     ResultsError,
+    ResultWriter,
     SimulationResult,
     data_file,
     load_result,
@@ -659,3 +660,116 @@ def test_random_results_round_trip(result):
         loaded = SimulationResult.load(folder)
         assert folder_files(Path(folder)) == {data_file(Path(folder)).name, METADATA_FILE}
     assert_same_result(result, loaded)
+
+
+# -- streamed writing ---------------------------------------------------------------------------
+
+
+def _stream(folder: Path, fields: dict, extra: dict, blocks=(0, 7, 8, 25), metadata=None):
+    """Write ``fields`` and ``extra`` into ``folder`` with a ResultWriter, in the blocks of
+    rows starting at ``blocks``, and commit."""
+    n = len(fields["t"])
+    arrays = {name: fields[name] for name in ARRAY_FIELDS} | extra
+    with ResultWriter(folder, n) as writer:
+        for name, array in arrays.items():
+            writer.declare(name, array.shape[1:])
+        for lo, hi in zip(blocks, (*blocks[1:], n), strict=True):
+            writer.write(lo, **{name: array[lo:hi] for name, array in arrays.items()})
+        return writer.commit(fields["joint_names"], metadata or {})
+
+
+def test_a_streamed_result_is_the_saved_one_byte_for_byte(tmp_path):
+    """Rows written block by block give the result, and the very npz, that saving the
+    whole result gives; the result's arrays are read-only maps of the committed file."""
+    fields = make_fields()
+    extra = {"coordinates": np.random.default_rng(2).standard_normal((40, 7))}
+    held = SimulationResult(**fields, extra=extra, metadata=RICH_METADATA)
+    streamed = _stream(tmp_path / "streamed", fields, extra, metadata=RICH_METADATA)
+    assert_same_result(held, streamed)
+    held.save(tmp_path / "saved")
+    assert data_file(tmp_path / "streamed").name == data_file(tmp_path / "saved").name
+    assert (
+        data_file(tmp_path / "streamed").read_bytes() == data_file(tmp_path / "saved").read_bytes()
+    )
+    assert folder_files(tmp_path / "streamed") == {
+        data_file(tmp_path / "streamed").name,
+        METADATA_FILE,
+    }
+    assert_same_result(held, SimulationResult.load(tmp_path / "streamed"))
+    for array in streamed.arrays().values():
+        assert not array.flags.writeable
+        base = array
+        while not isinstance(base, np.memmap):
+            base = base.base
+        assert Path(base.filename) == data_file(tmp_path / "streamed").resolve()
+
+
+def test_a_streamed_write_checks_its_rows_as_the_result_does(tmp_path):
+    fields = make_fields(n=10)
+    with ResultWriter(tmp_path / "r", 10) as writer:
+        for name in ARRAY_FIELDS:
+            writer.declare(name, fields[name].shape[1:])
+        with pytest.raises(ResultsError, match="'t' is declared twice"):
+            writer.declare("t")
+        with pytest.raises(ResultsError, match="not an identifier"):
+            writer.declare("not valid")
+        with pytest.raises(ResultsError, match="reserved"):
+            writer.declare("allow_pickle")
+        with pytest.raises(ResultsError, match="'speed' was not declared"):
+            writer.write(0, speed=np.zeros(3))
+        with pytest.raises(ResultsError, match=r"tip_position_cmd.*in the same block"):
+            writer.write(
+                0, tip_error=fields["tip_error"][:3], tip_position=fields["tip_position"][:3]
+            )
+        with pytest.raises(ResultsError, match="expected \\|tip_position - tip_position_cmd\\|"):
+            writer.write(
+                0,
+                tip_error=1e3 * fields["tip_error"][:3],
+                tip_position=fields["tip_position"][:3],
+                tip_position_cmd=fields["tip_position_cmd"][:3],
+            )
+        bad = fields["q"][:3].copy()
+        bad[1, 2] = np.nan
+        with pytest.raises(ResultsError, match=r"q \(rows from 0.*non-finite.*\(1, 2\)"):
+            writer.write(0, q=bad)
+        with pytest.raises(ResultsError, match="do not fit"):
+            writer.write(0, q=fields["q"][:3, :2])
+        writer.write(0, t=fields["t"][:4])
+        with pytest.raises(ResultsError, match="rows from 6, expected from 4"):
+            writer.write(6, t=fields["t"][6:])
+        with pytest.raises(ResultsError, match=r"got t\[5\] = .* after t\[4\]"):
+            writer.write(4, t=np.array([fields["t"][4], fields["t"][4]]))
+        with pytest.raises(ResultsError, match=r"got t\[4\] = 0.0 s after t\[3\]"):
+            writer.write(4, t=np.zeros(6))
+        with pytest.raises(ResultsError, match="do not fit"):
+            writer.write(4, t=np.linspace(1.0, 2.0, 7))
+        with pytest.raises(ResultsError, match="expected 10 rows of every array"):
+            writer.commit(fields["joint_names"])
+    with ResultWriter(tmp_path / "s", 10) as writer:
+        writer.declare("t")
+        with pytest.raises(ResultsError, match=r"the arrays .*'q_cmd'.* were not declared"):
+            writer.commit(fields["joint_names"])
+    with pytest.raises(ResultsError, match="at least one sample"):
+        ResultWriter(tmp_path / "u", 0)
+
+
+def test_an_uncommitted_writer_leaves_the_folder_as_it_was(tmp_path):
+    """An error (or an interrupt) mid-run: no temporary file stays, the result already in
+    the folder is still the one that loads, and a folder the writer made is gone."""
+    old = make_result(metadata={"case": "old"})
+    old.save(tmp_path / "r")
+    before = folder_files(tmp_path / "r")
+    fields = make_fields()
+    for folder in (tmp_path / "r", tmp_path / "new" / "r"):
+        with pytest.raises(KeyboardInterrupt), ResultWriter(folder, 40) as writer:
+            writer.declare("t")
+            writer.write(0, t=fields["t"][:10])
+            raise KeyboardInterrupt
+        with pytest.raises(ResultsError, match="already committed or closed"):
+            writer.write(10, t=fields["t"][10:])
+    assert folder_files(tmp_path / "r") == before
+    assert_same_result(old, SimulationResult.load(tmp_path / "r"))
+    assert not (tmp_path / "new" / "r").exists() and (tmp_path / "new").is_dir()
+    streamed = _stream(tmp_path / "r", fields, {})  # a committed stream replaces it
+    assert_same_result(streamed, SimulationResult.load(tmp_path / "r"))
+    assert len(folder_files(tmp_path / "r")) == 2

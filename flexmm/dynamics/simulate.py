@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import hashlib
 import itertools
+import os
 import sys
 import time
 import warnings
@@ -42,7 +43,7 @@ from flexmm.dynamics.validity import (
 from flexmm.errors import DivergenceError, FlexmmWarning, SpecError
 from flexmm.model.batched_kinematics import FrameTranslations, Integrator, supports
 from flexmm.model.spec import MAX_STEPS
-from flexmm.results import SimulationResult
+from flexmm.results import ARRAY_FIELDS, ResultWriter, SimulationResult
 from flexmm.spatial import quaternion_rotations
 
 __all__ = [
@@ -53,9 +54,6 @@ __all__ = [
     "static_equilibrium",
     "term_history",
 ]
-
-# rows of the whole-run outputs computed at a time at the end of a run
-_OUTPUT_ROWS = 1 << 16
 
 
 @runtime_checkable
@@ -234,21 +232,66 @@ def result_from_configurations(
 
     The commanded tip is the rigid forward kinematics of the commanded joint angles with the
     vehicle at its initial (t = 0) pose; ``tip_error_vehicle_frame`` (in ``extra``) uses the
-    vehicle's actual pose at each instant instead, i.e. the arm's own error.
+    vehicle's actual pose at each instant instead, i.e. the arm's own error. ``extra``'s
+    arrays have a row a sample.
     """
-    outputs = _Outputs(system, times)
+    arrays = _HeldArrays(len(times))
+    outputs = _Outputs(system, times, arrays)
     outputs.add(0, configurations)
-    return outputs.result(joint_torque, metadata, extra)
+    joint_torque = np.asarray(joint_torque, dtype=float)
+    arrays.declare("joint_torque", joint_torque.shape[1:])
+    arrays.write(0, joint_torque=joint_torque)
+    for name, value in (extra or {}).items():
+        value = np.asarray(value, dtype=float)
+        arrays.declare(name, value.shape[1:])
+        arrays.write(0, **{name: value})
+    return arrays.commit(system.models.joint_names, metadata)
+
+
+class _HeldArrays:
+    """A run's arrays held in memory, a row a sample, filled block by block: the in-memory
+    counterpart of `flexmm.results.ResultWriter` (same methods), whose arrays the result
+    takes over without a copy."""
+
+    def __init__(self, samples: int):
+        self.samples = samples
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def __enter__(self) -> _HeldArrays:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        pass
+
+    def declare(self, name: str, row_shape: tuple[int, ...] = ()) -> None:
+        self.arrays[name] = np.zeros((self.samples, *row_shape))
+
+    def write(self, start: int, **rows: np.ndarray) -> None:
+        for name, value in rows.items():
+            self.arrays[name][start : start + len(value)] = value
+
+    def read(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def commit(self, joint_names: tuple[str, ...], metadata: dict[str, Any]) -> SimulationResult:
+        fields = {name: self.arrays.pop(name) for name in ARRAY_FIELDS}
+        # nothing else holds these arrays: the result takes them over (no second copy)
+        return SimulationResult._adopt(
+            **fields, joint_names=joint_names, extra=self.arrays, metadata=metadata
+        )
+
+
+_Arrays = _HeldArrays | ResultWriter
 
 
 class _Outputs:
-    """The kinematic outputs of a run, filled block by block (`add`): the actual tip (forward
-    kinematics of the actual configuration), the commanded one (rigid forward kinematics of
-    the (reference) command, elastic joints at rest, vehicle at its reference pose), the
-    vehicle's pose and the tip error in the vehicle frame; each straight into its array of
-    the whole run, so that `result` needs no temporaries of the whole history."""
+    """The kinematic outputs of a run, computed block by block (`add`) and written into the
+    run's arrays (`_HeldArrays`, or a `ResultWriter` streaming to disk): the actual tip
+    (forward kinematics of the actual configuration), the commanded one (rigid forward
+    kinematics of the (reference) command, elastic joints at rest, vehicle at its pose at
+    t = 0), their distance, the vehicle's pose and the tip error in the vehicle frame."""
 
-    def __init__(self, system: RobotSystem, times: np.ndarray):
+    def __init__(self, system: RobotSystem, times: np.ndarray, arrays: _Arrays):
         self.system = system
         models = system.models
         locked = system.locked
@@ -259,99 +302,75 @@ class _Outputs:
         # the tip at every step of a block at once, where the model's joints allow
         self.tips = FrameTranslations(self.model, self.tip) if supports(self.model) else None
         self.times = times
-        n = len(times)
-        # a copy: the command may be the trajectory's own (cached or broadcast) array, and
-        # the result takes this one over (`result`)
-        self.q_cmd = np.array(system.trajectory.many(times)[0])
-        self.q_target = self.q_cmd if system.reference is None else system.reference.many(times)[0]
-        self.q_ref = models.configuration(locked, self.q_target[0])  # vehicle at reference
-        self.tip_actual = np.zeros((n, 3))
-        self.tip_local_cmd = np.zeros((n, 3))  # tip of the commanded rigid arm, vehicle frame
-        self.arm = np.zeros((n, models.n_joints))
-        self.vehicle_pose = np.zeros((n, 6))
-        self.tip_error_vehicle = np.zeros(n)  # |actual − commanded tip carried by the vehicle|
+        self.arrays = arrays
+        target = system.trajectory if system.reference is None else system.reference
+        self.q_ref = models.configuration(
+            locked, target.many(times[:1])[0][0]
+        )  # vehicle at reference
+        nj = models.n_joints
+        for name, row in (
+            ("t", ()),
+            ("q_cmd", (nj,)),
+            ("q", (nj,)),
+            ("tip_position", (3,)),
+            ("tip_position_cmd", (3,)),
+            ("tip_error", ()),
+            ("vehicle_pose", (6,)),
+            ("tip_error_vehicle_frame", ()),  # |actual − commanded tip carried by the vehicle|
+        ):
+            arrays.declare(name, row)
         # the vehicle's rotation and position at t = 0 (None: locked, or not yet added)
         self.origin: tuple[np.ndarray, np.ndarray] | None = None
 
     def add(self, start: int, configurations: np.ndarray) -> None:
         """The outputs at steps start .. start + len(configurations) − 1."""
         model, data, tip = self.model, self.data, self.tip
-        stop = start + len(configurations)
+        count = len(configurations)
+        times = self.times[start : start + count]
+        system = self.system
+        q_cmd = np.array(system.trajectory.many(times)[0])
+        q_target = q_cmd if system.reference is None else system.reference.many(times)[0]
         # rigid forward kinematics of the (reference) command: elastic joints at rest
-        commanded = np.tile(self.q_ref, (len(configurations), 1))
-        self.models.set_joints(self.locked, commanded, self.q_target[start:stop])
+        commanded = np.tile(self.q_ref, (count, 1))
+        self.models.set_joints(self.locked, commanded, q_target)
         if self.tips is not None:
-            self.tip_actual[start:stop] = self.tips.translations(configurations)
-            self.tip_local_cmd[start:stop] = self.tips.translations(commanded)
+            tip_actual = self.tips.translations(configurations)
+            tip_local_cmd = self.tips.translations(commanded)
         else:
-            for j, (q, q_cmd) in enumerate(zip(configurations, commanded, strict=True)):
+            tip_actual, tip_local_cmd = np.zeros((count, 3)), np.zeros((count, 3))
+            for j, (q, q_commanded) in enumerate(zip(configurations, commanded, strict=True)):
                 pin.forwardKinematics(model, data, q)
-                self.tip_actual[start + j] = pin.updateFramePlacement(model, data, tip).translation
-                pin.forwardKinematics(model, data, q_cmd)
-                self.tip_local_cmd[start + j] = pin.updateFramePlacement(
-                    model, data, tip
-                ).translation
-        self.arm[start:stop] = self.models.joint_values(
-            self.locked, configurations, near=self.q_cmd[start:stop]
-        )
-        tip_actual, tip_local_cmd = self.tip_actual[start:stop], self.tip_local_cmd[start:stop]
+                tip_actual[j] = pin.updateFramePlacement(model, data, tip).translation
+                pin.forwardKinematics(model, data, q_commanded)
+                tip_local_cmd[j] = pin.updateFramePlacement(model, data, tip).translation
+        arm = self.models.joint_values(self.locked, configurations, near=q_cmd)
+        vehicle_pose = np.zeros((count, 6))
         if self.locked:
-            tip_vehicle = tip_local_cmd
+            tip_vehicle = tip_cmd = tip_local_cmd  # the vehicle stays at its reference pose
         else:
             base = np.array(configurations[:, :7])  # position, quaternion (x, y, z, w)
             rotations = quaternion_rotations(base[:, 3:7])
             positions = base[:, :3]
-            self.vehicle_pose[start:stop, :3] = positions
-            self.vehicle_pose[start:stop, 3:] = _rotation_vectors(base[:, 3:7])
+            vehicle_pose[:, :3] = positions
+            vehicle_pose[:, 3:] = _rotation_vectors(base[:, 3:7])
             tip_vehicle = np.einsum("nij,nj->ni", rotations, tip_local_cmd) + positions
             if start == 0:
                 self.origin = (rotations[0], positions[0])
-        self.tip_error_vehicle[start:stop] = np.linalg.norm(tip_actual - tip_vehicle, axis=1)
-
-    def result(
-        self,
-        joint_torque: np.ndarray,
-        metadata: dict[str, Any],
-        extra: dict[str, np.ndarray] | None = None,
-        *,
-        adopt: bool = False,
-    ) -> SimulationResult:
-        """The run's result; with ``adopt`` it takes over this object's arrays,
-        ``joint_torque`` and ``extra`` instead of copying them (`SimulationResult._adopt`:
-        the caller holds no other reference to them); this object is spent either way."""
-        tip_actual, tip_local_cmd = self.tip_actual, self.tip_local_cmd
-        n = len(self.times)
-        tip_cmd = tip_local_cmd  # carried by the vehicle's pose at t = 0, in place
-        if self.origin is not None:  # (locked: the vehicle stays at its reference pose)
-            rotation, position = self.origin
-            for lo in range(0, n, _OUTPUT_ROWS):  # no temporaries of the whole history
-                rows = slice(lo, lo + _OUTPUT_ROWS)
-                tip_cmd[rows] = tip_cmd[rows] @ rotation.T
-                tip_cmd[rows] += position
-        del tip_local_cmd
-        self.tip_local_cmd = np.zeros((0, 3))  # released (the result takes ``tip_cmd``)
-        tip_error = np.empty(n)
-        for lo in range(0, n, _OUTPUT_ROWS):  # no temporaries of the whole history
-            rows = slice(lo, lo + _OUTPUT_ROWS)
-            tip_error[rows] = np.linalg.norm(tip_actual[rows] - tip_cmd[rows], axis=1)
-        all_extra = {"tip_error_vehicle_frame": self.tip_error_vehicle}
-        all_extra.update(extra or {})
-        fields = {
-            "q_cmd": self.q_cmd,
-            "t": self.times,
-            "q": self.arm,
-            "tip_position": tip_actual,
-            "tip_position_cmd": tip_cmd,
-            "tip_error": tip_error,
-            "joint_torque": joint_torque,
-            "vehicle_pose": self.vehicle_pose,
-        }
-        make = SimulationResult._adopt if adopt else SimulationResult
-        return make(
-            **fields,
-            joint_names=self.system.models.joint_names,
-            extra=all_extra,
-            metadata=metadata,
+            if self.origin is None:
+                raise RuntimeError("_Outputs.add: the first block must start at step 0")
+            rotation, position = self.origin  # carried by the vehicle's pose at t = 0
+            tip_cmd = tip_local_cmd @ rotation.T
+            tip_cmd += position
+        self.arrays.write(
+            start,
+            t=times,
+            q_cmd=q_cmd,
+            q=arm,
+            tip_position=tip_actual,
+            tip_position_cmd=tip_cmd,
+            tip_error=np.linalg.norm(tip_actual - tip_cmd, axis=1),
+            vehicle_pose=vehicle_pose,
+            tip_error_vehicle_frame=np.linalg.norm(tip_actual - tip_vehicle, axis=1),
         )
 
 
@@ -371,8 +390,15 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     name: str = "run",
     validity: str = "error",
+    out: str | os.PathLike[str] | None = None,
 ) -> SimulationResult:
     """Integrate the perturbation equations of ``system`` and return its outputs.
+
+    With ``out``, a results folder, the outputs are written into it as the run goes
+    (`flexmm.results.ResultWriter`: committed as `SimulationResult.save` would, only once
+    the run is complete and checked) instead of being held in memory, so that memory does
+    not grow with simulated time at all; the result returned reads its arrays from the
+    folder, memory-mapped. The numbers are the same bits either way.
 
     Every run measures how small its perturbation stayed (`flexmm.dynamics.validity`:
     elastic rotations, deflection over link length, vehicle rotation, joint deviation),
@@ -431,86 +457,108 @@ def simulate(
     prescribed = layout.joints if system.controller is None else None
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
-    sink = _RunSink(system, times, len(x0), newton=bool(nonlinear))
-    tracker = ValidityTracker(system)
-    march(
-        stream.blocks(),
-        x0,
-        np.zeros_like(x0),
-        sink,
-        step,
-        prescribed=prescribed,
-        names=names,
-        progress=progress,
-        total_steps=len(times) - 1,
-        nonlinear=nonlinear,
-        runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
-    )
-    if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
-        progress(1.0)
-    meta = run_metadata(system, "perturbation", step, case=name)
-    # the march measured each block as it came; a run it did not march (every coordinate
-    # prescribed) is measured here
-    report = (
-        tracker.report()
-        if tracker.steps == len(times)
-        else linearisation_validity(system, times, sink.x)
-    )
-    meta["validity"] = report.as_dict()
-    check_validity(report, validity, source=name)
-    extra = {"coordinates": sink.x[:, :n], "coordinate_rates": sink.v[:, :n]}
-    if sink.x.shape[1] > n:  # the controller's sensor states
-        extra.update(sensor_states=sink.x[:, n:], sensor_state_rates=sink.v[:, n:])
-    if nonlinear:
-        meta["newton"] = {
-            "terms": [type(term).__name__ for term in nonlinear],
-            "max_iterations": int(sink.iterations.max()),
-            "total_iterations": int(sink.iterations.sum()),
-        }
-    for term in nonlinear:
-        record = getattr(term, "report", None)
-        if callable(record):  # what the term records of the run, e.g. the corner contact
-            arrays, info = record(times, sink.x)
-            extra.update({key: np.array(value) for key, value in arrays.items()})  # its own
-            meta.update(_jsonable(info))
-    # the result takes over the run's arrays (no second copy of a long history); nothing
-    # else holds them once this returns
-    return sink.outputs.result(sink.torques, meta, extra=extra, adopt=True)
+    arrays: _Arrays = _HeldArrays(len(times)) if out is None else ResultWriter(out, len(times))
+    with arrays:  # a writer not committed (an error, an interrupt) leaves ``out`` as it was
+        sink = _RunSink(system, times, len(x0), arrays, newton=bool(nonlinear))
+        tracker = ValidityTracker(system)
+        march(
+            stream.blocks(),
+            x0,
+            np.zeros_like(x0),
+            sink,
+            step,
+            prescribed=prescribed,
+            names=names,
+            progress=progress,
+            total_steps=len(times) - 1,
+            nonlinear=nonlinear,
+            runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
+        )
+        if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
+            progress(1.0)
+        meta = run_metadata(system, "perturbation", step, case=name)
+        # the march measured each block as it came; a run it did not march (every coordinate
+        # prescribed) is measured here
+        report = (
+            tracker.report()
+            if tracker.steps == len(times)
+            else linearisation_validity(system, times, sink.states())
+        )
+        meta["validity"] = report.as_dict()
+        check_validity(report, validity, source=name)
+        if nonlinear:
+            meta["newton"] = {
+                "terms": [type(term).__name__ for term in nonlinear],
+                "max_iterations": int(sink.iterations.max()),
+                "total_iterations": int(sink.iterations.sum()),
+            }
+        for term in nonlinear:
+            record = getattr(term, "report", None)
+            if callable(record):  # what the term records of the run, e.g. the corner contact
+                records, info = record(times, sink.states())
+                for key, value in records.items():
+                    value = np.asarray(value, dtype=float)
+                    arrays.declare(key, value.shape[1:])
+                    arrays.write(0, **{key: value})
+                meta.update(_jsonable(info))
+        return arrays.commit(system.models.joint_names, meta)
 
 
 class _RunSink:
     """Writes each integrated block of `flexmm.dynamics.streaming.march` into the run's
-    arrays as it comes: coordinates and rates, joint torques (the prescribed joints'
-    holding forces, or the controller's τ_ff − G_q x − G_v v) and the kinematic outputs
-    (forward kinematics of q_n(t) ⊕ x(t)); the block's terms are then dropped."""
+    arrays as it comes: coordinates and rates (and the controller's sensor states), joint
+    torques (the prescribed joints' holding forces, or the controller's
+    τ_ff − G_q x − G_v v) and the kinematic outputs (forward kinematics of q_n(t) ⊕ x(t));
+    the block's terms are then dropped."""
 
-    def __init__(self, system: RobotSystem, times: np.ndarray, size: int, *, newton: bool):
+    def __init__(
+        self, system: RobotSystem, times: np.ndarray, size: int, arrays: _Arrays, *, newton: bool
+    ):
         self.system = system
         self.pert = system.perturbation
-        count = len(times)
-        self.x = np.zeros((count, size))
-        self.v = np.zeros((count, size))
-        self.torques = np.zeros((count, len(self.pert.layout.joints)))
+        self.arrays = arrays
         # Newton iterations a step, only with nonlinear terms (``newton``): not in the result
-        self.iterations = np.zeros(count if newton else 0, dtype=int)
-        self.outputs = _Outputs(system, times)
+        self.iterations = np.zeros(len(times) if newton else 0, dtype=int)
+        self.outputs = _Outputs(system, times, arrays)
+        n = self.pert.layout.size
+        self.n, self.sensors = n, size - n
+        arrays.declare("joint_torque", (len(self.pert.layout.joints),))
+        arrays.declare("coordinates", (n,))
+        arrays.declare("coordinate_rates", (n,))
+        if self.sensors:
+            arrays.declare("sensor_states", (self.sensors,))
+            arrays.declare("sensor_state_rates", (self.sensors,))
         # q_nom(t) ⊕ x(t) at every step of a block at once, where the model's joints allow
         self.integrator = Integrator(self.pert.model) if supports(self.pert.model) else None
+
+    def states(self) -> np.ndarray:
+        """The state x (steps, coordinates + sensor states) of the steps written so far."""
+        coordinates = self.arrays.read("coordinates")
+        if not self.sensors:
+            return coordinates
+        return np.hstack([coordinates, self.arrays.read("sensor_states")])
 
     def __call__(self, block: Block) -> None:
         start = block.start
         stop = start + len(block.terms.t)
-        self.x[start:stop] = block.x
-        self.v[start:stop] = block.v
         terms = block.terms
         if self.system.controller is None:
-            self.torques[start:stop] = block.reaction[:, self.pert.layout.joints]
+            torques = block.reaction[:, self.pert.layout.joints]
         else:
-            self.torques[start:stop] = (
+            torques = (
                 terms.feedforward
                 - np.einsum("njc,nc->nj", terms.gain_q, block.x)
                 - np.einsum("njc,nc->nj", terms.gain_v, block.v)
             )
+        n = self.n
+        rows = {
+            "joint_torque": torques,
+            "coordinates": block.x[:, :n],
+            "coordinate_rates": block.v[:, :n],
+        }
+        if self.sensors:
+            rows.update(sensor_states=block.x[:, n:], sensor_state_rates=block.v[:, n:])
+        self.arrays.write(start, **rows)
         if block.newton_iterations is not None:
             self.iterations[start:stop] = block.newton_iterations
         pert = self.pert

@@ -195,6 +195,19 @@ def test_a_noisy_imu_run_is_reproducible_bit_for_bit_and_carries_its_sensor(s5):
     assert runs[0].metadata["corrected_command"] is True
 
 
+def test_a_noisy_imu_run_streamed_to_disk_keeps_its_sensor_states(s5, tmp_path):
+    """The sensor's states are written beside the coordinates as the run goes, the same
+    bits as the in-memory run's."""
+    ctrl = VehicleFeedbackPD.factory(sensor=SensorModel(bandwidth=20.0, noise=1e-4, seed=3))
+    system = close_loop(s5[4].plant, ctrl)
+    held = simulate(system, step=1e-3)
+    streamed = simulate(system, step=1e-3, out=tmp_path / "imu")
+    assert held.extra["sensor_states"].shape[1] > 0
+    assert list(streamed.arrays()) == list(held.arrays())
+    for name, array in held.arrays().items():
+        assert np.array_equal(streamed.arrays()[name], array), name
+
+
 def test_a_slow_sensor_acts_as_its_lag_on_the_feedback(s5):
     """At the rocking's low frequencies a Butterworth low-pass is a delay of √2/ω_c and the
     Padé delay a delay τ: the tip error's departure from the ideal sensor's run is

@@ -106,3 +106,34 @@ def test_the_run_metadata_holds_the_spec_as_asdict_gives_it(s1_system):
     if s1_system.spec.model.urdf_text is not None:
         expected["model"]["urdf_text"] = None
     assert json.dumps(meta["spec"], sort_keys=True) == json.dumps(expected, sort_keys=True)
+
+
+def test_a_run_streamed_to_disk_is_the_held_run_bit_for_bit(suspension_system, tmp_path):
+    """``out``: the outputs go to the results folder as the run goes; the result, and the
+    folder loaded again, are the in-memory run's, every array to the bit."""
+    from flexmm.results import SimulationResult
+
+    held = simulate(suspension_system, step=2e-3)
+    streamed = simulate(suspension_system, step=2e-3, out=tmp_path / "run")
+    assert list(streamed.arrays()) == list(held.arrays())
+    assert "coordinates" in held.extra and "tip_error_vehicle_frame" in held.extra
+    for result in (streamed, SimulationResult.load(tmp_path / "run")):
+        for name, array in held.arrays().items():
+            assert np.array_equal(result.arrays()[name], array), name
+        assert result.metadata_dict() == held.metadata_dict()
+    assert held.vehicle_pose.any() and held.max_tip_error > 0
+
+
+def test_a_streamed_run_that_fails_leaves_no_result(suspension_system, tmp_path, monkeypatch):
+    """A run refused at its end (here its validity check) commits nothing: the folder it
+    would have made is not there, and no temporary file is left in its parent."""
+    from flexmm.dynamics import simulate as simulate_module
+    from flexmm.errors import ValidityError
+
+    def refuse(*args, **kwargs):
+        raise ValidityError("refused for the test")
+
+    monkeypatch.setattr(simulate_module, "check_validity", refuse)
+    with pytest.raises(ValidityError, match="refused for the test"):
+        simulate(suspension_system, step=2e-3, out=tmp_path / "run")
+    assert list(tmp_path.iterdir()) == []

@@ -22,6 +22,7 @@ from flexmm.results import (
     METADATA_FILE,
     RESULTS_FILE,
     ResultsError,
+    ResultWriter,
     SimulationResult,
     data_file,
     load_result,
@@ -54,10 +55,25 @@ def big_result(iteration: int, n: int = N_SAMPLES) -> SimulationResult:
     )
 
 
-def _writer(folder: str, first: int, saves) -> None:  # runs in the forked child
+def _streamed_save(result: SimulationResult, folder: str) -> None:
+    """``result`` written into ``folder`` as a run writes it (`ResultWriter`), a block of
+    rows at a time."""
+    arrays = result.arrays()
+    with ResultWriter(folder, result.n_samples) as writer:
+        for name, array in arrays.items():
+            writer.declare(name, array.shape[1:])
+        for lo in range(0, result.n_samples, 4096):
+            writer.write(lo, **{name: array[lo : lo + 4096] for name, array in arrays.items()})
+        writer.commit(result.joint_names, result.metadata_dict())
+
+
+def _writer(folder: str, first: int, saves, streamed: bool = False) -> None:  # forked child
     iteration = first
     while True:
-        big_result(iteration).save(folder)
+        if streamed:
+            _streamed_save(big_result(iteration), folder)
+        else:
+            big_result(iteration).save(folder)
         with saves.get_lock():
             saves.value += 1
         iteration += 1
@@ -78,12 +94,14 @@ def _burn(stop) -> None:  # runs in a forked child: one CPU-bound process
 
 
 @pytest.mark.skipif(os.name != "posix", reason="SIGKILL and fork are POSIX")
-def test_a_writer_killed_at_any_moment_after_its_first_save_leaves_a_result(tmp_path):
+@pytest.mark.parametrize("streamed", [False, True], ids=["save", "streamed"])
+def test_a_writer_killed_at_any_moment_after_its_first_save_leaves_a_result(tmp_path, streamed):
     """Twenty rounds, with two CPU-bound processes loading the machine: a forked writer saves
-    a 9 MB result over and over into one folder and is SIGKILLed at a random moment after
-    its first complete save. Every round must load, and what loads is exactly one complete
-    save of this writer's. Whether a kill lands inside a rename window does not depend on
-    the machine's speed: there is one commit point."""
+    a 9 MB result over and over into one folder (whole, or streamed block by block as a run
+    writes it) and is SIGKILLed at a random moment after its first complete save. Every
+    round must load, and what loads is exactly one complete save of this writer's. Whether
+    a kill lands inside a rename window does not depend on the machine's speed: there is
+    one commit point."""
     context = multiprocessing.get_context("fork")
     stop = context.Event()
     burners = [context.Process(target=_burn, args=(stop,)) for _ in range(2)]
@@ -94,7 +112,9 @@ def test_a_writer_killed_at_any_moment_after_its_first_save_leaves_a_result(tmp_
         for round_ in range(20):
             folder = tmp_path / f"round{round_ % 2}"  # folders shared with killed leftovers
             saves = context.Value("i", 0)
-            process = context.Process(target=_writer, args=(str(folder), 100 * round_, saves))
+            process = context.Process(
+                target=_writer, args=(str(folder), 100 * round_, saves, streamed)
+            )
             process.start()
             deadline = time.monotonic() + 60
             while saves.value < 1 and time.monotonic() < deadline:
