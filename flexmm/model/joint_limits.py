@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -67,17 +67,32 @@ class JointLimitViolation:
         )
 
 
-def _times(t_end: float, duration: float, step: float | None = None) -> np.ndarray:
-    if step is not None:  # the integration grid: what the run will see of the command
-        times = np.arange(max(1, round(t_end / step)) + 1) * step
-        if 0.0 < duration < t_end:
-            times = np.union1d(times, [duration])
-        return times
-    count = min(max(math.ceil(t_end / _SAMPLE_STEP), 100), _MAX_SAMPLES)
-    times = np.linspace(0.0, t_end, count + 1)
-    if 0.0 < duration < t_end:
-        times = np.union1d(times, [duration])
-    return times
+def _time_chunks(t_end: float, duration: float, step: float | None = None) -> Iterator[np.ndarray]:
+    """The sampled times in increasing order, `_CHUNK` at a time: the integration grid of
+    ``step`` (what the run will see of the command), or without it every `_SAMPLE_STEP`
+    (at most `_MAX_SAMPLES`); the end of the motion, ``duration``, added where it falls.
+    No array of the whole grid: a long run's is 8 bytes a step, and merging the end of the
+    motion into it took four copies (29 MB at peak for 30 minutes at 2 ms, measured)."""
+    if step is not None:
+        count = max(1, round(t_end / step)) + 1
+
+        def rows(lo: int, hi: int) -> np.ndarray:
+            return np.arange(lo, hi) * step  # each the whole grid's np.arange(count) * step
+
+    else:
+        count = min(max(math.ceil(t_end / _SAMPLE_STEP), 100), _MAX_SAMPLES) + 1
+        grid = np.linspace(0.0, t_end, count)
+
+        def rows(lo: int, hi: int) -> np.ndarray:
+            return grid[lo:hi]
+
+    last = -math.inf  # the previous chunk's last time
+    for lo in range(0, count, _CHUNK):
+        chunk = rows(lo, min(lo + _CHUNK, count))
+        if 0.0 < duration < t_end and last < duration <= chunk[-1]:
+            chunk = np.union1d(chunk, [duration])
+        last = float(chunk[-1])
+        yield chunk
 
 
 class _Trajectory(Protocol):
@@ -206,9 +221,8 @@ def check_joint_limits(
         if velocity and math.isfinite(limit) and 0.0 < limit < UNLIMITED:
             checks.append(_Check(name, "velocity", i, -limit, limit))
 
-    times = _times(float(t_end), float(getattr(trajectory, "duration", 0.0)), step)
-    for start in range(0, times.size, _CHUNK):
-        chunk = times[start : start + _CHUNK]
+    duration = float(getattr(trajectory, "duration", 0.0))
+    for chunk in _time_chunks(float(t_end), duration, step):
         q, qd = _sample(trajectory, chunk, n)
         bad = ~(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
         if np.any(bad):

@@ -160,3 +160,31 @@ def test_a_long_grid_is_checked_in_chunks_with_the_same_violations(paper_models,
     with pytest.warns(FlexmmWarning):
         chunked = _check(paper_models, trajectory, step=2e-3)
     assert chunked == whole and len(whole) == 6
+
+
+@pytest.mark.parametrize(
+    ("t_end", "duration", "step"),
+    [
+        (300.0, 2.5, 2e-3),  # the end of the motion on the grid
+        (300.0, 131.071, 2e-3),  # between the first two chunks (65,536 samples each)
+        (300.0, 131.072, 2e-3),  # the second chunk's first sample
+        (200.0, 2.5003, 1e-3),  # off the grid, inside a chunk
+        (3.0, 2.0, None),  # every millisecond
+        (300.0, 150.00001, None),  # 100,001 samples at most
+    ],
+)
+def test_the_sampled_times_come_in_chunks_of_the_whole_grid(t_end, duration, step):
+    """Chunk by chunk (no array of a long run's grid), the times are the whole grid's with
+    the end of the motion merged in: the same floats, in order, none twice."""
+    from flexmm.model import joint_limits
+
+    chunks = list(joint_limits._time_chunks(t_end, duration, step))
+    if step is not None:
+        grid = np.arange(max(1, round(t_end / step)) + 1) * step
+    else:
+        count = min(
+            max(math.ceil(t_end / joint_limits._SAMPLE_STEP), 100), joint_limits._MAX_SAMPLES
+        )
+        grid = np.linspace(0.0, t_end, count + 1)
+    assert np.array_equal(np.concatenate(chunks), np.union1d(grid, [duration]))
+    assert all(len(chunk) <= joint_limits._CHUNK + 1 for chunk in chunks)
