@@ -475,6 +475,12 @@ class ResultWriter:
         if "t" in rows and len(rows["t"]):
             self._last_time = float(rows["t"][-1])
 
+    def hold(self, name: str, values: np.ndarray) -> None:
+        """An array known whole: declared and written at once."""
+        values = np.asarray(values)
+        self.declare(name, values.shape[1:])
+        self.write(0, **{name: values})
+
     def read(self, name: str) -> np.ndarray:
         """The rows of ``name`` written so far, memory-mapped read-only."""
         self._check_open()

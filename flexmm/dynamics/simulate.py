@@ -238,13 +238,9 @@ def result_from_configurations(
     arrays = _HeldArrays(len(times))
     outputs = _Outputs(system, times, arrays)
     outputs.add(0, configurations)
-    joint_torque = np.asarray(joint_torque, dtype=float)
-    arrays.declare("joint_torque", joint_torque.shape[1:])
-    arrays.write(0, joint_torque=joint_torque)
+    arrays.hold("joint_torque", np.array(joint_torque, dtype=float))  # copies: the result's
     for name, value in (extra or {}).items():
-        value = np.asarray(value, dtype=float)
-        arrays.declare(name, value.shape[1:])
-        arrays.write(0, **{name: value})
+        arrays.hold(name, np.array(value))
     return arrays.commit(system.models.joint_names, metadata)
 
 
@@ -269,6 +265,10 @@ class _HeldArrays:
     def write(self, start: int, **rows: np.ndarray) -> None:
         for name, value in rows.items():
             self.arrays[name][start : start + len(value)] = value
+
+    def hold(self, name: str, values: np.ndarray) -> None:
+        """An array known whole, held as it is (the result takes it over)."""
+        self.arrays[name] = values
 
     def read(self, name: str) -> np.ndarray:
         return self.arrays[name]
@@ -308,8 +308,8 @@ class _Outputs:
             locked, target.many(times[:1])[0][0]
         )  # vehicle at reference
         nj = models.n_joints
+        arrays.hold("t", times)  # the grid itself (held: no second 8 bytes a step)
         for name, row in (
-            ("t", ()),
             ("q_cmd", (nj,)),
             ("q", (nj,)),
             ("tip_position", (3,)),
@@ -363,7 +363,6 @@ class _Outputs:
             tip_cmd += position
         self.arrays.write(
             start,
-            t=times,
             q_cmd=q_cmd,
             q=arm,
             tip_position=tip_actual,
@@ -497,9 +496,7 @@ def simulate(
             if callable(record):  # what the term records of the run, e.g. the corner contact
                 records, info = record(times, sink.states())
                 for key, value in records.items():
-                    value = np.asarray(value, dtype=float)
-                    arrays.declare(key, value.shape[1:])
-                    arrays.write(0, **{key: value})
+                    arrays.hold(key, np.array(value))  # its own copy
                 meta.update(_jsonable(info))
         return arrays.commit(system.models.joint_names, meta)
 
