@@ -433,10 +433,25 @@ def simulate(
             f"at most {MAX_STEPS} steps over {system.t_end:g} s",
             step,
         )
-    pert = system.perturbation
-    layout = pert.layout
     times = np.arange(max(1, round(system.t_end / step)) + 1) * step
     _check_sensor_step(system, step)
+    arrays: _Arrays = _HeldArrays(len(times)) if out is None else ResultWriter(out, len(times))
+    with arrays:  # a writer not committed (an error, an interrupt) leaves ``out`` as it was
+        return _integrate(system, times, step, arrays, progress, name, validity)
+
+
+def _integrate(
+    system: RobotSystem,
+    times: np.ndarray,
+    step: float,
+    arrays: _Arrays,
+    progress: Callable[[float], None] | None,
+    name: str,
+    validity: str,
+) -> SimulationResult:
+    """`simulate`'s run on the grid ``times`` (s), its outputs written into ``arrays``."""
+    pert = system.perturbation
+    layout = pert.layout
     first = pert.history(times[:1])
     noise = None
     if system.controller is not None:
@@ -456,49 +471,47 @@ def simulate(
     prescribed = layout.joints if system.controller is None else None
     n = layout.size
     names = layout.names + tuple(f"sensor_state_{i}" for i in range(len(x0) - n))
-    arrays: _Arrays = _HeldArrays(len(times)) if out is None else ResultWriter(out, len(times))
-    with arrays:  # a writer not committed (an error, an interrupt) leaves ``out`` as it was
-        sink = _RunSink(system, times, len(x0), arrays, newton=bool(nonlinear))
-        tracker = ValidityTracker(system)
-        march(
-            stream.blocks(),
-            x0,
-            np.zeros_like(x0),
-            sink,
-            step,
-            prescribed=prescribed,
-            names=names,
-            progress=progress,
-            total_steps=len(times) - 1,
-            nonlinear=nonlinear,
-            runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
-        )
-        if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
-            progress(1.0)
-        meta = run_metadata(system, "perturbation", step, case=name)
-        # the march measured each block as it came; a run it did not march (every coordinate
-        # prescribed) is measured here
-        report = (
-            tracker.report()
-            if tracker.steps == len(times)
-            else linearisation_validity(system, times, sink.states())
-        )
-        meta["validity"] = report.as_dict()
-        check_validity(report, validity, source=name)
-        if nonlinear:
-            meta["newton"] = {
-                "terms": [type(term).__name__ for term in nonlinear],
-                "max_iterations": int(sink.iterations.max()),
-                "total_iterations": int(sink.iterations.sum()),
-            }
-        for term in nonlinear:
-            record = getattr(term, "report", None)
-            if callable(record):  # what the term records of the run, e.g. the corner contact
-                records, info = record(times, sink.states())
-                for key, value in records.items():
-                    arrays.hold(key, np.array(value))  # its own copy
-                meta.update(_jsonable(info))
-        return arrays.commit(system.models.joint_names, meta)
+    sink = _RunSink(system, times, len(x0), arrays, newton=bool(nonlinear))
+    tracker = ValidityTracker(system)
+    march(
+        stream.blocks(),
+        x0,
+        np.zeros_like(x0),
+        sink,
+        step,
+        prescribed=prescribed,
+        names=names,
+        progress=progress,
+        total_steps=len(times) - 1,
+        nonlinear=nonlinear,
+        runaway=lambda start, t, x: _stop_runaway(system, tracker, start, t, x),
+    )
+    if progress is not None and len(times) == 1:  # pragma: no cover - one instant only
+        progress(1.0)
+    meta = run_metadata(system, "perturbation", step, case=name)
+    # the march measured each block as it came; a run it did not march (every coordinate
+    # prescribed) is measured here
+    report = (
+        tracker.report()
+        if tracker.steps == len(times)
+        else linearisation_validity(system, times, sink.states())
+    )
+    meta["validity"] = report.as_dict()
+    check_validity(report, validity, source=name)
+    if nonlinear:
+        meta["newton"] = {
+            "terms": [type(term).__name__ for term in nonlinear],
+            "max_iterations": int(sink.iterations.max()),
+            "total_iterations": int(sink.iterations.sum()),
+        }
+    for term in nonlinear:
+        record = getattr(term, "report", None)
+        if callable(record):  # what the term records of the run, e.g. the corner contact
+            records, info = record(times, sink.states())
+            for key, value in records.items():
+                arrays.hold(key, np.array(value))  # its own copy
+            meta.update(_jsonable(info))
+    return arrays.commit(system.models.joint_names, meta)
 
 
 class _RunSink:

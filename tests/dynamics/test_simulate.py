@@ -137,3 +137,19 @@ def test_a_streamed_run_that_fails_leaves_no_result(suspension_system, tmp_path,
     with pytest.raises(ValidityError, match="refused for the test"):
         simulate(suspension_system, step=2e-3, out=tmp_path / "run")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_results_path_that_is_a_file_is_refused_before_the_run(s1_system, tmp_path, monkeypatch):
+    """``out`` is checked before any term is formed; the file is left as it was."""
+    from flexmm.results import ResultsError
+
+    path = tmp_path / "taken"
+    path.write_text("not a results folder")
+    calls = []
+    history = s1_system.perturbation.history
+    monkeypatch.setattr(
+        s1_system.perturbation, "history", lambda times: calls.append(times) or history(times)
+    )
+    with pytest.raises(ResultsError, match="taken: cannot save results, path exists"):
+        simulate(s1_system, out=path)
+    assert calls == [] and path.read_text() == "not a results folder"
