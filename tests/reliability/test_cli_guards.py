@@ -78,11 +78,16 @@ def test_an_unwritable_out_is_refused_before_the_computation(tmp_path, capsys, k
     assert err.startswith(f"flexmm: error: --out {out}"), err
 
 
+# Python's own SIGINT handler in the child, as at a terminal: a test run started in the
+# background by a non-interactive shell (`.ci/run &`) passes SIGINT on ignored, and Python
+# then installs no handler (a fresh-clone CI run so started met it: exit 0, never 130).
+_AS_AT_A_TERMINAL = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+
 # The program under test, with one line on stderr from inside `main`'s handler once it is
 # running (before that come only the interpreter's start and the standard library's imports,
 # which no handler can cover): any SIGINT after "ready" must be answered with 130.
 _PROGRAM = (
-    "import sys, flexmm.cli as cli\n"
+    _AS_AT_A_TERMINAL + "import sys, flexmm.cli as cli\n"
     "inner = cli._main\n"
     "def ready(argv):\n"
     "    sys.stderr.write('ready\\n'); sys.stderr.flush()\n"
@@ -159,7 +164,7 @@ def test_no_staging_folder_is_left_when_a_command_fails(tmp_path):
 
 
 _FINALISER_PROGRAM = (
-    "import sys, time, flexmm.cli as cli\n"
+    _AS_AT_A_TERMINAL + "import sys, time, flexmm.cli as cli\n"
     "class Finaliser:\n"
     "    def __del__(self):\n"
     "        raise KeyboardInterrupt  # a Ctrl-C landing in a finaliser or weakref callback\n"
