@@ -450,6 +450,9 @@ class ResultWriter:
             if file is None:
                 raise ResultsError(f"ResultWriter.write: array {name!r} was not declared")
             checked.append((file, file.checked(name, start, value)))
+        counts = {name: len(values) for name, (_, values) in zip(rows, checked, strict=True)}
+        if len(set(counts.values())) > 1:
+            raise ResultsError(f"ResultWriter.write: a block's arrays differ in rows: {counts}")
         if "tip_error" in rows:
             missing = {"tip_position", "tip_position_cmd"}.difference(rows)
             if missing:

@@ -734,6 +734,8 @@ def test_a_streamed_write_checks_its_rows_as_the_result_does(tmp_path):
             writer.write(0, q=bad)
         with pytest.raises(ResultsError, match="do not fit"):
             writer.write(0, q=fields["q"][:3, :2])
+        with pytest.raises(ResultsError, match=r"differ in rows: \{'q': 3, 'q_cmd': 2\}"):
+            writer.write(0, q=fields["q"][:3], q_cmd=fields["q_cmd"][:2])
         writer.write(0, t=fields["t"][:4])
         with pytest.raises(ResultsError, match="rows from 6, expected from 4"):
             writer.write(6, t=fields["t"][6:])
