@@ -63,6 +63,11 @@ for _ in range(runs):
 """
 
 
+# one string hash seed for every counted process: with random seeds (Python's default) the
+# same tree's count moved by 2 % between runs (461.1 and 470.3 M for S5)
+_COUNTED_ENVIRONMENT = {**os.environ, "PYTHONHASHSEED": "0"}
+
+
 def _summary(path: Path) -> int:
     """The total instruction count callgrind wrote into ``path``."""
     for line in path.read_text().splitlines():
@@ -91,7 +96,12 @@ def count(tree: Path, case: str, runs: int, folder: Path, tag: str) -> float:
         ]
         processes.append(
             subprocess.Popen(
-                command, cwd=tree, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+                command,
+                cwd=tree,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=_COUNTED_ENVIRONMENT,
             )
         )
     for process in processes:

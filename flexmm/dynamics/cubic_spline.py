@@ -1,21 +1,18 @@
 """The C² cubic spline with not-a-knot ends (scipy's ``CubicSpline`` default), by its
 slopes at the knots: the interpolant of the streaming engine's term samples
-(`flexmm.dynamics.streaming`) and of the vehicle's quasi-static path
-(`flexmm.dynamics.nominal`).
+(`flexmm.dynamics.streaming`).
 
 On [x_i, x_{i+1}] the spline is the cubic Hermite interpolant of the values y_i, y_{i+1}
 and the slopes s_i, s_{i+1}; the slopes solve the tridiagonal system of C² continuity
 (`not_a_knot_slopes`, de Boor, *A Practical Guide to Splines*, ch. IV), compiled
 (``kernels/_flexmm_spline.pyx``) with a NumPy fallback. Equal to scipy's ``CubicSpline``
 to round-off (tested); computed here because the engine needs the slopes of a window of
-knots for ~10^4 columns at a time, and because ``scipy.interpolate`` imports
-``scipy.optimize`` (19.5 MB resident, measured): a simulation imports neither unless it
-uses them (a waypoint trajectory, the planner, fewer than four samples).
+knots for ~10^4 columns at a time, which scipy solves column block by column block with a
+per-call overhead. scipy's own spline is used for fewer than four samples (imported there:
+``scipy.interpolate`` brings ``scipy.optimize``, 19.5 MB resident).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -26,7 +23,6 @@ except ImportError:  # pragma: no cover - only an unbuilt source tree: the NumPy
     _compiled_slopes = None
 
 __all__ = [
-    "PiecewiseCubic",
     "cubic_pieces",
     "knot_slopes",
     "not_a_knot_coefficients",
@@ -35,53 +31,6 @@ __all__ = [
 
 #: Elements of the column chunks of a spline fit (kept in cache).
 _CHUNK = 32768
-
-
-@dataclass(frozen=True)
-class PiecewiseCubic:
-    """y(x) = c₀ d³ + c₁ d² + c₂ d + c₃ on [x_i, x_{i+1}], d = x − x_i, and its derivatives.
-
-    Attributes:
-        x: (m,) increasing breakpoints.
-        c: (m − 1, 4, columns) each interval's coefficients.
-    """
-
-    x: np.ndarray
-    c: np.ndarray
-
-    @classmethod
-    def not_a_knot(cls, x: np.ndarray, y: np.ndarray) -> PiecewiseCubic:
-        """The not-a-knot spline through (x_i, y_i), y (m, columns); as scipy's
-        ``CubicSpline(x, y, axis=0)``."""
-        x = np.asarray(x, dtype=float)
-        return cls(x, not_a_knot_coefficients(x, np.asarray(y, dtype=float)))
-
-    @classmethod
-    def joined(cls, pieces: list[PiecewiseCubic]) -> PiecewiseCubic:
-        """One function of consecutive pieces, each starting where the last ends (its
-        derivatives may jump there: a point is on the later piece)."""
-        x = np.concatenate([pieces[0].x, *(piece.x[1:] for piece in pieces[1:])])
-        return cls(x, np.concatenate([piece.c for piece in pieces]))
-
-    def __call__(self, t: np.ndarray, nu: int = 0) -> np.ndarray:
-        """The ``nu``-th derivative (0, 1 or 2) at the times t: shape t.shape + (columns,).
-        A point outside [x_0, x_{m−1}] is on the nearest end's cubic (extrapolated, as
-        scipy's)."""
-        if nu not in (0, 1, 2):
-            raise ValueError(f"PiecewiseCubic: derivative order nu must be 0, 1 or 2, got {nu}")
-        t = np.asarray(t, dtype=float)
-        flat = t.reshape(-1)
-        piece = np.clip(np.searchsorted(self.x, flat, side="right") - 1, 0, len(self.x) - 2)
-        d = (flat - self.x[piece])[:, None]
-        c = self.c[piece]
-        if nu == 0:
-            out = ((c[:, 0] * d + c[:, 1]) * d + c[:, 2]) * d + c[:, 3]
-        elif nu == 1:
-            out = (3 * c[:, 0] * d + 2 * c[:, 1]) * d + c[:, 2]
-        else:
-            out = 6 * c[:, 0] * d + 2 * c[:, 1]
-        shaped: np.ndarray = out.reshape(*t.shape, c.shape[2])
-        return shaped
 
 
 def knot_slopes(x: np.ndarray, y: np.ndarray, knots: tuple[int, int]) -> np.ndarray:

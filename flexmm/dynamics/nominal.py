@@ -23,7 +23,6 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from flexmm.dynamics.controller import JointCommand
-from flexmm.dynamics.cubic_spline import PiecewiseCubic
 from flexmm.dynamics.trajectory import JointTrajectory
 from flexmm.errors import ModelError
 from flexmm.model.batched_kinematics import eigen_quaternion_sign, floating_integrate
@@ -54,6 +53,8 @@ class QuasiStaticVehiclePath:
         t_end: float,
         h: float = 0.01,
     ):
+        from scipy.interpolate import CubicSpline, PPoly
+
         from flexmm.dynamics.equilibrium import vehicle_equilibrium
 
         t_end = max(t_end, h)
@@ -75,9 +76,14 @@ class QuasiStaticVehiclePath:
                     q[:7] = pin.SE3ToXYZQUAT(guess)
                 q = vehicle_equilibrium(models, suspension, joints[k], q_start=q)
                 xi[k] = pin.log6(self._m0.actInv(pin.XYZQUATToSE3(q[:7]))).vector
-            pieces.append(PiecewiseCubic.not_a_knot(times, xi))
+            pieces.append(CubicSpline(times, xi, axis=0))
+        spline = pieces[0]
+        for piece in pieces[1:]:
+            spline = PPoly(
+                np.concatenate([spline.c, piece.c], axis=1), np.concatenate([spline.x, piece.x[1:]])
+            )
         self._t_end = t_end
-        self._spline = PiecewiseCubic.joined(pieces)
+        self._spline = spline
         self._delta = 1e-5
 
     def pose(self, t: float) -> np.ndarray:

@@ -1,11 +1,11 @@
-"""The not-a-knot cubic spline of the term samples and the vehicle path: scipy's to round-off."""
+"""The not-a-knot cubic spline of the term samples: scipy's to round-off."""
 
 import numpy as np
 import pytest
-from scipy.interpolate import CubicSpline, PPoly
+from scipy.interpolate import CubicSpline
 
 from flexmm.dynamics import cubic_spline
-from flexmm.dynamics.cubic_spline import PiecewiseCubic, not_a_knot_coefficients
+from flexmm.dynamics.cubic_spline import not_a_knot_coefficients
 
 
 def test_not_a_knot_coefficients_are_scipys_spline():
@@ -46,24 +46,3 @@ def test_the_compiled_spline_slopes_are_built_and_refuse_bad_knots():
         _flexmm_spline.not_a_knot_slopes(np.arange(3.0), y[:3], 0, 2, out[:3])
     with pytest.raises(ValueError, match="output shape"):
         _flexmm_spline.not_a_knot_slopes(np.arange(5.0), y, 1, 4, out)
-
-
-def test_a_joined_piecewise_cubic_and_its_derivatives_are_scipys_ppoly():
-    """Two not-a-knot pieces joined where the motion stops: values, slopes and curvatures
-    at random times, at the knots, at the join (the later piece) and beyond the ends."""
-    rng = np.random.default_rng(11)
-    first = np.linspace(0.0, 2.0, 21)
-    second = np.linspace(2.0, 3.0, 4)
-    y1, y2 = rng.standard_normal((21, 6)), rng.standard_normal((4, 6))
-    ours = PiecewiseCubic.joined(
-        [PiecewiseCubic.not_a_knot(first, y1), PiecewiseCubic.not_a_knot(second, y2)]
-    )
-    a, b = CubicSpline(first, y1, axis=0), CubicSpline(second, y2, axis=0)
-    theirs = PPoly(np.concatenate([a.c, b.c], axis=1), np.concatenate([a.x, b.x[1:]]))
-    t = np.concatenate([rng.uniform(-0.5, 3.5, 200), first, second, [2.0]])
-    for nu in (0, 1, 2):
-        expected = theirs(t, nu)
-        assert np.abs(ours(t, nu) - expected).max() < 1e-11 * np.abs(expected).max()
-    assert np.array_equal(ours(2.5, 1), ours(np.array([2.5]), 1)[0])  # a scalar time
-    with pytest.raises(ValueError, match="nu must be 0, 1 or 2"):
-        ours(t, 3)
