@@ -110,7 +110,8 @@ class ResultsError(FlexmmError, ValueError):
 
 @dataclass(frozen=True, eq=False, repr=False, kw_only=True)
 class SimulationResult:
-    """Outputs of one simulation, sampled at times ``t``; all arrays are read-only copies.
+    """Outputs of one simulation, sampled at times ``t``; all arrays are read-only copies
+    (or, for a run streamed to a folder by `ResultWriter`, read-only maps of its npz).
 
     ``n`` is the number of samples, ``nj = len(joint_names)`` the number of actuated joints.
 
