@@ -461,23 +461,15 @@ class ResultWriter:
                     f"ResultWriter.write: tip_error needs {sorted(missing)} in the same block"
                 )
             _check_tip_error(rows["tip_position"], rows["tip_position_cmd"], rows["tip_error"])
-        if "t" in rows and len(rows["t"]):
-            t = np.asarray(rows["t"], dtype=np.float64)
-            before = self._last_time
-            joined = t if before is None else np.r_[before, t]
-            rising = joined[1:] > joined[:-1]
-            if not rising.all():
-                first = start - (before is not None)  # the sample joined[0] is
-                j = int(np.argmin(rising))
-                raise ResultsError(
-                    f"ResultWriter.write: expected strictly increasing times, got "
-                    f"t[{first + j + 1}] = {float(joined[j + 1])!r} s after t[{first + j}] = "
-                    f"{float(joined[j])!r} s"
-                )
+        times = np.asarray(rows.get("t", ()), dtype=np.float64)
+        if self._last_time is None:
+            _check_increasing(times, "ResultWriter.write: t", start)
+        else:  # from the last time written on
+            _check_increasing(np.r_[self._last_time, times], "ResultWriter.write: t", start - 1)
         for file, values in checked:
             file.append(values)
-        if "t" in rows and len(rows["t"]):
-            self._last_time = float(rows["t"][-1])
+        if len(times):
+            self._last_time = float(times[-1])
 
     def hold(self, name: str, values: np.ndarray) -> None:
         """An array known whole: declared and written at once."""
@@ -839,14 +831,15 @@ def _check_finite(label: str, array: np.ndarray) -> None:
         )
 
 
-def _check_increasing(t: np.ndarray) -> None:
+def _check_increasing(t: np.ndarray, label: str = "SimulationResult.t", first: int = 0) -> None:
+    """``t`` strictly increasing; its first element is sample ``first`` (for the message)."""
     # a boolean of the history, not a float temporary (a 10-minute run: 0.3 MB, not 2.4)
     rising = t[1:] > t[:-1]
     if not rising.all():
         i = int(np.argmin(rising))
         raise ResultsError(
-            f"SimulationResult.t: expected strictly increasing times, got "
-            f"t[{i + 1}] = {t[i + 1]!r} s after t[{i}] = {t[i]!r} s"
+            f"{label}: expected strictly increasing times, got t[{first + i + 1}] = "
+            f"{float(t[i + 1])!r} s after t[{first + i}] = {float(t[i])!r} s"
         )
 
 

@@ -304,9 +304,8 @@ class _Outputs:
         self.times = times
         self.arrays = arrays
         target = system.trajectory if system.reference is None else system.reference
-        self.q_ref = models.configuration(
-            locked, target.many(times[:1])[0][0]
-        )  # vehicle at reference
+        # the (reference) command's configuration at t = 0, vehicle at its reference pose
+        self.q_ref = models.configuration(locked, target.many(times[:1])[0][0])
         nj = models.n_joints
         arrays.hold("t", times)  # the grid itself (held: no second 8 bytes a step)
         for name, row in (
@@ -328,7 +327,7 @@ class _Outputs:
         count = len(configurations)
         times = self.times[start : start + count]
         system = self.system
-        q_cmd = np.array(system.trajectory.many(times)[0])
+        q_cmd = system.trajectory.many(times)[0]  # (only read: the arrays' write copies it)
         q_target = q_cmd if system.reference is None else system.reference.many(times)[0]
         # rigid forward kinematics of the (reference) command: elastic joints at rest
         commanded = np.tile(self.q_ref, (count, 1))
